@@ -10,6 +10,7 @@ from __future__ import annotations
 __all__ = [
     "VcsError",
     "InputError",
+    "InputTypeError",
     "DisconnectedGraphError",
     "FileFormatError",
     "NotFittedError",
@@ -24,6 +25,10 @@ class VcsError(Exception):
 
 class InputError(VcsError, ValueError):
     """An argument has the wrong shape, dtype, size or non-finite values."""
+
+
+class InputTypeError(InputError, TypeError):
+    """An argument is of a type that cannot be used at all (sparse matrices, objects)."""
 
 
 class DisconnectedGraphError(VcsError, ValueError):

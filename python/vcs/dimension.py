@@ -1,0 +1,602 @@
+"""How many degrees of freedom does the robot have? (Section III, algorithm 1 step 2.)
+
+The paper reads the DOF off the residual-variance curve of Isomap: the lowest target dimension
+that adequately explains the geodesic distances. Measured on rendered robots that curve alone
+is fragile: a 2-link arm with joints in +-135 degrees has no elbow at 2, tori and curved image
+manifolds keep the residual variance falling past the true dimension, and a DOF with a small
+visual extent (a small tool rotating) barely moves it at all. :func:`estimate_dof` therefore
+combines it with three local intrinsic-dimension estimators that look only at k-NN
+neighbourhoods, after an image preprocessing that makes pixel distance track pose distance:
+
+* :func:`twonn_dimension` -- TwoNN (Facco et al. 2017), from the ratio of the two nearest
+  neighbour distances;
+* :func:`mle_dimension` -- Levina-Bickel maximum likelihood with the MacKay-Ghahramani
+  averaging of inverses;
+* :func:`local_pca_dimension` -- the number of principal components needed to explain a
+  fraction of the variance of each k-NN neighbourhood;
+* :func:`residual_variance_elbow` -- the paper's rule on the residual-variance curve.
+
+The combination rule is documented in :data:`RULE` and in :func:`estimate_dof`.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from vcs.errors import DisconnectedGraphError, InputError
+
+__all__ = [
+    "DofEstimate",
+    "RULE",
+    "estimate_dof",
+    "local_pca_dimension",
+    "mle_dimension",
+    "preprocess_images",
+    "residual_variance",
+    "residual_variance_elbow",
+    "twonn_dimension",
+]
+
+LOCAL_ESTIMATORS = ("twonn", "mle", "local_pca")
+
+RULE = (
+    "Each local estimator (TwoNN, Levina-Bickel MLE with MacKay-Ghahramani averaging, local "
+    "PCA at 90% explained variance) is computed on the k-NN graph of the preprocessed images"
+    "; local PCA, which is biased low from d = 3 on (90% of the variance leaves out the last "
+    "direction), is calibrated by mapping its value through the values it gives on a flat "
+    "d-torus with the same number of samples and neighbours, d = 1..max_dim+1. dof = the "
+    "median of the (calibrated) values, rounded to the nearest integer, rounding down when "
+    "it lies within 0.1 of a half-integer, clipped to "
+    "1..max_dim. The residual-variance elbow (lowest d with RV(d) <= max(0.005, min RV + "
+    "0.1 (RV(1) - min RV))) confirms: it has no vote, but when it disagrees the confidence is "
+    "multiplied by 0.8 and the disagreement is reported. confidence = mean over the local "
+    "estimators of max(0, 1 - |calibrated - dof|), times that factor."
+)
+
+
+@dataclass(frozen=True)
+class DofEstimate:
+    """The DOF of the robot, with the evidence behind it.
+
+    Attributes
+    ----------
+    dof : int
+        The estimated number of degrees of freedom.
+    residual_variance : ndarray of shape (max_dim,)
+        Isomap residual variance ``1 - R^2`` for target dimensions ``1..max_dim``.
+    estimates : dict of str to float
+        Calibrated value of every estimator: ``"twonn"``, ``"mle"``, ``"local_pca"`` and the
+        residual-variance elbow ``"residual_variance"`` (an integer, stored as float).
+    raw_estimates : dict of str to float
+        The local estimators before calibration.
+    confidence : float
+        In [0, 1]: how well the local estimators agree on ``dof`` (see :data:`RULE`).
+    disagreement : bool
+        True when some estimator, rounded, names a different dimension than ``dof``.
+    evidence : str
+        Human-readable account of who said what, and of anything unusual (duplicates, a
+        disconnected graph).
+    rule : str
+        The rule that turned the evidence into ``dof``.
+    """
+
+    dof: int
+    residual_variance: NDArray[np.float64]
+    estimates: dict[str, float]
+    raw_estimates: dict[str, float]
+    confidence: float
+    disagreement: bool
+    evidence: str
+    rule: str = field(default=RULE, repr=False)
+
+
+# --------------------------------------------------------------------------------------------
+# Local estimators. All take k-NN distances of shape (n_samples, k), sorted, self excluded.
+
+
+def _positive_rows(knn_distances: NDArray[np.float64]) -> NDArray[np.float64]:
+    # Duplicated samples have a zero first distance; their ratios carry no scale information
+    # (log 0), so they are left out rather than allowed to drive the estimate to zero.
+    return knn_distances[knn_distances[:, 0] > 0]
+
+
+def twonn_dimension(knn_distances: ArrayLike, discard_fraction: float = 0.1) -> float:
+    """TwoNN intrinsic dimension (Facco, d'Errico, Rodriguez and Laio 2017).
+
+    Parameters
+    ----------
+    knn_distances : array-like of shape (n_samples, k), k >= 2
+        Sorted distances to the nearest neighbours, self excluded.
+    discard_fraction : float, default=0.1
+        Fraction of the largest ratios left out of the fit; they come from points whose
+        second neighbour lies across a gap or a fold and follow the tail least well.
+
+    Returns
+    -------
+    float
+        The slope ``d`` of ``-log(1 - F(mu)) = d log(mu)`` fitted through the origin.
+
+    Notes
+    -----
+    For a locally uniform density the ratio ``mu = r2 / r1`` is Pareto distributed,
+    ``F(mu) = 1 - mu^-d``, independently of the density, which makes the estimate robust to
+    curvature and density variation but sensitive to noise at the scale of ``r1``.
+    """
+    d = _positive_rows(np.asarray(knn_distances, dtype=np.float64))
+    mu = np.sort(d[:, 1] / d[:, 0])
+    n = mu.size
+    keep = max(2, int(np.floor((1.0 - discard_fraction) * n)))
+    x = np.log(mu[:keep])
+    y = -np.log1p(-np.arange(1, keep + 1) / n)
+    denom = float(x @ x)
+    return float(x @ y / denom) if denom > 0 else float("inf")
+
+
+def mle_dimension(knn_distances: ArrayLike, n_neighbors: int | None = None) -> float:
+    """Levina-Bickel maximum-likelihood dimension, MacKay-Ghahramani averaged.
+
+    Parameters
+    ----------
+    knn_distances : array-like of shape (n_samples, k), k >= 3
+        Sorted distances to the nearest neighbours, self excluded.
+    n_neighbors : int, optional
+        Number of neighbours ``k`` used; default all columns.
+
+    Returns
+    -------
+    float
+        ``1 / mean_x(1 / m_k(x))``.
+
+    Notes
+    -----
+    ``1 / m_k(x) = 1/(k-1) sum_{j<k} log(T_k(x) / T_j(x))`` is an unbiased estimate of ``1/d``
+    for a locally uniform density (the ``d log(T_k/T_j)`` are ``k-1`` unit exponentials), so
+    MacKay and Ghahramani (2005) average these inverses over the points rather than the
+    per-point dimensions ``m_k``, whose mean is biased upwards.
+    """
+    d = np.asarray(knn_distances, dtype=np.float64)
+    k = d.shape[1] if n_neighbors is None else int(n_neighbors)
+    t = _positive_rows(d[:, :k])
+    inv = np.log(t[:, -1:] / t[:, :-1]).sum(axis=1) / (k - 1)
+    mean_inv = float(inv.mean())
+    return 1.0 / mean_inv if mean_inv > 0 else float("inf")
+
+
+def local_pca_dimension(
+    X: ArrayLike, knn_indices: ArrayLike, threshold: float = 0.9, batch: int = 512
+) -> float:
+    """Mean number of principal components explaining ``threshold`` of each neighbourhood.
+
+    Parameters
+    ----------
+    X : array-like of shape (n_samples, n_features)
+    knn_indices : array-like of shape (n_samples, k)
+        Neighbours of each sample, self excluded; the neighbourhood is the sample and these.
+    threshold : float, default=0.9
+        Fraction of the neighbourhood variance the components must explain.
+    batch : int, default=512
+        Neighbourhoods processed at once (memory ``batch * (k+1)^2``).
+
+    Returns
+    -------
+    float
+        The mean over samples of the per-neighbourhood count, a continuous value so that
+        calibration and the median can see how close it is to the next integer.
+
+    Notes
+    -----
+    The spectra come from the ``(k+1) x (k+1)`` Gram matrix of the centred neighbourhood,
+    which has the same non-zero eigenvalues as its covariance and is far smaller when
+    ``n_features`` is large (image pixels).
+    """
+    X = np.asarray(X, dtype=np.float64)
+    idx = np.asarray(knn_indices, dtype=np.int64)
+    hood = np.concatenate([np.arange(len(X))[:, None], idx], axis=1)
+    return _mean_pca_count(lambda rows: X[hood[rows]], len(X), threshold, batch)
+
+
+def _mean_pca_count(neighbourhoods, n: int, threshold: float, batch: int) -> float:
+    """Mean component count; ``neighbourhoods(rows)`` gives their points, (len(rows), k+1, D)."""
+    counts = np.empty(n)
+    for start in range(0, n, batch):
+        rows = np.arange(start, min(start + batch, n))
+        p = neighbourhoods(rows)
+        p = p - p.mean(axis=1, keepdims=True)
+        ev = np.linalg.eigvalsh(p @ p.transpose(0, 2, 1))[:, ::-1].clip(min=0.0)
+        total = ev.sum(axis=1, keepdims=True)
+        frac = np.cumsum(ev, axis=1) / np.where(total > 0, total, 1.0)
+        counts[rows] = (frac < threshold - 1e-12).sum(axis=1) + 1
+    return float(counts.mean())
+
+
+# --------------------------------------------------------------------------------------------
+# Residual variance (the paper's estimator).
+
+
+def residual_variance(
+    geodesic: ArrayLike, embedding: ArrayLike, max_dim: int | None = None
+) -> NDArray[np.float64]:
+    """Isomap residual variance ``1 - R^2`` for target dimensions ``1..max_dim``.
+
+    Parameters
+    ----------
+    geodesic : array-like of shape (n_samples, n_samples)
+        Graph (geodesic) distances.
+    embedding : array-like of shape (n_samples, n_components)
+        Embedding with columns sorted by decreasing eigenvalue; dimension ``d`` uses the
+        first ``d`` columns of this one fit (Tenenbaum et al. 2000).
+    max_dim : int, optional
+        Default ``n_components``.
+
+    Returns
+    -------
+    ndarray of shape (max_dim,)
+        ``1 - corr(G_ij, ||y_i - y_j||)^2`` over all pairs ``i < j``.
+    """
+    g = np.asarray(geodesic, dtype=np.float64)
+    y = np.asarray(embedding, dtype=np.float64)
+    m = y.shape[1] if max_dim is None else int(max_dim)
+    iu = np.triu_indices(len(g), k=1)
+    gv = g[iu]
+    gv = gv - gv.mean()
+    sq = np.zeros(gv.size)
+    out = np.empty(m)
+    for d in range(m):
+        # accumulate squared distances column by column: one pass per target dimension
+        diff = y[iu[0], d] - y[iu[1], d]
+        sq += diff * diff
+        e = np.sqrt(sq)
+        e = e - e.mean()
+        denom = np.sqrt(float(gv @ gv) * float(e @ e))
+        r = float(gv @ e) / denom if denom > 0 else 0.0
+        out[d] = 1.0 - r * r
+    return out
+
+
+def residual_variance_elbow(
+    rv: ArrayLike, relative_tol: float = 0.1, absolute_tol: float = 0.005
+) -> int:
+    """The paper's rule: lowest dimension whose residual variance adequately explains the data.
+
+    "Adequately" is ``RV(d) <= max(absolute_tol, min RV + relative_tol (RV(1) - min RV))``: the
+    curve has made all but ``relative_tol`` of its total drop, or is already negligible (the
+    Nao trajectory of figure 2 reaches 1e-5 at d = 1).
+    """
+    v = np.asarray(rv, dtype=np.float64)
+    lo = float(v.min())
+    bar = max(absolute_tol, lo + relative_tol * (float(v[0]) - lo))
+    return int(np.flatnonzero(v <= bar + 1e-15)[0]) + 1
+
+
+# --------------------------------------------------------------------------------------------
+# Preprocessing.
+
+
+def preprocess_images(
+    X: ArrayLike,
+    blur: float = 0.09,
+    *,
+    downsample: bool = True,
+    mask: ArrayLike | None = None,
+) -> NDArray[np.float32]:
+    """Blur, downsample and flatten images so that pixel distance tracks pose distance.
+
+    Parameters
+    ----------
+    X : array-like of shape (n_samples, height, width) or (n_samples, height, width, channels)
+        Images, any real or uint8 dtype; uint8 is scaled to [0, 1].
+    blur : float, default=0.09
+        Gaussian sigma as a fraction of the larger image side; 0 disables it.
+    downsample : bool, default=True
+        Reduce by the integer factor ``floor(sigma)`` after blurring: the blur has removed what
+        those pixels would carry, and the k-NN search gets that factor squared faster.
+    mask : array-like of bool, shape (height, width) or (n_samples, height, width), optional
+        Foreground mask; pixels outside it are zeroed before blurring, so static clutter and
+        parts that are not the robot do not count in the distance.
+
+    Returns
+    -------
+    ndarray of shape (n_samples, n_features), float32
+
+    Notes
+    -----
+    Two renders of a sharp thin link stop growing apart once they no longer overlap, so raw
+    pixel distance saturates and geodesics shortcut. Blurring with sigma a few pixels spreads
+    each edge so the distance keeps growing with the displacement over a range of a few sigma.
+    """
+    imgs = np.asarray(X)
+    if imgs.ndim not in (3, 4):
+        raise InputError(f"X: images must have 3 or 4 dimensions, got shape {imgs.shape}")
+    scale = 1.0 / 255.0 if imgs.dtype == np.uint8 else 1.0
+    imgs = imgs.astype(np.float32) * np.float32(scale)
+    n, h, w = imgs.shape[:3]
+    if mask is not None:
+        m = np.asarray(mask, dtype=bool)
+        if m.shape not in ((h, w), (n, h, w)):
+            raise InputError(f"mask: shape {m.shape} does not match images {(n, h, w)}")
+        m = np.broadcast_to(m, (n, h, w))
+        imgs = imgs * (m[..., None] if imgs.ndim == 4 else m)
+    sigma = float(blur) * max(h, w)
+    if blur < 0:
+        raise InputError(f"blur: must be >= 0, got {blur}")
+    factor = max(1, int(np.floor(sigma))) if downsample else 1
+    size = (max(1, w // factor), max(1, h // factor))
+    out = None
+    for i in range(n):
+        im = imgs[i]
+        if sigma > 0:
+            im = cv2.GaussianBlur(im, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
+        if factor > 1:
+            im = cv2.resize(im, size, interpolation=cv2.INTER_AREA)
+        flat = np.ascontiguousarray(im).reshape(-1)
+        if out is None:
+            out = np.empty((n, flat.size), np.float32)
+        out[i] = flat
+    assert out is not None
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Isomap: the project's Rust one when built, else scikit-learn.
+
+
+def _sklearn_isomap(
+    X: NDArray, n_neighbors: int, n_components: int
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
+    """Fallback until ``vcs.manifold.Isomap`` exists; delete with it.
+
+    Returns the residual variance (n_components,), k-NN indices and distances (N, k).
+    """
+    from sklearn.manifold import Isomap as SkIsomap
+    from sklearn.neighbors import NearestNeighbors
+
+    nn = NearestNeighbors(n_neighbors=n_neighbors).fit(X)
+    dist, idx = nn.kneighbors()
+    n = len(X)
+    graph = csr_matrix((dist.ravel(), idx.ravel(), np.arange(0, n * n_neighbors + 1, n_neighbors)))
+    n_comp, labels = connected_components(graph, directed=True, connection="weak")
+    if n_comp > 1:
+        sizes = sorted(np.bincount(labels).tolist(), reverse=True)
+        raise DisconnectedGraphError(
+            f"the {n_neighbors}-NN graph has {n_comp} components, sizes {sizes[:5]}", sizes
+        )
+    iso = SkIsomap(n_neighbors=n_neighbors, n_components=n_components).fit(X)
+    rv = residual_variance(iso.dist_matrix_, iso.embedding_)
+    return rv, idx.astype(np.int64), dist.astype(np.float64)
+
+
+def _isomap(X: NDArray, n_neighbors: int, n_components: int):
+    try:
+        from vcs.manifold import Isomap
+    except ImportError:  # the Rust core is not built
+        return _sklearn_isomap(X, n_neighbors, n_components)
+    if not hasattr(Isomap, "fit"):  # a placeholder while the estimator is being written
+        return _sklearn_isomap(X, n_neighbors, n_components)
+    iso = Isomap(n_neighbors=n_neighbors, n_components=n_components).fit(X)
+    return (
+        np.asarray(iso.residual_variance_, dtype=np.float64),
+        np.asarray(iso.knn_indices_, dtype=np.int64),
+        np.asarray(iso.knn_distances_, dtype=np.float64),
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Calibration against flat tori and the combination rule.
+
+
+def _local_estimates(
+    X: NDArray, idx: NDArray[np.int64], dist: NDArray[np.float64]
+) -> dict[str, float]:
+    return {
+        "twonn": twonn_dimension(dist),
+        "mle": mle_dimension(dist),
+        "local_pca": local_pca_dimension(X, idx),
+    }
+
+
+@functools.lru_cache(maxsize=32)
+def _torus_reference(n: int, k: int, max_d: int, seed: int) -> dict[str, tuple[float, ...]]:
+    """Each local estimator on ``n`` uniform samples of the flat d-torus, d = 1..max_d.
+
+    A flat torus has neither boundary nor curvature, so what it shows is the estimator's
+    bias from finite ``n`` and ``k`` alone, which grows with d (local PCA at 10 neighbours and
+    90% reads a 4-manifold as about 3.6).
+    """
+    rng = np.random.default_rng(seed)
+    ref: dict[str, list[float]] = {name: [] for name in LOCAL_ESTIMATORS}
+    for d in range(1, max_d + 1):
+        # the unit cube with periodic distances: flat exactly, unlike a product of circles
+        # in R^2d, whose extrinsic curvature at high d is comparable to the neighbour spacing
+        pts = rng.uniform(0.0, 1.0, size=(n, d))
+        dist, idx = cKDTree(pts, boxsize=1.0).query(pts, k=k + 1)
+        hood = idx  # self first: all distances are distinct almost surely
+
+        def offsets(rows, pts=pts, hood=hood):
+            delta = pts[hood[rows]] - pts[rows][:, None, :]
+            return delta - np.round(delta)  # unwrap around the torus
+
+        # TwoNN and the MLE are unbiased on a flat torus up to sampling noise, which a
+        # calibration against one reference sample would only add to: they are used as is
+        ref["twonn"].append(float(d))
+        ref["mle"].append(float(d))
+        ref["local_pca"].append(_mean_pca_count(offsets, n, 0.9, 512))
+    return {name: tuple(v) for name, v in ref.items()}
+
+
+def _calibrate(value: float, reference: tuple[float, ...]) -> float:
+    """Invert the reference curve d -> estimator(d) by linear interpolation (and
+    extrapolation with the end slopes)."""
+    r = np.maximum.accumulate(np.asarray(reference))
+    d = np.arange(1, r.size + 1, dtype=np.float64)
+    if value <= r[0]:
+        return float(value / r[0])  # through the origin: an estimate of 0.5 means 0.5
+    if value >= r[-1]:
+        slope = (d[-1] - d[-2]) / max(r[-1] - r[-2], 1e-12)
+        return float(d[-1] + (value - r[-1]) * slope)
+    return float(np.interp(value, r, d))
+
+
+def _validate(X: ArrayLike, n_neighbors: int, max_dim: int) -> NDArray:
+    try:
+        arr = np.asarray(X)
+    except Exception as exc:  # ragged nested lists and the like
+        raise InputError(f"X: cannot be read as an array ({exc})") from exc
+    if arr.size == 0:
+        raise InputError("X: is empty")
+    if arr.ndim not in (2, 3, 4):
+        raise InputError(
+            f"X: must be (n_samples, n_features) or images (n_samples, height, width[, "
+            f"channels]); got ndim={arr.ndim}"
+        )
+    if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+        raise InputError(f"X: must have a real or uint8 dtype, got {arr.dtype}")
+    if np.issubdtype(arr.dtype, np.floating) and not np.isfinite(arr).all():
+        raise InputError("X: contains NaN or infinite values")
+    if int(n_neighbors) < 3:
+        raise InputError(f"n_neighbors: must be >= 3, got {n_neighbors}")
+    if int(max_dim) < 1:
+        raise InputError(f"max_dim: must be >= 1, got {max_dim}")
+    if arr.shape[0] < n_neighbors + 1:
+        raise InputError(
+            f"X: too few samples ({arr.shape[0]}) for n_neighbors={n_neighbors}; need at "
+            f"least {n_neighbors + 1}"
+        )
+    if arr.shape[0] <= max_dim:
+        raise InputError(f"X: too few samples ({arr.shape[0]}) for max_dim={max_dim}")
+    return arr
+
+
+def estimate_dof(
+    X: ArrayLike,
+    max_dim: int = 6,
+    n_neighbors: int = 10,
+    *,
+    blur: float = 0.09,
+    downsample: bool = True,
+    mask: ArrayLike | None = None,
+    random_state: int | None = None,
+) -> DofEstimate:
+    """Estimate the robot's degrees of freedom from unordered sightings.
+
+    Parameters
+    ----------
+    X : array-like of shape (n_samples, n_features) or (n_samples, height, width[, channels])
+        Sightings: flattened feature vectors, or images of any real or uint8 dtype. Only
+        images are preprocessed (blur, downsampling, mask).
+    max_dim : int, default=6
+        Largest dimension considered; the residual variance is reported for ``1..max_dim``.
+    n_neighbors : int, default=10
+        Neighbours of the k-NN graph, shared by Isomap and the local estimators.
+    blur : float, default=0.09
+        Gaussian sigma as a fraction of the image side (see :func:`preprocess_images`). In the
+        sweep (benches/dof_sweep.py) 0.09 beat 0.06 on 3- and 4-link arms, whose thin distal
+        links saturate the pixel distance, and still resolved a SCARA tool 10% of the image.
+    downsample : bool, default=True
+        Downsample after blurring.
+    mask : array-like of bool, optional
+        Foreground mask, (height, width) or (n_samples, height, width).
+    random_state : int, optional
+        Seed of the reference tori used for calibration; None means seed 0, so that the same
+        sightings always give the same estimate.
+
+    Returns
+    -------
+    DofEstimate
+
+    Raises
+    ------
+    InputError
+        Empty input, wrong ndim or dtype, NaN or inf, fewer than ``n_neighbors + 1`` samples.
+
+    Notes
+    -----
+    The rule (:data:`RULE`): the three local estimators are calibrated against flat tori of
+    the same size and their median is rounded (down, within 0.1 of a half-integer); the
+    residual-variance elbow of the paper confirms, lowering the confidence when it disagrees.
+    It is given no vote, nor the tie-break, because it errs both ways on robots: above the DOF
+    on curved or toroidal image manifolds (the 2-link arm's curve still falls at 3 and 4) and
+    below it when one DOF moves few pixels (a body rotating a little changes the residual
+    variance by less than 0.001).
+
+    If the k-NN graph is disconnected, the residual variance is computed on its largest
+    component and the evidence says so; the local estimators use all samples.
+    """
+    arr = _validate(X, n_neighbors, max_dim)
+    if arr.ndim == 2:
+        feats = arr.astype(np.float64)
+    else:
+        feats = preprocess_images(arr, blur, downsample=downsample, mask=mask)
+    notes: list[str] = []
+    try:
+        rv, idx, dist = _isomap(feats, n_neighbors, max_dim)
+    except DisconnectedGraphError as exc:
+        notes.append(f"disconnected graph ({exc}); residual variance on the largest component")
+        from sklearn.neighbors import NearestNeighbors
+
+        dist, idx = NearestNeighbors(n_neighbors=n_neighbors).fit(feats).kneighbors()
+        n = len(feats)
+        graph = csr_matrix(
+            (dist.ravel(), idx.ravel(), np.arange(0, n * n_neighbors + 1, n_neighbors))
+        )
+        _, labels = connected_components(graph, directed=True, connection="weak")
+        big = np.flatnonzero(labels == np.bincount(labels).argmax())
+        if big.size <= max(n_neighbors, max_dim) + 1:
+            rv = np.full(max_dim, np.nan)
+        else:
+            rv = _isomap(feats[big], n_neighbors, max_dim)[0]
+    n_dup = int((dist[:, 0] == 0).sum())
+    if n_dup:
+        notes.append(f"{n_dup} samples have an exact duplicate; left out of TwoNN and MLE")
+
+    raw = _local_estimates(feats, idx, dist)
+    seed = 0 if random_state is None else int(random_state)
+    ref = _torus_reference(len(feats), n_neighbors, max_dim + 1, seed)
+    cal = {name: _calibrate(raw[name], ref[name]) for name in LOCAL_ESTIMATORS}
+    median = float(np.median(list(cal.values())))
+    elbow = residual_variance_elbow(rv) if np.isfinite(rv).all() else None
+
+    # Near a half-integer the lower dimension wins: what bias is left after calibration on
+    # images (curvature, saturation, rendering noise) pushes the local estimates up.
+    dof = int(np.floor(median + 0.5)) if median - np.floor(median) > 0.6 else int(median)
+    if abs(median - np.floor(median) - 0.5) <= 0.1:
+        notes.append(f"median {median:.2f} is near a half-integer; rounded down")
+    dof = int(np.clip(dof, 1, max_dim))
+
+    confidence = float(np.mean([max(0.0, 1.0 - abs(v - dof)) for v in cal.values()]))
+    if elbow is not None and elbow != dof:
+        confidence *= 0.8
+    votes = {name: int(np.clip(np.floor(v + 0.5), 1, max_dim)) for name, v in cal.items()}
+    if elbow is not None:
+        votes["residual_variance"] = elbow
+    dissent = {name: v for name, v in votes.items() if v != dof}
+    parts = [
+        f"{name} {raw[name]:.2f} -> {cal[name]:.2f} (votes {votes[name]})"
+        for name in LOCAL_ESTIMATORS
+    ]
+    rv_text = " ".join(f"{v:.3f}" for v in rv)
+    parts.append(f"residual-variance elbow {elbow} (RV {rv_text})")
+    if dissent:
+        parts.append(
+            "disagree with dof="
+            + str(dof)
+            + ": "
+            + ", ".join(f"{k}={v}" for k, v in dissent.items())
+        )
+    estimates = {**cal, "residual_variance": float(elbow) if elbow is not None else float("nan")}
+    return DofEstimate(
+        dof=dof,
+        residual_variance=rv,
+        estimates=estimates,
+        raw_estimates=raw,
+        confidence=float(np.clip(confidence, 0.0, 1.0)),
+        disagreement=bool(dissent),
+        evidence="; ".join(parts + notes),
+    )

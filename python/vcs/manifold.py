@@ -1,0 +1,364 @@
+"""The Visual Configuration Space: Isomap on the k-NN graph of sightings (paper, algorithm 1,
+steps 1-3).
+
+:class:`Isomap` is a scikit-learn estimator whose heavy steps run in the Rust core: exact k-NN
+through the Gram matrix, Dijkstra from every node, the double-centred eigenproblem, and the
+residual-variance curve for every target dimension from one decomposition.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
+from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.utils.validation import validate_data
+
+from vcs import _core
+from vcs._validation import flatten_samples
+from vcs.errors import DisconnectedGraphError, InputError, InputTypeError, NotFittedError
+
+__all__ = ["Isomap", "NeighbourhoodGraph"]
+
+# Rows of new samples whose geodesics are assembled at once in ``transform``: bounds the
+# temporary (rows x k x n_fit) array to a few hundred MB.
+_TRANSFORM_CHUNK = 256
+
+
+class NeighbourhoodGraph:
+    """The symmetric k-NN graph of the sightings, in CSR form (both directions stored).
+
+    Attributes
+    ----------
+    indptr, indices : ndarray of int64
+        CSR structure; the neighbours of node ``i`` are ``indices[indptr[i]:indptr[i + 1]]``.
+    weights : ndarray of float64
+        Euclidean image distance of each edge.
+    """
+
+    def __init__(self, indptr: NDArray[np.int64], indices: NDArray[np.int64],
+                 weights: NDArray[np.float64]) -> None:
+        self.indptr = indptr
+        self.indices = indices
+        self.weights = weights
+
+    @classmethod
+    def from_edges(cls, n: int, rows: ArrayLike, cols: ArrayLike,
+                   weights: ArrayLike) -> NeighbourhoodGraph:
+        """Symmetric graph of undirected edges; a repeated edge keeps its smaller weight."""
+        indptr, indices, w = _core.graph_from_edges(
+            n,
+            np.ascontiguousarray(rows, dtype=np.int64),
+            np.ascontiguousarray(cols, dtype=np.int64),
+            np.ascontiguousarray(weights, dtype=np.float64),
+        )
+        return cls(indptr, indices, w)
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.indptr.shape[0] - 1)
+
+    def neighbours(self, i: int) -> NDArray[np.int64]:
+        """Indices of the neighbours of node ``i``."""
+        return self.indices[self.indptr[i]:self.indptr[i + 1]]
+
+    def components(self) -> NDArray[np.int64]:
+        """Connected-component label of every node, 0 for the largest component."""
+        return _core.graph_components(self.indptr, self.indices, self.weights)
+
+    def shortest_paths(self, sources: ArrayLike | None = None) -> NDArray[np.float64]:
+        """Dijkstra distances from ``sources`` (all nodes if None), shape (n_sources, n_nodes)."""
+        src = None if sources is None else np.ascontiguousarray(sources, dtype=np.int64)
+        return _core.shortest_paths(self.indptr, self.indices, self.weights, src)
+
+    def to_scipy(self) -> sp.csr_matrix:
+        """The graph as a ``scipy.sparse.csr_matrix`` of edge weights."""
+        n = self.n_nodes
+        return sp.csr_matrix((self.weights, self.indices, self.indptr), shape=(n, n))
+
+
+class Isomap(TransformerMixin, BaseEstimator):
+    """Isomap embedding of images or vectors, computed by the Rust core.
+
+    Equal to :class:`sklearn.manifold.Isomap` on the same data and neighbourhood graph (up to
+    the sign of each axis), and additionally reports the residual variance of every target
+    dimension ``d = 1..n_components`` from the one eigendecomposition.
+
+    Parameters
+    ----------
+    n_neighbors : int, default=10
+        Neighbours per sample in the k-NN graph (paper, algorithm 1, step 1).
+    n_components : int, default=2
+        Dimension of the embedding, and the largest dimension of the residual-variance curve.
+    disconnected : {"raise", "connect"}, default="raise"
+        What to do when the k-NN graph falls apart. ``"raise"`` raises
+        :class:`~vcs.errors.DisconnectedGraphError` with the component sizes (a broken
+        sighting set usually means too few sightings or too few neighbours, which a user
+        should know); ``"connect"`` joins every pair of components by its closest pair of
+        samples, as scikit-learn's Isomap does since 1.0.
+    block_size : int, default=512
+        Rows per Gram block of the k-NN search; memory per thread is ``block_size**2``
+        floats.
+    random_state : int, default=0
+        Seed of the eigensolver's start block (results are deterministic for a seed).
+
+    Attributes
+    ----------
+    embedding_ : ndarray of shape (n_samples, n_components)
+        The VCS coordinates v of the training samples.
+    residual_variance_ : ndarray of shape (n_components,)
+        ``1 - R^2`` between geodesic and embedding distances for ``d = 1..n_components``.
+    eigenvalues_ : ndarray of shape (n_components,)
+        Top eigenvalues of the double-centred kernel, descending.
+    eigenvectors_ : ndarray of shape (n_samples, n_components)
+        The matching unit eigenvectors.
+    dist_matrix_ : ndarray of shape (n_samples, n_samples)
+        Geodesic distances on the neighbourhood graph.
+    graph_ : NeighbourhoodGraph
+        The symmetric k-NN graph, bridges included.
+    knn_indices_ : ndarray of shape (n_samples, n_neighbors)
+        Each sample's nearest neighbours (itself excluded), nearest first.
+    knn_distances_ : ndarray of shape (n_samples, n_neighbors)
+        Their euclidean distances.
+    n_connected_components_ : int
+        Components of the k-NN graph before any bridging.
+    bridges_ : ndarray of shape (n_bridges, 3)
+        ``(i, j, distance)`` edges added to connect the graph (empty unless
+        ``disconnected="connect"`` had to act).
+    n_features_in_ : int
+        Features per sample (pixels times channels for images).
+    sample_shape_ : tuple of int
+        Shape of one training sample, e.g. ``(64, 64, 3)`` for images.
+
+    Notes
+    -----
+    With ``G`` the geodesic distance matrix, ``B = -1/2 J G∘G J`` with ``J = I - 11^T/n``, and
+    ``(lambda_i, u_i)`` its top eigenpairs, the embedding is ``u_i sqrt(lambda_i)``
+    (Tenenbaum, de Silva and Langford, 2000). The residual variance at dimension ``d`` is
+    ``1 - r^2`` with ``r`` the correlation over all pairs between ``G`` and the euclidean
+    distances of the first ``d`` coordinates. The paper estimates the robot's degrees of
+    freedom from this curve (algorithm 1, step 2); see :func:`vcs.estimate_dof` for a
+    more robust estimate.
+    """
+
+    def __init__(
+        self,
+        *,
+        n_neighbors: int = 10,
+        n_components: int = 2,
+        disconnected: Literal["raise", "connect"] = "raise",
+        block_size: int = 512,
+        random_state: int = 0,
+    ) -> None:
+        self.n_neighbors = n_neighbors
+        self.n_components = n_components
+        self.disconnected = disconnected
+        self.block_size = block_size
+        self.random_state = random_state
+
+    # -- scikit-learn protocol -------------------------------------------------------------
+
+    def __sklearn_tags__(self):  # type: ignore[no-untyped-def]
+        tags = super().__sklearn_tags__()
+        tags.input_tags.allow_nan = False
+        return tags
+
+    def _check_params(self) -> None:
+        for name in ("n_neighbors", "n_components", "block_size"):
+            value = getattr(self, name)
+            if not isinstance(value, int | np.integer) or isinstance(value, bool) or value < 1:
+                raise InputError(f"{name} must be a positive integer, got {value!r}")
+        if self.disconnected not in ("raise", "connect"):
+            raise InputError(
+                f"disconnected must be 'raise' or 'connect', got {self.disconnected!r}"
+            )
+
+    def fit(self, X: ArrayLike, y: object = None) -> Isomap:
+        """Compute the embedding of ``X``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features) or (n_samples, H, W[, C])
+            Sightings (images of any real or uint8 dtype) or vectors.
+        y : ignored
+
+        Returns
+        -------
+        self : Isomap
+
+        Raises
+        ------
+        InputError
+            Bad shape/dtype, NaN or inf, fewer than ``n_neighbors + 1`` samples, or
+            ``n_components`` larger than the number of samples.
+        DisconnectedGraphError
+            The k-NN graph is disconnected and ``disconnected="raise"``.
+        """
+        self._check_params()
+        k, m = int(self.n_neighbors), int(self.n_components)
+        data, sample_shape = self._validate(X, reset=True)
+        n = data.shape[0]
+        if n < k + 1:
+            raise InputError(
+                f"Found array with {n} sample(s) (n_samples = {n}); Isomap with "
+                f"n_neighbors = {k} needs at least n_neighbors + 1 = {k + 1} samples"
+            )
+        if m > n:
+            raise InputError(f"n_components = {m} exceeds n_samples = {n}")
+        # Subtracting the mean sighting removes the shared background, which is most of each
+        # image's norm: that keeps the Gram identity accurate in float32. Distances are
+        # unchanged.
+        mean = data.mean(axis=0, dtype=np.float64).astype(np.float32)
+        centred = data - mean
+        idx, dist = _core.knn(centred, k, int(self.block_size))
+        rows = np.repeat(np.arange(n, dtype=np.int64), k)
+        graph = NeighbourhoodGraph.from_edges(n, rows, idx.ravel(), dist.ravel())
+        labels = graph.components()
+        n_comp = int(labels.max()) + 1
+        bridges = np.empty((0, 3))
+        if n_comp > 1:
+            sizes = sorted(np.bincount(labels).tolist(), reverse=True)
+            if self.disconnected == "raise":
+                raise DisconnectedGraphError(
+                    f"the k-NN graph of {n} samples with n_neighbors = {k} has {n_comp} "
+                    f"connected components of sizes {sizes[:10]}{'...' if n_comp > 10 else ''}; "
+                    "raise n_neighbors, add sightings, or pass disconnected='connect'",
+                    sizes,
+                )
+            bi, bj, bd = _core.closest_pairs_between_components(
+                centred, labels, int(self.block_size)
+            )
+            bridges = np.column_stack([bi, bj, bd]).astype(np.float64)
+            graph = NeighbourhoodGraph.from_edges(
+                n, np.concatenate([rows, bi]), np.concatenate([idx.ravel(), bj]),
+                np.concatenate([dist.ravel(), bd]),
+            )
+        geodesic = graph.shortest_paths()
+        emb, evals, evecs, col_means, grand_mean = _core.classical_mds(
+            geodesic, m, int(self.random_state)
+        )
+        self.residual_variance_ = _core.residual_variance(geodesic, emb)
+        self.embedding_ = emb
+        self.eigenvalues_ = evals
+        self.eigenvectors_ = evecs
+        self.dist_matrix_ = geodesic
+        self.graph_ = graph
+        self.knn_indices_ = idx
+        self.knn_distances_ = dist
+        self.n_connected_components_ = n_comp
+        self.bridges_ = bridges
+        self.n_features_in_ = data.shape[1]
+        self.sample_shape_ = sample_shape
+        self._fit_data = centred
+        self._mean = mean
+        self._kernel_col_means = col_means
+        self._kernel_grand_mean = grand_mean
+        return self
+
+    def fit_transform(self, X: ArrayLike, y: object = None) -> NDArray[np.float64]:
+        """Fit and return ``embedding_``."""
+        return self.fit(X).embedding_
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "embedding_"):
+            raise NotFittedError(
+                "this Isomap instance is not fitted yet; call fit before using it"
+            )
+
+    def _validate(self, X: ArrayLike, *, reset: bool) -> tuple[NDArray[np.float32],
+                                                              tuple[int, ...]]:
+        """Samples as a C-contiguous float32 (n, D) array, and the shape of one sample.
+
+        Image stacks are flattened first; scikit-learn's ``validate_data`` then gives the
+        messages (and feature-count bookkeeping) that its users and its estimator checks
+        expect, re-raised as :class:`~vcs.errors.InputError`.
+        """
+        sample_shape: tuple[int, ...] = ()
+        if not sp.issparse(X):
+            X = np.asarray(X)
+            if X.ndim == 1:
+                raise InputError(
+                    f"X must be 2-D (n_samples, n_features) or an image stack (n, H, W[, C]), "
+                    f"got shape {X.shape}. Reshape your data with X.reshape(-1, 1) for one "
+                    "feature or X.reshape(1, -1) for one sample."
+                )
+            sample_shape = tuple(int(v) for v in X.shape[1:])
+            if X.ndim > 2:
+                X, _ = flatten_samples(X, "X")
+        try:
+            data = validate_data(self, X, reset=reset, dtype=np.float32, order="C")
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, InputError):
+                raise
+            kind = InputTypeError if isinstance(exc, TypeError) else InputError
+            raise kind(str(exc)) from exc
+        return data, sample_shape
+
+    def _as_new_samples(self, X: ArrayLike) -> NDArray[np.float32]:
+        data, _ = self._validate(X, reset=False)
+        return data - self._mean
+
+    def kneighbors(
+        self, X: ArrayLike, n_neighbors: int | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """Nearest training samples of new samples: ``(distances, indices)``, nearest first,
+        in the order of scikit-learn's ``kneighbors``."""
+        self._check_fitted()
+        k = self.n_neighbors if n_neighbors is None else n_neighbors
+        queries = self._as_new_samples(X)
+        idx, dist = _core.knn_query(queries, self._fit_data, int(k), int(self.block_size))
+        return dist, idx
+
+    def geodesics_to(self, X: ArrayLike) -> NDArray[np.float64]:
+        """Geodesic distances from new samples to every training sample, through their
+        ``n_neighbors`` nearest training samples; shape (n_new, n_samples)."""
+        dist, idx = self.kneighbors(X)
+        out = np.empty((dist.shape[0], self.dist_matrix_.shape[0]))
+        for s in range(0, dist.shape[0], _TRANSFORM_CHUNK):
+            d, i = dist[s:s + _TRANSFORM_CHUNK], idx[s:s + _TRANSFORM_CHUNK]
+            out[s:s + len(d)] = np.min(self.dist_matrix_[i] + d[:, :, None], axis=1)
+        return out
+
+    def transform(self, X: ArrayLike) -> NDArray[np.float64]:
+        """Place new samples in the embedding without refitting (out-of-sample extension).
+
+        Geodesics of a new sample run through its nearest training samples; the kernel row
+        ``-1/2 G^2`` is centred with the training statistics and projected on the
+        eigenvectors, as scikit-learn's ``Isomap.transform`` does.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_new, n_features) or (n_new, H, W[, C])
+
+        Returns
+        -------
+        ndarray of shape (n_new, n_components)
+        """
+        g = self.geodesics_to(X)
+        kernel = -0.5 * g**2
+        kernel -= self._kernel_col_means[None, :]
+        # KernelCenterer.transform computes K - colmeans - rowmean(K) + grand. After the
+        # line above the row mean is already rowmean(K) - grand, so subtracting it completes
+        # the centring.
+        kernel -= kernel.mean(axis=1, keepdims=True)
+        positive = self.eigenvalues_ > 0
+        scaled = np.zeros_like(self.eigenvectors_)
+        scaled[:, positive] = self.eigenvectors_[:, positive] / np.sqrt(
+            self.eigenvalues_[positive]
+        )
+        return kernel @ scaled
+
+    def reconstruction_error(self) -> float:
+        """scikit-learn's Isomap reconstruction error,
+        ``sqrt(|B|_F^2 - sum(lambda^2)) / n``, with ``B`` the double-centred kernel."""
+        self._check_fitted()
+        g = self.dist_matrix_
+        n = g.shape[0]
+        c, gm = self._kernel_col_means, self._kernel_grand_mean
+        total = 0.0
+        for s in range(0, n, _TRANSFORM_CHUNK):
+            b = -0.5 * g[s:s + _TRANSFORM_CHUNK] ** 2 - c[s:s + _TRANSFORM_CHUNK, None] - c + gm
+            total += float(np.sum(b * b))
+        return float(np.sqrt(max(total - float(np.sum(self.eigenvalues_**2)), 0.0)) / n)

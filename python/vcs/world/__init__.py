@@ -1,0 +1,43 @@
+"""The simulated body and camera: the robots of the paper's case studies, their workspace with
+obstacles, cameras that picture them, motor babbling, and sightings files.
+
+It plays the part of the paper's robots and camera. The planner never looks inside: it only
+calls :meth:`Scene.observe` and reads :class:`Sightings`; :meth:`Scene.collides` and the
+exact masks are ground truth for tests and evaluation.
+"""
+
+from vcs.world.camera import Camera, OrthographicCamera, PinholeCamera
+from vcs.world.carrier import TwoArmCarrier
+from vcs.world.demos import DEMOS, demo_scene
+from vcs.world.obstacles import Box, Obstacle, Table, WallWithHole
+from vcs.world.parts import Part
+from vcs.world.planar import DiskRobot, PlanarArm, TrajectoryArm, two_link_ik
+from vcs.world.robot import Robot
+from vcs.world.sampling import sample
+from vcs.world.scara import Scara
+from vcs.world.scene import Scene
+from vcs.world.sightings import Sightings, read_q_csv
+
+__all__ = [
+    "Robot",
+    "Part",
+    "DiskRobot",
+    "PlanarArm",
+    "TrajectoryArm",
+    "Scara",
+    "TwoArmCarrier",
+    "two_link_ik",
+    "Camera",
+    "OrthographicCamera",
+    "PinholeCamera",
+    "Obstacle",
+    "Box",
+    "Table",
+    "WallWithHole",
+    "Scene",
+    "sample",
+    "Sightings",
+    "read_q_csv",
+    "DEMOS",
+    "demo_scene",
+]

@@ -1,0 +1,73 @@
+"""Ready-made scenes for the paper's case studies, shared by demos, tests and benchmarks."""
+
+from __future__ import annotations
+
+from vcs.errors import InputError
+from vcs.world.carrier import TwoArmCarrier
+from vcs.world.obstacles import Box, Table, WallWithHole
+from vcs.world.planar import DiskRobot, PlanarArm, TrajectoryArm
+from vcs.world.scara import Scara
+from vcs.world.scene import Scene
+
+__all__ = ["DEMOS", "demo_scene"]
+
+DEMOS = ("disk", "arm2", "arm3", "trajectory", "scara", "carrier")
+
+
+def demo_scene(
+    name: str, *, obstacles: bool = True, resolution: tuple[int, int] = (64, 64), **scene_kwargs
+) -> Scene:
+    """The scene of one case study.
+
+    Parameters
+    ----------
+    name : {"disk", "arm2", "arm3", "trajectory", "scara", "carrier"}
+        ``"disk"``: a disk robot in a room with a long table (paper figure 1). ``"arm2"``,
+        ``"arm3"``: planar arms with two and three links beside a box (figure 2).
+        ``"trajectory"``: the one-line arm (figure 2, Nao) with a box across its path.
+        ``"scara"``: the SCARA under a ceiling camera, with a low box and a tall pillar
+        (figure 7). ``"carrier"``: the two-arm box carrier under a wall with a hole (figure 8).
+    obstacles : bool
+        False gives the same robot and cameras with an empty workspace (for babbling).
+    resolution : tuple of int
+        ``(height, width)`` of the camera.
+    **scene_kwargs
+        Passed to :class:`Scene` (``noise_std``, ``brightness``, ...).
+
+    Returns
+    -------
+    Scene
+    """
+    if name == "disk":
+        robot = DiskRobot()
+        obs = [Table(center=(0.5, 0.55), size=(0.6, 0.12))]
+    elif name in ("arm2", "arm3"):
+        robot = PlanarArm(int(name[-1]))
+        obs = [Box(center=(0.55, 0.45), size=(0.25, 0.2), angle=0.3, colour=(90, 60, 30))]
+    elif name == "trajectory":
+        robot = TrajectoryArm()
+        obs = [Box(center=(0.75, 0.55), size=(0.2, 0.2), colour=(90, 60, 30))]
+    elif name == "scara":
+        robot = Scara()
+        obs = [
+            Box(
+                center=(0.6, -0.3),
+                size=(0.3, 0.3),
+                height=0.15,
+                colour=(90, 60, 30),
+                name="low_box",
+            ),
+            Box(
+                center=(-0.5, 0.55),
+                size=(0.15, 0.15),
+                height=0.8,
+                colour=(110, 70, 160),
+                name="pillar",
+            ),
+        ]
+    elif name == "carrier":
+        robot = TwoArmCarrier()
+        obs = [WallWithHole(start=(-1.6, 0.9), end=(1.6, 0.9), hole=(1.15, 2.05))]
+    else:
+        raise InputError(f"unknown demo {name!r}; choose one of {DEMOS}")
+    return Scene(robot, obs if obstacles else (), resolution=resolution, **scene_kwargs)

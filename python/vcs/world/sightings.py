@@ -1,0 +1,362 @@
+"""Sightings: images of the robot with the motor command of each, and their file format.
+
+Sightings are the paper's input to algorithm 1: images ``I^(i)`` and commands ``q^(i)``. They
+come from :func:`vcs.world.sample` or from a user's own robot (a folder of images or a video,
+with a CSV of ``q`` per frame), and are kept in one ``.npz`` file.
+
+File format (version 1): a deflate-compressed numpy ``.npz`` archive,
+readable with ``allow_pickle=False``, with entries ``format`` (the string
+``"vcs-sightings"``), ``version`` (int), ``images`` (uint8), ``q`` (float64), ``camera_names``
+and ``joint_names`` (unicode string arrays).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import tempfile
+import zipfile
+import zlib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from vcs.errors import FileFormatError, InputError
+
+__all__ = ["Sightings", "read_q_csv", "FORMAT_NAME", "FORMAT_VERSION"]
+
+FORMAT_NAME = "vcs-sightings"
+FORMAT_VERSION = 1
+_ZIP_SIGNATURE = b"PK\x03\x04"
+_IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp"}
+
+
+@dataclass(eq=False)
+class Sightings:
+    """Images of a robot and the motor command that produced each.
+
+    Parameters
+    ----------
+    images : ndarray of uint8
+        ``(N, H, W, 3)`` RGB for one camera, or ``(N, n_cameras, H, W, 3)`` for several
+        (row ``i`` is what :meth:`vcs.world.Scene.observe` returns for ``q[i]``).
+    q : ndarray of shape (N, n_dof)
+        Motor commands, converted to float64.
+    camera_names : sequence of str
+        One name per camera.
+    joint_names : sequence of str, optional
+        One name per joint; default ``("q0", "q1", ...)``.
+
+    Raises
+    ------
+    InputError
+        Wrong dtype, shape, non-finite ``q``, or names that do not match the arrays.
+    """
+
+    images: NDArray[np.uint8]
+    q: NDArray[np.float64]
+    camera_names: tuple[str, ...] = ("camera",)
+    joint_names: tuple[str, ...] | None = None
+
+    def __post_init__(self) -> None:
+        images = np.asarray(self.images)
+        if images.dtype != np.uint8:
+            raise InputError(f"images must be uint8, got {images.dtype}")
+        self.camera_names = tuple(str(c) for c in self.camera_names)
+        n_cam = len(self.camera_names)
+        if n_cam < 1 or len(set(self.camera_names)) != n_cam:
+            raise InputError(
+                f"camera_names must be distinct and non-empty, got {self.camera_names}"
+            )
+        want_ndim = 4 if n_cam == 1 else 5
+        if images.ndim != want_ndim or images.shape[-1] != 3:
+            layout = "(N, H, W, 3)" if n_cam == 1 else f"(N, {n_cam}, H, W, 3)"
+            raise InputError(
+                f"images must have shape {layout} for {n_cam} camera(s), got {images.shape}"
+            )
+        if n_cam > 1 and images.shape[1] != n_cam:
+            raise InputError(f"images has {images.shape[1]} cameras, camera_names {n_cam}")
+        q = np.asarray(self.q, dtype=np.float64)
+        if q.ndim == 1:
+            q = q[:, None]
+        if q.ndim != 2 or len(q) != len(images):
+            raise InputError(f"q must have shape ({len(images)}, n_dof), got {q.shape}")
+        if not np.all(np.isfinite(q)):
+            bad = int(np.argwhere(~np.isfinite(q))[0, 0])
+            raise InputError(f"q must be finite; row {bad} is {q[bad].tolist()}")
+        if self.joint_names is None:
+            self.joint_names = tuple(f"q{i}" for i in range(q.shape[1]))
+        self.joint_names = tuple(str(j) for j in self.joint_names)
+        if len(self.joint_names) != q.shape[1]:
+            raise InputError(f"{len(self.joint_names)} joint_names for {q.shape[1]} columns of q")
+        self.images = np.ascontiguousarray(images)
+        self.q = np.ascontiguousarray(q)
+
+    def __len__(self) -> int:
+        return len(self.q)
+
+    @property
+    def n_dof(self) -> int:
+        """Number of motor commands per sighting."""
+        return self.q.shape[1]
+
+    @property
+    def n_cameras(self) -> int:
+        """Number of cameras."""
+        return len(self.camera_names)
+
+    def view(self, camera: str | int = 0) -> NDArray[np.uint8]:
+        """Images of one camera, ``(N, H, W, 3)``, by name or index (no copy)."""
+        idx = self.camera_names.index(camera) if isinstance(camera, str) else int(camera)
+        if not 0 <= idx < self.n_cameras:
+            raise InputError(f"no camera {camera!r}; cameras are {self.camera_names}")
+        return self.images if self.n_cameras == 1 else self.images[:, idx]
+
+    def __getitem__(self, index: slice | ArrayLike) -> Sightings:
+        """A subset of the sightings (slice, integer array or boolean mask)."""
+        if isinstance(index, int | np.integer):
+            index = [int(index)]
+        return Sightings(self.images[index], self.q[index], self.camera_names, self.joint_names)
+
+    # -- files ----------------------------------------------------------------------------
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the sightings to one file, atomically.
+
+        The archive is written to a temporary file in the same folder, flushed to disk and
+        renamed over ``path``, so a crash leaves either the old file or the new one, never half.
+
+        Parameters
+        ----------
+        path : path-like
+            Destination, conventionally ending in ``.npz`` (kept as given).
+
+        Returns
+        -------
+        pathlib.Path
+        """
+        path = Path(path)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez_compressed(
+                    fh,
+                    format=np.array(FORMAT_NAME),
+                    version=np.array(FORMAT_VERSION, dtype=np.int64),
+                    images=self.images,
+                    q=self.q,
+                    camera_names=np.array(self.camera_names, dtype=np.str_),
+                    joint_names=np.array(self.joint_names, dtype=np.str_),
+                )
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        _fsync_dir(path.parent)
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> Sightings:
+        """Read sightings written by :meth:`save`.
+
+        Raises
+        ------
+        FileNotFoundError
+            If ``path`` does not exist.
+        FileFormatError
+            If the file is not a vcs sightings file, is of another format version, or is
+            truncated or corrupt.
+        """
+        path = Path(path)
+        # Open the file here rather than let np.load do it: numpy leaks its handle when the
+        # zip directory of a truncated file cannot be read.
+        with open(path, "rb") as fh:
+            if fh.read(4) != _ZIP_SIGNATURE:
+                raise FileFormatError(f"{path}: not a vcs sightings file (no .npz/zip signature)")
+            fh.seek(0)
+            fields = _read_archive(fh, path)
+        try:
+            return cls(
+                fields["images"],
+                fields["q"],
+                tuple(fields["camera_names"].tolist()),
+                tuple(fields["joint_names"].tolist()),
+            )
+        except InputError as e:
+            raise FileFormatError(f"{path}: inconsistent sightings file ({e})") from e
+
+    # -- a user's own robot -----------------------------------------------------------------
+
+    @classmethod
+    def from_folder(
+        cls,
+        folder: str | os.PathLike[str],
+        q_csv: str | os.PathLike[str],
+        *,
+        camera_name: str = "camera",
+        joint_names: Sequence[str] | None = None,
+    ) -> Sightings:
+        """Sightings from a folder of images (sorted by file name) and a CSV of ``q`` per image.
+
+        Parameters
+        ----------
+        folder : path-like
+            Folder holding the images (png, jpg, bmp, tif, webp; other files are ignored).
+        q_csv : path-like
+            One row of ``q`` per image, in the same order; see :func:`read_q_csv`.
+        camera_name : str
+            Name given to the camera.
+        joint_names : sequence of str, optional
+            Overrides the CSV header.
+
+        Raises
+        ------
+        InputError
+            No images, unreadable image, images of different sizes, or a row count that does
+            not match the image count.
+        """
+        folder = Path(folder)
+        if not folder.is_dir():
+            raise InputError(f"{folder} is not a folder")
+        files = sorted(p for p in folder.iterdir() if p.suffix.lower() in _IMAGE_SUFFIXES)
+        if not files:
+            raise InputError(f"{folder} holds no images ({sorted(_IMAGE_SUFFIXES)})")
+        frames = []
+        for p in files:
+            img = cv2.imread(str(p), cv2.IMREAD_COLOR)
+            if img is None:
+                raise InputError(f"cannot read image {p}")
+            if frames and img.shape != frames[0].shape:
+                raise InputError(f"image {p.name} is {img.shape}, the first one {frames[0].shape}")
+            frames.append(cv2.cvtColor(img, cv2.COLOR_BGR2RGB))
+        return cls._with_csv(
+            frames, q_csv, f"{len(frames)} images in {folder}", camera_name, joint_names
+        )
+
+    @classmethod
+    def from_video(
+        cls,
+        video: str | os.PathLike[str],
+        q_csv: str | os.PathLike[str],
+        *,
+        camera_name: str = "camera",
+        joint_names: Sequence[str] | None = None,
+    ) -> Sightings:
+        """Sightings from a video (read with OpenCV) and a CSV of ``q`` per frame.
+
+        Raises
+        ------
+        InputError
+            The video cannot be opened or has no frames, or the CSV's row count differs from
+            the frame count.
+        """
+        cap = cv2.VideoCapture(str(video))
+        try:
+            if not cap.isOpened():
+                raise InputError(f"cannot open video {video}")
+            frames = []
+            while True:
+                ok, frame = cap.read()
+                if not ok:
+                    break
+                frames.append(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
+        finally:
+            cap.release()
+        if not frames:
+            raise InputError(f"video {video} has no readable frames")
+        return cls._with_csv(
+            frames, q_csv, f"{len(frames)} frames in {video}", camera_name, joint_names
+        )
+
+    @classmethod
+    def _with_csv(cls, frames, q_csv, what, camera_name, joint_names) -> Sightings:
+        q, header = read_q_csv(q_csv)
+        if len(q) != len(frames):
+            raise InputError(f"{q_csv} has {len(q)} rows of q but there are {what}")
+        names = tuple(joint_names) if joint_names is not None else header
+        return cls(np.stack(frames), q, (camera_name,), names)
+
+
+def read_q_csv(path: str | os.PathLike[str]) -> tuple[NDArray[np.float64], tuple[str, ...] | None]:
+    """Read a CSV of motor commands, one row per image; the header row is optional.
+
+    Returns
+    -------
+    q : ndarray of shape (n_rows, n_dof)
+    joint_names : tuple of str or None
+        The header, when the first row is not numbers.
+
+    Raises
+    ------
+    InputError
+        Ragged rows, a value that is not a finite number (line number given), or no rows.
+    """
+    with open(path, newline="") as fh:
+        rows = [(i + 1, r) for i, r in enumerate(csv.reader(fh)) if r and any(c.strip() for c in r)]
+    if not rows:
+        raise InputError(f"{path} has no rows")
+    header = None
+    try:
+        [float(c) for c in rows[0][1]]
+    except ValueError:
+        header = tuple(c.strip() for c in rows[0][1])
+        rows = rows[1:]
+    if not rows:
+        raise InputError(f"{path} has a header but no rows")
+    width = len(header) if header is not None else len(rows[0][1])
+    q = np.empty((len(rows), width))
+    for k, (line, row) in enumerate(rows):
+        if len(row) != width:
+            raise InputError(f"{path}, line {line}: {len(row)} values, expected {width}")
+        try:
+            q[k] = [float(c) for c in row]
+        except ValueError as e:
+            raise InputError(f"{path}, line {line}: {e}") from e
+        if not np.all(np.isfinite(q[k])):
+            raise InputError(f"{path}, line {line}: values must be finite")
+    return q, header
+
+
+def _read_archive(fh, path: Path) -> dict[str, NDArray]:
+    """The four arrays of a sightings archive, checked for marker and version."""
+    try:
+        with np.load(fh, allow_pickle=False) as data:
+            if "format" not in data.files or str(data["format"]) != FORMAT_NAME:
+                raise FileFormatError(
+                    f"{path}: not a vcs sightings file (an .npz without the {FORMAT_NAME!r} marker)"
+                )
+            version = int(data["version"])
+            if version != FORMAT_VERSION:
+                raise FileFormatError(
+                    f"{path}: sightings file version {version}; this vcs reads version "
+                    f"{FORMAT_VERSION}"
+                )
+            missing = {"images", "q", "camera_names", "joint_names"} - set(data.files)
+            if missing:
+                raise FileFormatError(f"{path}: sightings file lacks {sorted(missing)}")
+            fields = {k: data[k] for k in ("images", "q", "camera_names", "joint_names")}
+    except FileFormatError:
+        raise
+    except (zipfile.BadZipFile, EOFError, OSError, KeyError, ValueError, zlib.error) as e:
+        raise FileFormatError(f"{path}: truncated or corrupt sightings file ({e})") from e
+    return fields
+
+
+def _fsync_dir(folder: Path) -> None:
+    # Make the rename itself durable; not every platform lets a folder be opened for this.
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)

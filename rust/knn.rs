@@ -1,0 +1,551 @@
+//! Exact k-nearest-neighbour search on image vectors and the neighbourhood graph built from it
+//! (paper, algorithm 1, step 1).
+//!
+//! The search walks the Gram matrix in square blocks so that memory stays `O(n k)` plus one
+//! block per thread. For the self-search only blocks on and above the diagonal are multiplied
+//! (a block `(I, J)` updates the candidates of the rows of `I` and of `J`), which halves the
+//! flops of the one expensive step. Gram distances are rounded in f32, so each row keeps a few
+//! spare candidates that are re-ranked with exact distances.
+
+use std::sync::Mutex;
+
+use faer::Par;
+use rayon::prelude::*;
+
+use crate::distance::{check_data, exact_sq_distance, gram_block, row_sq_norms};
+use crate::error::{Error, Result};
+
+/// Default rows per Gram block: big enough for an efficient matrix product, small enough that
+/// there are many blocks to share between threads.
+pub const DEFAULT_BLOCK: usize = 512;
+
+/// Spare candidates kept per row for the exact re-ranking.
+fn spare_candidates(k: usize) -> usize {
+    (k / 2).max(8)
+}
+
+/// The `k` nearest neighbours of every row: indices and euclidean distances, row-major
+/// `n x k`, each row sorted by distance (ties by index).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Neighbours {
+    pub n: usize,
+    pub k: usize,
+    pub indices: Vec<u32>,
+    pub distances: Vec<f64>,
+}
+
+/// The `cap` smallest `(distance, index)` pairs seen so far, kept sorted.
+///
+/// Ties are broken by index, so the result does not depend on the order in which blocks are
+/// visited, hence not on the thread count.
+#[derive(Debug, Clone)]
+struct TopK {
+    dist: Vec<f32>,
+    idx: Vec<u32>,
+    cap: usize,
+}
+
+impl TopK {
+    fn new(cap: usize) -> Self {
+        Self { dist: Vec::with_capacity(cap), idx: Vec::with_capacity(cap), cap }
+    }
+
+    #[inline]
+    fn worse(a: (f32, u32), b: (f32, u32)) -> bool {
+        a.0 > b.0 || (a.0 == b.0 && a.1 > b.1)
+    }
+
+    #[inline]
+    fn push(&mut self, d: f32, i: u32) {
+        let len = self.dist.len();
+        if len == self.cap {
+            if !Self::worse((self.dist[len - 1], self.idx[len - 1]), (d, i)) {
+                return;
+            }
+            self.dist.pop();
+            self.idx.pop();
+        }
+        let mut pos = self.dist.len();
+        while pos > 0 && Self::worse((self.dist[pos - 1], self.idx[pos - 1]), (d, i)) {
+            pos -= 1;
+        }
+        self.dist.insert(pos, d);
+        self.idx.insert(pos, i);
+    }
+
+    fn merge(&mut self, other: &TopK) {
+        for (&d, &i) in other.dist.iter().zip(&other.idx) {
+            self.push(d, i);
+        }
+    }
+}
+
+/// Row range of block `b`.
+fn block_rows(b: usize, block: usize, n: usize) -> (usize, usize) {
+    (b * block, ((b + 1) * block).min(n))
+}
+
+/// The exact `k` nearest neighbours of every row of `x` (`n x d`, row-major), itself excluded.
+///
+/// # Errors
+/// [`Error::TooFewSamples`] if `n < k + 1`; [`Error::Shape`]/[`Error::NonFinite`] for bad data;
+/// [`Error::InvalidArgument`] if `k == 0`.
+///
+/// # Example
+/// ```
+/// let x = [0.0f32, 1.0, 3.0, 7.0];
+/// let nb = _core::knn::knn(&x, 4, 1, 1, 512).unwrap();
+/// assert_eq!(nb.indices, vec![1, 0, 1, 2]);
+/// assert_eq!(nb.distances, vec![1.0, 1.0, 2.0, 4.0]);
+/// ```
+pub fn knn(x: &[f32], n: usize, d: usize, k: usize, block: usize) -> Result<Neighbours> {
+    check_data("x", x, n, d)?;
+    if k == 0 {
+        return Err(Error::InvalidArgument("n_neighbors must be at least 1".into()));
+    }
+    if n < k + 1 {
+        return Err(Error::TooFewSamples { n_samples: n, needed: k + 1, what: "a k-NN graph" });
+    }
+    let block = block.max(1);
+    let cap = (k + spare_candidates(k)).min(n - 1);
+    let norms = row_sq_norms(x, n, d);
+    let n_blocks = n.div_ceil(block);
+    let candidates: Vec<Mutex<Vec<TopK>>> = (0..n_blocks)
+        .map(|b| {
+            let (r0, r1) = block_rows(b, block, n);
+            Mutex::new(vec![TopK::new(cap); r1 - r0])
+        })
+        .collect();
+    let pairs: Vec<(usize, usize)> =
+        (0..n_blocks).flat_map(|bi| (bi..n_blocks).map(move |bj| (bi, bj))).collect();
+
+    let visit = |gram: &mut Vec<f32>, &(bi, bj): &(usize, usize)| {
+        let (i0, i1) = block_rows(bi, block, n);
+        let (j0, j1) = block_rows(bj, block, n);
+        let (mi, mj) = (i1 - i0, j1 - j0);
+        gram.resize(mi * mj, 0.0);
+        gram_block(&x[i0 * d..i1 * d], mi, &x[j0 * d..j1 * d], mj, d, gram, Par::Seq);
+        // Column-major: entry (r, c) is gram[c * mi + r].
+        let sq = |r: usize, c: usize| (norms[i0 + r] + norms[j0 + c] - 2.0 * gram[c * mi + r]).max(0.0);
+        let mut rows_i = vec![TopK::new(cap); mi];
+        for c in 0..mj {
+            for (r, top) in rows_i.iter_mut().enumerate() {
+                if bi == bj && r == c {
+                    continue;
+                }
+                top.push(sq(r, c), (j0 + c) as u32);
+            }
+        }
+        merge_into(&candidates[bi], &rows_i);
+        if bi != bj {
+            let rows_j: Vec<TopK> = (0..mj)
+                .map(|c| {
+                    let mut top = TopK::new(cap);
+                    for r in 0..mi {
+                        top.push(sq(r, c), (i0 + r) as u32);
+                    }
+                    top
+                })
+                .collect();
+            merge_into(&candidates[bj], &rows_j);
+        }
+    };
+    if pairs.len() == 1 {
+        visit(&mut Vec::new(), &pairs[0]);
+    } else {
+        pairs.par_iter().for_each_init(Vec::new, visit);
+    }
+
+    let candidates: Vec<TopK> = candidates
+        .into_iter()
+        .flat_map(|m| m.into_inner().unwrap_or_else(|e| e.into_inner()))
+        .collect();
+    Ok(rerank(x, x, d, k, &candidates))
+}
+
+fn merge_into(slot: &Mutex<Vec<TopK>>, local: &[TopK]) {
+    let mut guard = slot.lock().unwrap_or_else(|e| e.into_inner());
+    for (global, part) in guard.iter_mut().zip(local) {
+        global.merge(part);
+    }
+}
+
+/// Replaces the f32 Gram distances of the candidates by exact ones and keeps the best `k`.
+fn rerank(queries: &[f32], data: &[f32], d: usize, k: usize, candidates: &[TopK]) -> Neighbours {
+    let m = candidates.len();
+    let rows: Vec<(Vec<u32>, Vec<f64>)> = candidates
+        .par_iter()
+        .enumerate()
+        .map(|(q, top)| {
+            let qrow = &queries[q * d..(q + 1) * d];
+            let mut exact: Vec<(f64, u32)> = top
+                .idx
+                .iter()
+                .map(|&j| (exact_sq_distance(qrow, &data[j as usize * d..(j as usize + 1) * d]), j))
+                .collect();
+            exact.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            exact.truncate(k);
+            (exact.iter().map(|e| e.1).collect(), exact.iter().map(|e| e.0.sqrt()).collect())
+        })
+        .collect();
+    let mut indices = Vec::with_capacity(m * k);
+    let mut distances = Vec::with_capacity(m * k);
+    for (i, dd) in rows {
+        indices.extend(i);
+        distances.extend(dd);
+    }
+    Neighbours { n: m, k, indices, distances }
+}
+
+/// The exact `k` nearest rows of `data` (`n x d`) for every row of `queries` (`m x d`).
+///
+/// Used to place new sightings (visual querying, `transform`). No row is excluded: a query
+/// identical to a data row finds it at distance zero.
+///
+/// # Errors
+/// As [`knn`]; [`Error::TooFewSamples`] if `n < k`.
+pub fn knn_query(
+    queries: &[f32],
+    m: usize,
+    data: &[f32],
+    n: usize,
+    d: usize,
+    k: usize,
+    block: usize,
+) -> Result<Neighbours> {
+    check_data("queries", queries, m, d)?;
+    check_data("data", data, n, d)?;
+    if k == 0 {
+        return Err(Error::InvalidArgument("n_neighbors must be at least 1".into()));
+    }
+    if n < k {
+        return Err(Error::TooFewSamples { n_samples: n, needed: k, what: "a k-NN query" });
+    }
+    let block = block.max(1);
+    let cap = (k + spare_candidates(k)).min(n);
+    let qnorms = row_sq_norms(queries, m, d);
+    let dnorms = row_sq_norms(data, n, d);
+    let n_qblocks = m.div_ceil(block);
+    let n_dblocks = n.div_ceil(block);
+    let candidates: Vec<TopK> = (0..n_qblocks)
+        .into_par_iter()
+        .flat_map_iter(|bq| {
+            let (q0, q1) = block_rows(bq, block, m);
+            let mq = q1 - q0;
+            let mut tops = vec![TopK::new(cap); mq];
+            let mut gram = Vec::new();
+            for bd in 0..n_dblocks {
+                let (j0, j1) = block_rows(bd, block, n);
+                let mj = j1 - j0;
+                gram.resize(mq * mj, 0.0);
+                gram_block(&queries[q0 * d..q1 * d], mq, &data[j0 * d..j1 * d], mj, d, &mut gram, Par::Seq);
+                for c in 0..mj {
+                    for (r, top) in tops.iter_mut().enumerate() {
+                        let sq = (qnorms[q0 + r] + dnorms[j0 + c] - 2.0 * gram[c * mq + r]).max(0.0);
+                        top.push(sq, (j0 + c) as u32);
+                    }
+                }
+            }
+            tops
+        })
+        .collect();
+    Ok(rerank(queries, data, d, k, &candidates))
+}
+
+/// An undirected weighted graph in compressed sparse row form, both directions stored.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Graph {
+    pub n: usize,
+    pub indptr: Vec<usize>,
+    pub indices: Vec<u32>,
+    pub weights: Vec<f64>,
+}
+
+impl Graph {
+    /// Builds the symmetric graph from directed edges `(i, j, w)`; an edge seen twice keeps its
+    /// smaller weight, self-loops are dropped.
+    pub fn from_edges(n: usize, edges: impl Iterator<Item = (u32, u32, f64)> + Clone) -> Self {
+        let mut degree = vec![0usize; n];
+        for (i, j, _) in edges.clone() {
+            if i != j {
+                degree[i as usize] += 1;
+                degree[j as usize] += 1;
+            }
+        }
+        let mut start = vec![0usize; n + 1];
+        for i in 0..n {
+            start[i + 1] = start[i] + degree[i];
+        }
+        let mut fill = start.clone();
+        let mut adj = vec![(0u32, 0.0f64); start[n]];
+        for (i, j, w) in edges {
+            if i != j {
+                adj[fill[i as usize]] = (j, w);
+                fill[i as usize] += 1;
+                adj[fill[j as usize]] = (i, w);
+                fill[j as usize] += 1;
+            }
+        }
+        // Sort and de-duplicate each row; the union of i->j and j->i is the symmetric k-NN graph.
+        let rows: Vec<Vec<(u32, f64)>> = start
+            .par_windows(2)
+            .map(|w| {
+                let mut row = adj[w[0]..w[1]].to_vec();
+                row.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+                row.dedup_by_key(|e| e.0);
+                row
+            })
+            .collect();
+        let mut indptr = Vec::with_capacity(n + 1);
+        indptr.push(0);
+        let mut indices = Vec::new();
+        let mut weights = Vec::new();
+        for row in rows {
+            for (j, w) in row {
+                indices.push(j);
+                weights.push(w);
+            }
+            indptr.push(indices.len());
+        }
+        Graph { n, indptr, indices, weights }
+    }
+
+    /// The symmetric (union) k-NN graph with euclidean edge weights.
+    pub fn from_neighbours(nb: &Neighbours) -> Self {
+        let k = nb.k;
+        let edges = (0..nb.n).flat_map(move |i| {
+            (0..k).map(move |t| (i as u32, nb.indices[i * k + t], nb.distances[i * k + t]))
+        });
+        Self::from_edges(nb.n, edges)
+    }
+
+    /// Checks a graph handed in from outside: monotone `indptr`, indices in range, weights
+    /// finite and non-negative.
+    pub fn validate(&self) -> Result<()> {
+        if self.indptr.len() != self.n + 1 || self.indptr[0] != 0 {
+            return Err(Error::Shape(format!("indptr must have n + 1 = {} entries starting at 0", self.n + 1)));
+        }
+        if self.indptr.windows(2).any(|w| w[0] > w[1]) || self.indptr[self.n] != self.indices.len() {
+            return Err(Error::Shape("indptr must be non-decreasing and end at len(indices)".into()));
+        }
+        if self.indices.len() != self.weights.len() {
+            return Err(Error::Shape("indices and weights differ in length".into()));
+        }
+        if self.indices.iter().any(|&j| j as usize >= self.n) {
+            return Err(Error::InvalidArgument(format!("a neighbour index is out of range 0..{}", self.n)));
+        }
+        if self.weights.iter().any(|w| !w.is_finite() || *w < 0.0) {
+            return Err(Error::NonFinite("edge weights must be finite and non-negative".into()));
+        }
+        Ok(())
+    }
+
+    /// Connected-component label of every node; components numbered by decreasing size
+    /// (ties by smallest member), so label 0 is the largest.
+    pub fn components(&self) -> Vec<u32> {
+        let mut parent: Vec<u32> = (0..self.n as u32).collect();
+        fn find(parent: &mut [u32], mut a: u32) -> u32 {
+            while parent[a as usize] != a {
+                parent[a as usize] = parent[parent[a as usize] as usize];
+                a = parent[a as usize];
+            }
+            a
+        }
+        for i in 0..self.n {
+            for &j in &self.indices[self.indptr[i]..self.indptr[i + 1]] {
+                let (ri, rj) = (find(&mut parent, i as u32), find(&mut parent, j));
+                if ri != rj {
+                    parent[ri.max(rj) as usize] = ri.min(rj);
+                }
+            }
+        }
+        let roots: Vec<u32> = (0..self.n as u32).map(|i| find(&mut parent, i)).collect();
+        let mut size = vec![0usize; self.n];
+        for &r in &roots {
+            size[r as usize] += 1;
+        }
+        let mut order: Vec<u32> = (0..self.n as u32).filter(|&r| size[r as usize] > 0 && roots[r as usize] == r).collect();
+        order.sort_by(|a, b| size[*b as usize].cmp(&size[*a as usize]).then(a.cmp(b)));
+        let mut label = vec![0u32; self.n];
+        for (l, &r) in order.iter().enumerate() {
+            label[r as usize] = l as u32;
+        }
+        roots.iter().map(|&r| label[r as usize]).collect()
+    }
+}
+
+/// Sizes of the components given their labels, largest first.
+pub fn component_sizes(labels: &[u32]) -> Vec<usize> {
+    let n_comp = labels.iter().map(|&l| l as usize + 1).max().unwrap_or(0);
+    let mut sizes = vec![0usize; n_comp];
+    for &l in labels {
+        sizes[l as usize] += 1;
+    }
+    sizes.sort_unstable_by(|a, b| b.cmp(a));
+    sizes
+}
+
+/// For every pair of components, the closest pair of points between them, with its exact
+/// euclidean distance: the edges scikit-learn's Isomap adds to join a disconnected graph.
+///
+/// # Errors
+/// [`Error::Shape`] if `labels` does not have `n` entries.
+pub fn closest_pairs_between_components(
+    x: &[f32],
+    n: usize,
+    d: usize,
+    labels: &[u32],
+    block: usize,
+) -> Result<Vec<(u32, u32, f64)>> {
+    check_data("x", x, n, d)?;
+    if labels.len() != n {
+        return Err(Error::Shape(format!("labels has {} entries, x has {n} rows", labels.len())));
+    }
+    let c = labels.iter().map(|&l| l as usize + 1).max().unwrap_or(0);
+    if c < 2 {
+        return Ok(Vec::new());
+    }
+    let block = block.max(1);
+    let norms = row_sq_norms(x, n, d);
+    let n_blocks = n.div_ceil(block);
+    let pairs: Vec<(usize, usize)> =
+        (0..n_blocks).flat_map(|bi| (bi..n_blocks).map(move |bj| (bi, bj))).collect();
+    let none = (f32::INFINITY, u32::MAX, u32::MAX);
+    let best = pairs
+        .par_iter()
+        .fold(
+            || (vec![none; c * c], Vec::new()),
+            |(mut best, mut gram), &(bi, bj)| {
+                let (i0, i1) = block_rows(bi, block, n);
+                let (j0, j1) = block_rows(bj, block, n);
+                let (mi, mj) = (i1 - i0, j1 - j0);
+                gram.resize(mi * mj, 0.0);
+                gram_block(&x[i0 * d..i1 * d], mi, &x[j0 * d..j1 * d], mj, d, &mut gram, Par::Seq);
+                for cc in 0..mj {
+                    for r in 0..mi {
+                        let (i, j) = (i0 + r, j0 + cc);
+                        let (li, lj) = (labels[i] as usize, labels[j] as usize);
+                        if li == lj {
+                            continue;
+                        }
+                        let sq = (norms[i] + norms[j] - 2.0 * gram[cc * mi + r]).max(0.0);
+                        let (a, b, ia, ib) = if li < lj { (li, lj, i, j) } else { (lj, li, j, i) };
+                        let slot = &mut best[a * c + b];
+                        if (sq, ia as u32, ib as u32) < *slot {
+                            *slot = (sq, ia as u32, ib as u32);
+                        }
+                    }
+                }
+                (best, gram)
+            },
+        )
+        .map(|(best, _)| best)
+        .reduce(
+            || vec![none; c * c],
+            |mut a, b| {
+                for (x, y) in a.iter_mut().zip(b) {
+                    if y < *x {
+                        *x = y;
+                    }
+                }
+                a
+            },
+        );
+    let mut edges = Vec::new();
+    for a in 0..c {
+        for b in a + 1..c {
+            let (_, i, j) = best[a * c + b];
+            if i != u32::MAX {
+                let (iu, ju) = (i as usize, j as usize);
+                let dist = exact_sq_distance(&x[iu * d..(iu + 1) * d], &x[ju * d..(ju + 1) * d]).sqrt();
+                edges.push((i, j, dist));
+            }
+        }
+    }
+    Ok(edges)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64;
+
+    fn random(n: usize, d: usize, seed: u64) -> Vec<f32> {
+        let mut rng = SplitMix64::new(seed);
+        (0..n * d).map(|_| (rng.next_f64() * 255.0).round() as f32).collect()
+    }
+
+    fn brute_knn(x: &[f32], n: usize, d: usize, k: usize) -> Vec<Vec<(f64, u32)>> {
+        (0..n)
+            .map(|i| {
+                let mut all: Vec<(f64, u32)> = (0..n)
+                    .filter(|&j| j != i)
+                    .map(|j| (exact_sq_distance(&x[i * d..(i + 1) * d], &x[j * d..(j + 1) * d]), j as u32))
+                    .collect();
+                all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                all.truncate(k);
+                all
+            })
+            .collect()
+    }
+
+    #[test]
+    fn knn_matches_brute_force_for_any_block_size() {
+        let (n, d, k) = (157, 33, 6);
+        let x = random(n, d, 11);
+        let want = brute_knn(&x, n, d, k);
+        for block in [1, 16, 50, 157, 1000] {
+            let got = knn(&x, n, d, k, block).unwrap();
+            for i in 0..n {
+                for t in 0..k {
+                    assert_eq!(got.indices[i * k + t], want[i][t].1, "row {i} block {block}");
+                    assert!((got.distances[i * k + t] - want[i][t].0.sqrt()).abs() < 1e-9);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn query_matches_brute_force() {
+        let (n, m, d, k) = (90, 17, 20, 5);
+        let data = random(n, d, 1);
+        let queries = random(m, d, 2);
+        let got = knn_query(&queries, m, &data, n, d, k, 32).unwrap();
+        for q in 0..m {
+            let mut all: Vec<(f64, u32)> = (0..n)
+                .map(|j| (exact_sq_distance(&queries[q * d..(q + 1) * d], &data[j * d..(j + 1) * d]), j as u32))
+                .collect();
+            all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            for t in 0..k {
+                assert_eq!(got.indices[q * k + t], all[t].1);
+            }
+        }
+    }
+
+    #[test]
+    fn graph_is_symmetric_union_and_components_are_found() {
+        // Two clusters far apart on a line.
+        let x: Vec<f32> = vec![0.0, 1.0, 2.0, 100.0, 101.0];
+        let nb = knn(&x, 5, 1, 1, 512).unwrap();
+        let g = Graph::from_neighbours(&nb);
+        g.validate().unwrap();
+        for i in 0..g.n {
+            for p in g.indptr[i]..g.indptr[i + 1] {
+                let j = g.indices[p] as usize;
+                assert!(g.indices[g.indptr[j]..g.indptr[j + 1]].contains(&(i as u32)));
+            }
+        }
+        let labels = g.components();
+        assert_eq!(labels, vec![0, 0, 0, 1, 1]);
+        assert_eq!(component_sizes(&labels), vec![3, 2]);
+        let bridge = closest_pairs_between_components(&x, 5, 1, &labels, 2).unwrap();
+        assert_eq!(bridge, vec![(2, 3, 98.0)]);
+    }
+
+    #[test]
+    fn too_few_samples_is_an_error() {
+        let x = random(3, 2, 0);
+        assert!(matches!(knn(&x, 3, 2, 3, 512), Err(Error::TooFewSamples { .. })));
+        assert!(matches!(knn(&x, 3, 2, 0, 512), Err(Error::InvalidArgument(_))));
+    }
+}

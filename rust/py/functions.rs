@@ -1,0 +1,279 @@
+//! The `#[pyfunction]`s of `vcs._core`. Signatures and documentation are mirrored in
+//! `python/vcs/_core.pyi`.
+
+use numpy::ndarray::Array1;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+
+use super::convert::{array2, graph_from_arrays, input_error, run, slice1, slice2};
+use crate::knn::{Graph, Neighbours, DEFAULT_BLOCK};
+use crate::{distance, geodesic, knn, mds, overlap, residual};
+
+type Py2<'py, T> = Bound<'py, PyArray2<T>>;
+type Py1<'py, T> = Bound<'py, PyArray1<T>>;
+
+fn neighbours_out(py: Python<'_>, nb: Neighbours) -> PyResult<(Py2<'_, i64>, Py2<'_, f64>)> {
+    let idx: Vec<i64> = nb.indices.iter().map(|&i| i as i64).collect();
+    Ok((array2(py, idx, nb.n, nb.k)?, array2(py, nb.distances, nb.n, nb.k)?))
+}
+
+fn graph_out(py: Python<'_>, g: Graph) -> (Py1<'_, i64>, Py1<'_, i64>, Py1<'_, f64>) {
+    let indptr: Vec<i64> = g.indptr.iter().map(|&v| v as i64).collect();
+    let indices: Vec<i64> = g.indices.iter().map(|&v| v as i64).collect();
+    (
+        Array1::from(indptr).into_pyarray(py),
+        Array1::from(indices).into_pyarray(py),
+        Array1::from(g.weights).into_pyarray(py),
+    )
+}
+
+/// All pairwise squared euclidean distances of the rows of a float32 (n, d) array.
+#[pyfunction(name = "pairwise_sq_distances")]
+fn pairwise_sq_distances_py<'py>(py: Python<'py>, x: PyReadonlyArray2<'py, f32>) -> PyResult<Py2<'py, f32>> {
+    let (xs, n, d) = slice2(py, "x", &x)?;
+    let out = run(py, || distance::pairwise_sq_distances(xs, n, d))?;
+    array2(py, out, n, n)
+}
+
+/// Exact k nearest neighbours of every row (itself excluded): (indices int64, distances float64).
+#[pyfunction(name = "knn")]
+#[pyo3(signature = (x, n_neighbors, block=DEFAULT_BLOCK))]
+fn knn_py<'py>(py: Python<'py>, x: PyReadonlyArray2<'py, f32>, n_neighbors: usize, block: usize) -> PyResult<(Py2<'py, i64>, Py2<'py, f64>)> {
+    let (xs, n, d) = slice2(py, "x", &x)?;
+    let nb = run(py, || knn::knn(xs, n, d, n_neighbors, block))?;
+    neighbours_out(py, nb)
+}
+
+/// Exact k nearest rows of `data` for every row of `queries`.
+#[pyfunction(name = "knn_query")]
+#[pyo3(signature = (queries, data, n_neighbors, block=DEFAULT_BLOCK))]
+fn knn_query_py<'py>(
+    py: Python<'py>,
+    queries: PyReadonlyArray2<'py, f32>,
+    data: PyReadonlyArray2<'py, f32>,
+    n_neighbors: usize,
+    block: usize,
+) -> PyResult<(Py2<'py, i64>, Py2<'py, f64>)> {
+    let (qs, m, dq) = slice2(py, "queries", &queries)?;
+    let (ds, n, d) = slice2(py, "data", &data)?;
+    if dq != d {
+        return Err(input_error(py, format!("queries have {dq} features, data has {d}")));
+    }
+    let nb = run(py, || knn::knn_query(qs, m, ds, n, d, n_neighbors, block))?;
+    neighbours_out(py, nb)
+}
+
+/// The symmetric graph (CSR: indptr, indices, weights) of undirected edges (rows, cols, weights).
+#[pyfunction(name = "graph_from_edges")]
+fn graph_from_edges_py<'py>(
+    py: Python<'py>,
+    n: usize,
+    rows: PyReadonlyArray1<'py, i64>,
+    cols: PyReadonlyArray1<'py, i64>,
+    weights: PyReadonlyArray1<'py, f64>,
+) -> PyResult<(Py1<'py, i64>, Py1<'py, i64>, Py1<'py, f64>)> {
+    let (r, c, w) = (slice1(py, "rows", &rows)?, slice1(py, "cols", &cols)?, slice1(py, "weights", &weights)?);
+    if r.len() != c.len() || r.len() != w.len() {
+        return Err(input_error(py, "rows, cols and weights must have the same length".into()));
+    }
+    if r.iter().chain(c).any(|&v| v < 0 || v as u64 >= n as u64) {
+        return Err(input_error(py, format!("an edge endpoint is out of range 0..{n}")));
+    }
+    if w.iter().any(|v| !v.is_finite() || *v < 0.0) {
+        return Err(input_error(py, "edge weights must be finite and non-negative".into()));
+    }
+    let g = run(py, || {
+        let edges = r.iter().zip(c).zip(w).map(|((&i, &j), &wt)| (i as u32, j as u32, wt));
+        Ok(Graph::from_edges(n, edges))
+    })?;
+    Ok(graph_out(py, g))
+}
+
+/// Connected-component labels (int64, 0 = largest component) of a CSR graph.
+#[pyfunction(name = "graph_components")]
+fn graph_components_py<'py>(
+    py: Python<'py>,
+    indptr: PyReadonlyArray1<'py, i64>,
+    indices: PyReadonlyArray1<'py, i64>,
+    weights: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Py1<'py, i64>> {
+    let g = graph_from_arrays(py, &indptr, &indices, &weights)?;
+    let labels = run(py, || Ok(g.components()))?;
+    Ok(Array1::from(labels.iter().map(|&l| l as i64).collect::<Vec<_>>()).into_pyarray(py))
+}
+
+/// For each pair of components, the closest pair of rows between them: (rows, cols, distances).
+#[pyfunction(name = "closest_pairs_between_components")]
+#[pyo3(signature = (x, labels, block=DEFAULT_BLOCK))]
+fn closest_pairs_py<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray2<'py, f32>,
+    labels: PyReadonlyArray1<'py, i64>,
+    block: usize,
+) -> PyResult<(Py1<'py, i64>, Py1<'py, i64>, Py1<'py, f64>)> {
+    let (xs, n, d) = slice2(py, "x", &x)?;
+    let lab = slice1(py, "labels", &labels)?;
+    if lab.iter().any(|&l| l < 0 || l as u64 >= n as u64) {
+        return Err(input_error(py, "labels must lie in 0..n".into()));
+    }
+    let lab: Vec<u32> = lab.iter().map(|&l| l as u32).collect();
+    let edges = run(py, || knn::closest_pairs_between_components(xs, n, d, &lab, block))?;
+    let rows: Vec<i64> = edges.iter().map(|e| e.0 as i64).collect();
+    let cols: Vec<i64> = edges.iter().map(|e| e.1 as i64).collect();
+    let dist: Vec<f64> = edges.iter().map(|e| e.2).collect();
+    Ok((Array1::from(rows).into_pyarray(py), Array1::from(cols).into_pyarray(py), Array1::from(dist).into_pyarray(py)))
+}
+
+/// Dijkstra distances (float64, (n_sources, n); inf where unreachable) from `sources`
+/// (all nodes when None) on a CSR graph.
+#[pyfunction(name = "shortest_paths")]
+#[pyo3(signature = (indptr, indices, weights, sources=None))]
+fn shortest_paths_py<'py>(
+    py: Python<'py>,
+    indptr: PyReadonlyArray1<'py, i64>,
+    indices: PyReadonlyArray1<'py, i64>,
+    weights: PyReadonlyArray1<'py, f64>,
+    sources: Option<PyReadonlyArray1<'py, i64>>,
+) -> PyResult<Py2<'py, f64>> {
+    let g = graph_from_arrays(py, &indptr, &indices, &weights)?;
+    let src: Vec<usize> = match &sources {
+        None => (0..g.n).collect(),
+        Some(s) => {
+            let s = slice1(py, "sources", s)?;
+            if s.iter().any(|&v| v < 0) {
+                return Err(input_error(py, "sources must be non-negative".into()));
+            }
+            s.iter().map(|&v| v as usize).collect()
+        }
+    };
+    let n = g.n;
+    let out = run(py, || geodesic::shortest_paths(&g, &src))?;
+    array2(py, out, src.len(), n)
+}
+
+/// Double centring of -1/2 G^2: (B, column means of K, grand mean of K).
+#[pyfunction(name = "double_centre")]
+fn double_centre_py<'py>(py: Python<'py>, g: PyReadonlyArray2<'py, f64>) -> PyResult<(Py2<'py, f64>, Py1<'py, f64>, f64)> {
+    let (gs, n, c) = slice2(py, "geodesic distances", &g)?;
+    if n != c {
+        return Err(input_error(py, format!("geodesic distances must be square, got {n} x {c}")));
+    }
+    let out = run(py, || mds::double_centre(gs, n))?;
+    Ok((array2(py, out.b, n, n)?, Array1::from(out.col_means).into_pyarray(py), out.grand_mean))
+}
+
+/// The `n_components` algebraically largest eigenpairs of a symmetric matrix:
+/// (values descending, vectors (n, n_components)).
+#[pyfunction(name = "top_eigenpairs")]
+#[pyo3(signature = (b, n_components, seed=0))]
+fn top_eigenpairs_py<'py>(py: Python<'py>, b: PyReadonlyArray2<'py, f64>, n_components: usize, seed: u64) -> PyResult<(Py1<'py, f64>, Py2<'py, f64>)> {
+    let (bs, n, c) = slice2(py, "matrix", &b)?;
+    if n != c {
+        return Err(input_error(py, format!("matrix must be square, got {n} x {c}")));
+    }
+    let pairs = run(py, || mds::top_eigenpairs(bs, n, n_components, seed))?;
+    Ok((Array1::from(pairs.values).into_pyarray(py), array2(py, pairs.vectors, n, n_components)?))
+}
+
+/// Classical MDS of geodesic distances:
+/// (embedding (n, m), eigenvalues (m,), eigenvectors (n, m), K column means (n,), K grand mean).
+#[pyfunction(name = "classical_mds")]
+#[pyo3(signature = (g, n_components, seed=0))]
+#[allow(clippy::type_complexity)]
+fn classical_mds_py<'py>(
+    py: Python<'py>,
+    g: PyReadonlyArray2<'py, f64>,
+    n_components: usize,
+    seed: u64,
+) -> PyResult<(Py2<'py, f64>, Py1<'py, f64>, Py2<'py, f64>, Py1<'py, f64>, f64)> {
+    let (gs, n, c) = slice2(py, "geodesic distances", &g)?;
+    if n != c {
+        return Err(input_error(py, format!("geodesic distances must be square, got {n} x {c}")));
+    }
+    let (emb, pairs, centred) = run(py, || {
+        let (emb, pairs, mut centred) = mds::classical_mds(gs, n, n_components, seed)?;
+        centred.b = Vec::new(); // B is not needed any more: free n^2 doubles before returning
+        Ok((emb, pairs, centred))
+    })?;
+    Ok((
+        array2(py, emb, n, n_components)?,
+        Array1::from(pairs.values).into_pyarray(py),
+        array2(py, pairs.vectors, n, n_components)?,
+        Array1::from(centred.col_means).into_pyarray(py),
+        centred.grand_mean,
+    ))
+}
+
+/// Residual variance 1 - R^2 for d = 1..m from one (n, m) embedding.
+#[pyfunction(name = "residual_variance")]
+fn residual_variance_py<'py>(py: Python<'py>, g: PyReadonlyArray2<'py, f64>, embedding: PyReadonlyArray2<'py, f64>) -> PyResult<Py1<'py, f64>> {
+    let (gs, n, c) = slice2(py, "geodesic distances", &g)?;
+    let (es, ne, m) = slice2(py, "embedding", &embedding)?;
+    if n != c || ne != n {
+        return Err(input_error(py, format!("geodesic distances ({n} x {c}) and embedding ({ne} x {m}) do not match")));
+    }
+    let rv = run(py, || residual::residual_variance(gs, n, es, m))?;
+    Ok(Array1::from(rv).into_pyarray(py))
+}
+
+/// Packs uint8 masks (n, ...) into uint64 words (n, ceil(pixels / 64)), LSB first.
+#[pyfunction(name = "pack_masks")]
+fn pack_masks_py<'py>(py: Python<'py>, masks: PyReadonlyArrayDyn<'py, u8>) -> PyResult<Py2<'py, u64>> {
+    let shape = masks.shape().to_vec();
+    if shape.len() < 2 {
+        return Err(input_error(py, format!("masks must have shape (n, ...) with pixels, got ndim {}", shape.len())));
+    }
+    let n = shape[0];
+    let pixels: usize = shape[1..].iter().product();
+    if !masks.is_c_contiguous() {
+        return Err(input_error(py, "masks must be a C-contiguous array".into()));
+    }
+    let data = masks
+        .as_slice()
+        .map_err(|_| input_error(py, "masks must be a C-contiguous array".into()))?;
+    let bits = run(py, || overlap::pack_masks(data, n, pixels))?;
+    array2(py, bits, n, overlap::words_for(pixels))
+}
+
+fn word_args<'a>(py: Python<'_>, a: &'a PyReadonlyArray2<'_, u64>, b: &'a PyReadonlyArray2<'_, u64>) -> PyResult<(&'a [u64], usize, &'a [u64], usize, usize)> {
+    let (sa, n, wa) = slice2(py, "node masks", a)?;
+    let (sb, k, wb) = slice2(py, "obstacle masks", b)?;
+    if wa != wb {
+        return Err(input_error(py, format!("node masks have {wa} words, obstacle masks {wb}: the masks differ in size")));
+    }
+    Ok((sa, n, sb, k, wa))
+}
+
+/// Shared-pixel counts (uint32, (n, k)) between packed node masks and packed obstacle masks.
+#[pyfunction(name = "overlap_counts")]
+fn overlap_counts_py<'py>(py: Python<'py>, nodes: PyReadonlyArray2<'py, u64>, obstacles: PyReadonlyArray2<'py, u64>) -> PyResult<Py2<'py, u32>> {
+    let (a, n, b, k, w) = word_args(py, &nodes, &obstacles)?;
+    let out = run(py, || overlap::overlap_counts(a, n, b, k, w))?;
+    array2(py, out, n, k)
+}
+
+/// Whether each packed node mask shares any pixel with each packed obstacle mask (bool, (n, k)).
+#[pyfunction(name = "overlap_any")]
+fn overlap_any_py<'py>(py: Python<'py>, nodes: PyReadonlyArray2<'py, u64>, obstacles: PyReadonlyArray2<'py, u64>) -> PyResult<Py2<'py, bool>> {
+    let (a, n, b, k, w) = word_args(py, &nodes, &obstacles)?;
+    let out = run(py, || overlap::overlap_any(a, n, b, k, w))?;
+    array2(py, out, n, k)
+}
+
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(pairwise_sq_distances_py, m)?)?;
+    m.add_function(wrap_pyfunction!(knn_py, m)?)?;
+    m.add_function(wrap_pyfunction!(knn_query_py, m)?)?;
+    m.add_function(wrap_pyfunction!(graph_from_edges_py, m)?)?;
+    m.add_function(wrap_pyfunction!(graph_components_py, m)?)?;
+    m.add_function(wrap_pyfunction!(closest_pairs_py, m)?)?;
+    m.add_function(wrap_pyfunction!(shortest_paths_py, m)?)?;
+    m.add_function(wrap_pyfunction!(double_centre_py, m)?)?;
+    m.add_function(wrap_pyfunction!(top_eigenpairs_py, m)?)?;
+    m.add_function(wrap_pyfunction!(classical_mds_py, m)?)?;
+    m.add_function(wrap_pyfunction!(residual_variance_py, m)?)?;
+    m.add_function(wrap_pyfunction!(pack_masks_py, m)?)?;
+    m.add_function(wrap_pyfunction!(overlap_counts_py, m)?)?;
+    m.add_function(wrap_pyfunction!(overlap_any_py, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,284 @@
+"""Tests of vcs.dimension: the DOF estimate on rendered robots, the estimators on point clouds
+of known dimension, the residual variance against brute force, and input validation."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import synthetic_robots as robots
+from scipy.sparse.csgraph import shortest_path
+from scipy.spatial.distance import cdist, pdist, squareform
+from vcs import dimension as dim
+from vcs.errors import InputError
+
+# ------------------------------------------------------------------------------------------
+# Robots of the required list. Sizes are the smallest at which the estimate is reliable here;
+# the sweep bench (benches/dof_sweep.py) runs the same robots at paper-like sizes.
+
+REQUIRED = {
+    "disk": (2, lambda: robots.disk_robot(1200, 32)),
+    "arm2": (2, lambda: robots.planar_arm(1500, 2, 32)),
+    "trajectory": (1, lambda: robots.trajectory_arm(1200, 32)),
+    "arm3": (3, lambda: robots.planar_arm(2000, 3, 32)),
+    "body_full_rotation": (3, lambda: robots.rigid_body(2000, 32)),
+    "body_small_rotation": (3, lambda: robots.rigid_body(2000, 32, rotation_range=30)),
+    "scara": (4, lambda: robots.scara(2000, 32)),
+}
+
+
+@pytest.mark.parametrize("name", list(REQUIRED))
+def test_required_robots(name: str) -> None:
+    true_dof, make = REQUIRED[name]
+    images, _ = make()
+    est = dim.estimate_dof(images)
+    assert est.dof == true_dof, est.evidence
+    assert 0.0 <= est.confidence <= 1.0
+    assert est.residual_variance.shape == (6,)
+
+
+# Variants the rule was not tuned on: other link lengths, widths, colours, joint ranges,
+# resolutions and image dtypes.
+UNSEEN = {
+    "arm2_long_thin_48px": (
+        2,
+        lambda: robots.planar_arm(
+            1500, 2, 48, lengths=[0.3, 0.15], widths=0.03, joint_range=170, seed=11
+        ),
+    ),
+    "arm2_colours_uint8": (
+        2,
+        lambda: robots.planar_arm(
+            1500, 2, 32, colours=[(0.9, 0.9, 0.1), (0.5, 0.1, 0.5)], joint_range=90, seed=12
+        ),
+    ),
+    "arm3_tapered_48px": (
+        3,
+        lambda: robots.planar_arm(
+            2000,
+            3,
+            48,
+            lengths=[0.2, 0.15, 0.1],
+            widths=[0.08, 0.05, 0.04],
+            colours=[(0.9, 0.9, 0.1), (0.1, 0.8, 0.8), (0.5, 0.1, 0.5)],
+            joint_range=100,
+            seed=13,
+        ),
+    ),
+    "disk_small_96px": (2, lambda: robots.disk_robot(1200, 96, radius=0.06, seed=14)),
+    "body_square_48px": (3, lambda: robots.rigid_body(2000, 48, size=0.3, seed=15)),
+    "scara_small_tool_uint8": (4, lambda: robots.scara(2000, 32, tool_size=0.1, seed=16)),
+}
+SLOW_UNSEEN = {"arm3_tapered_48px", "body_square_48px", "disk_small_96px"}
+
+
+@pytest.mark.parametrize(
+    "name",
+    [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_UNSEEN else n for n in UNSEEN],
+)
+def test_unseen_variants(name: str) -> None:
+    true_dof, make = UNSEEN[name]
+    images, _ = make()
+    if name.endswith("uint8"):
+        images = np.round(images * 255).astype(np.uint8)
+    est = dim.estimate_dof(images)
+    assert est.dof == true_dof, est.evidence
+
+
+# ------------------------------------------------------------------------------------------
+# Estimators on point clouds of known dimension, randomly rotated into R^D.
+
+
+def _embedded(points: np.ndarray, ambient: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    q, _ = np.linalg.qr(rng.normal(size=(ambient, ambient)))
+    padded = np.zeros((len(points), ambient))
+    padded[:, : points.shape[1]] = points
+    return padded @ q
+
+
+def _sphere(n: int, d: int, seed: int) -> np.ndarray:
+    """Uniform on the unit d-sphere in R^{d+1}, rotated into R^(d+8)."""
+    x = np.random.default_rng(seed).normal(size=(n, d + 1))
+    return _embedded(x / np.linalg.norm(x, axis=1, keepdims=True), d + 8, seed + 1)
+
+
+def _cube(n: int, d: int, seed: int) -> np.ndarray:
+    return _embedded(np.random.default_rng(seed).uniform(size=(n, d)), d + 8, seed + 1)
+
+
+def _knn(x: np.ndarray, k: int = 10) -> tuple[np.ndarray, np.ndarray]:
+    d = cdist(x, x)
+    np.fill_diagonal(d, np.inf)
+    idx = np.argsort(d, axis=1)[:, :k]
+    return idx, np.take_along_axis(d, idx, axis=1)
+
+
+@pytest.mark.parametrize("d", [1, 2, 3, 4, 5])
+@pytest.mark.parametrize("shape", ["sphere", "cube"])
+def test_raw_estimators_on_point_clouds(shape: str, d: int) -> None:
+    x = (_sphere if shape == "sphere" else _cube)(1500, d, seed=d)
+    idx, dist = _knn(x)
+    # TwoNN and MacKay-Ghahramani MLE are nearly unbiased at these sizes, boundaries lower
+    # them in the cube; local PCA at 10 neighbours is biased low from d = 3 on.
+    tol = 0.12 * d + 0.1 + (0.1 * d if shape == "cube" else 0.0)
+    assert abs(dim.twonn_dimension(dist) - d) < tol
+    assert abs(dim.mle_dimension(dist) - d) < tol
+    pca = dim.local_pca_dimension(x, idx)
+    assert d - 0.3 * d - 0.1 < pca <= d + 0.05
+
+
+@pytest.mark.parametrize("d", [1, 2, 3, 4, 5])
+def test_estimate_dof_on_spheres(d: int) -> None:
+    est = dim.estimate_dof(_sphere(1500, d, seed=10 + d))
+    assert est.dof == d, est.evidence
+
+
+@pytest.mark.parametrize("d", [1, 2, 3])
+def test_estimate_dof_on_cubes(d: int) -> None:
+    est = dim.estimate_dof(_cube(1500, d, seed=20 + d))
+    assert est.dof == d, est.evidence
+
+
+def test_mle_is_the_inverse_average() -> None:
+    # hand-made distances: 1/m_k(x) = mean_j log(T_k / T_j) over j < k
+    dist = np.array([[1.0, 2.0, 4.0], [1.0, 1.0, np.e]])
+    inv = [(np.log(4) + np.log(2)) / 2, (1 + 1) / 2]
+    assert dim.mle_dimension(dist) == pytest.approx(1 / np.mean(inv))
+
+
+def test_twonn_ignores_duplicates() -> None:
+    x = _sphere(800, 2, seed=3)
+    x = np.concatenate([x, x[:50]])  # 50 exact duplicates: r1 = 0 for 100 samples
+    _, dist = _knn(x)
+    assert abs(dim.twonn_dimension(dist) - 2) < 0.3
+    assert abs(dim.mle_dimension(dist) - 2) < 0.3
+
+
+# ------------------------------------------------------------------------------------------
+# Residual variance.
+
+
+def test_residual_variance_matches_corrcoef() -> None:
+    rng = np.random.default_rng(0)
+    y = rng.normal(size=(60, 4))
+    g = squareform(pdist(y[:, :2])) + 0.05 * squareform(pdist(rng.normal(size=(60, 3))))
+    rv = dim.residual_variance(g, y)
+    iu = np.triu_indices(60, 1)
+    want = [1 - np.corrcoef(g[iu], pdist(y[:, :d]))[0, 1] ** 2 for d in range(1, 5)]
+    np.testing.assert_allclose(rv, want, rtol=1e-10, atol=1e-12)
+
+
+def test_fallback_residual_variance_matches_brute_force() -> None:
+    x = _sphere(300, 2, seed=5)
+    k, m = 8, 4
+    rv, idx, dist = dim._sklearn_isomap(x, k, m)
+    # brute force: k-NN graph, Floyd-Warshall geodesics, dense classical MDS, corrcoef
+    full = cdist(x, x)
+    np.fill_diagonal(full, np.inf)
+    nn = np.argsort(full, axis=1)[:, :k]
+    np.testing.assert_array_equal(np.sort(idx, axis=1), np.sort(nn, axis=1))
+    np.testing.assert_allclose(dist, np.take_along_axis(full, idx, axis=1))
+    graph = np.zeros_like(full)
+    rows = np.repeat(np.arange(len(x)), k)
+    graph[rows, nn.ravel()] = full[rows, nn.ravel()]
+    graph = np.maximum(graph, graph.T)
+    geo = shortest_path(graph, method="FW", directed=False)
+    n = len(x)
+    c = np.eye(n) - 1.0 / n
+    w, v = np.linalg.eigh(-0.5 * c @ (geo**2) @ c)
+    order = np.argsort(w)[::-1][:m]
+    emb = v[:, order] * np.sqrt(w[order])
+    iu = np.triu_indices(n, 1)
+    want = [1 - np.corrcoef(geo[iu], pdist(emb[:, :d]))[0, 1] ** 2 for d in range(1, m + 1)]
+    np.testing.assert_allclose(rv, want, rtol=1e-6, atol=1e-9)
+
+
+def test_elbow_rule() -> None:
+    assert dim.residual_variance_elbow([1e-5, 1e-5, 1e-5]) == 1
+    assert dim.residual_variance_elbow([0.56, 0.001, 0.001, 0.001]) == 2
+    assert dim.residual_variance_elbow([0.3, 0.2, 0.02, 0.015, 0.015]) == 3
+
+
+# ------------------------------------------------------------------------------------------
+# The result and preprocessing.
+
+
+def test_result_is_frozen_and_complete() -> None:
+    est = dim.estimate_dof(_sphere(400, 2, seed=1), max_dim=4)
+    assert isinstance(est.dof, int)
+    assert est.residual_variance.shape == (4,)
+    assert set(est.estimates) == {"twonn", "mle", "local_pca", "residual_variance"}
+    assert 0.0 <= est.confidence <= 1.0
+    assert isinstance(est.disagreement, bool)
+    assert "median" in est.rule and "TwoNN" in est.rule
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        est.dof = 3  # type: ignore[misc]
+
+
+def test_estimate_is_deterministic() -> None:
+    x = _cube(500, 3, seed=2)
+    a, b = dim.estimate_dof(x), dim.estimate_dof(x)
+    assert a.dof == b.dof and a.estimates == b.estimates
+    # ARPACK starts from a random vector: equal to rounding, not bit for bit
+    np.testing.assert_allclose(a.residual_variance, b.residual_variance, rtol=1e-9)
+
+
+def test_disconnected_graph_is_reported_not_raised() -> None:
+    x = _sphere(300, 2, seed=4)
+    x = np.concatenate([x, x + 100.0])
+    est = dim.estimate_dof(x, max_dim=3)
+    assert est.dof == 2
+    assert "disconnected" in est.evidence
+
+
+def test_preprocess_uint8_equals_scaled_float() -> None:
+    images, _ = robots.disk_robot(5, 32)
+    u8 = np.round(images * 255).astype(np.uint8)
+    np.testing.assert_allclose(
+        dim.preprocess_images(u8), dim.preprocess_images(u8.astype(np.float64) / 255), atol=1e-6
+    )
+
+
+def test_preprocess_blur_downsample_and_mask() -> None:
+    images, _ = robots.planar_arm(3, 2, 64)
+    assert dim.preprocess_images(images, blur=0.0).shape == (3, 64 * 64 * 3)
+    # sigma = 0.09 * 64 = 5.76 px -> downsampled by 5 to 12 x 12
+    assert dim.preprocess_images(images).shape == (3, 12 * 12 * 3)
+    assert dim.preprocess_images(images, downsample=False).shape == (3, 64 * 64 * 3)
+    gray = images.mean(axis=3)
+    mask = np.zeros((64, 64), bool)
+    mask[:, :32] = True
+    out = dim.preprocess_images(gray, blur=0.0, mask=mask).reshape(3, 64, 64)
+    assert np.all(out[:, :, 32:] == 0) and np.all(out[:, :, :32] == gray[:, :, :32])
+
+
+# ------------------------------------------------------------------------------------------
+# Bad input.
+
+
+@pytest.mark.parametrize(
+    ("x", "kwargs", "match"),
+    [
+        (np.zeros((0, 5)), {}, "empty"),
+        (np.ones(30), {}, "ndim"),
+        (np.ones((30, 2, 2, 2, 2)), {}, "ndim"),
+        (np.where(np.eye(30) > 0, np.nan, 0.0), {}, "NaN"),
+        (np.where(np.eye(30) > 0, np.inf, 0.0), {}, "infinite"),
+        (np.ones((10, 3)), {}, "too few samples"),
+        (np.ones((30, 3), complex), {}, "dtype"),
+        (np.ones((30, 3)), {"n_neighbors": 2}, "n_neighbors"),
+        (np.ones((30, 3)), {"max_dim": 0}, "max_dim"),
+        (np.ones((30, 8, 8)), {"mask": np.ones((4, 4), bool)}, "mask"),
+        (np.ones((30, 8, 8)), {"blur": -1.0}, "blur"),
+    ],
+)
+def test_bad_input_raises_input_error(x, kwargs, match) -> None:
+    with pytest.raises(InputError, match=match):
+        dim.estimate_dof(x, **kwargs)
+
+
+def test_input_error_is_value_error() -> None:
+    with pytest.raises(ValueError):
+        dim.estimate_dof([[1.0, 2.0]])

@@ -1,0 +1,145 @@
+"""vcs.Isomap against scikit-learn's Isomap and brute-force references."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from scipy.spatial.distance import cdist
+from sklearn import manifold
+from sklearn.datasets import make_swiss_roll
+from sklearn.utils.estimator_checks import parametrize_with_checks
+
+import vcs
+from vcs import Isomap, _core
+
+
+def _match_signs(got: np.ndarray, want: np.ndarray) -> np.ndarray:
+    signs = np.sign(np.sum(got * want, axis=0))
+    return got * signs
+
+
+def _rel_err(got: np.ndarray, want: np.ndarray) -> float:
+    return float(np.linalg.norm(_match_signs(got, want) - want) / np.linalg.norm(want))
+
+
+@pytest.fixture(scope="module")
+def swiss_roll() -> np.ndarray:
+    x, _ = make_swiss_roll(900, random_state=0)
+    return x
+
+
+@pytest.fixture(scope="module")
+def disk_images() -> np.ndarray:
+    """A soft disk moving in a square: 2-DOF images rendered with numpy alone."""
+    rng = np.random.default_rng(1)
+    q = rng.uniform(0.2, 0.8, size=(700, 2))
+    yy, xx = np.mgrid[0:32, 0:32] / 31.0
+    img = np.exp(-((xx[None] - q[:, 0, None, None]) ** 2 + (yy[None] - q[:, 1, None, None]) ** 2)
+                 / (2 * 0.08**2))
+    return (255 * img).astype(np.uint8)
+
+
+@pytest.mark.parametrize("which", ["swiss_roll", "disk_images"])
+def test_embedding_equals_sklearn_up_to_sign(which, request):
+    X = request.getfixturevalue(which)
+    ours = Isomap(n_neighbors=10, n_components=3).fit(X)
+    flat = X.reshape(len(X), -1).astype(np.float64)
+    ref = manifold.Isomap(n_neighbors=10, n_components=3, eigen_solver="dense").fit(flat)
+    # vcs works in float32 (images are 8-bit): geodesics agree to float32 rounding.
+    np.testing.assert_allclose(ours.dist_matrix_, ref.dist_matrix_, rtol=1e-4)
+    assert _rel_err(ours.embedding_, ref.embedding_) < 1e-4
+    np.testing.assert_allclose(ours.eigenvalues_, ref.kernel_pca_.eigenvalues_, rtol=1e-5)
+    assert ours.reconstruction_error() == pytest.approx(ref.reconstruction_error(), rel=1e-4)
+    # On scikit-learn's own geodesics the MDS step agrees to float64 rounding.
+    emb, evals, *_ = _core.classical_mds(ref.dist_matrix_, 3)
+    assert _rel_err(emb, ref.embedding_) < 1e-8
+    np.testing.assert_allclose(evals, ref.kernel_pca_.eigenvalues_, rtol=1e-10)
+
+
+def test_transform_equals_sklearn(swiss_roll):
+    train, new = swiss_roll[:800], swiss_roll[800:]
+    ours = Isomap(n_neighbors=8, n_components=2).fit(train)
+    ref = manifold.Isomap(n_neighbors=8, n_components=2, eigen_solver="dense").fit(train)
+    got, want = ours.transform(new), ref.transform(new)
+    signs = np.sign(np.sum(ours.embedding_ * ref.embedding_, axis=0))
+    np.testing.assert_allclose(got * signs, want, rtol=1e-5, atol=1e-6 * np.abs(want).max())
+    # A training sample is its own nearest neighbour at distance 0: it lands on its node.
+    np.testing.assert_allclose(ours.transform(train[:50]), ours.embedding_[:50], atol=1e-8)
+
+
+def test_residual_variance_is_one_minus_r_squared(swiss_roll):
+    est = Isomap(n_neighbors=10, n_components=4).fit(swiss_roll)
+    iu = np.triu_indices(len(swiss_roll), 1)
+    for d in range(1, 5):
+        emb = est.embedding_[:, :d]
+        r = np.corrcoef(est.dist_matrix_[iu], cdist(emb, emb)[iu])[0, 1]
+        assert est.residual_variance_[d - 1] == pytest.approx(1 - r**2, abs=1e-10)
+    # The swiss roll is a 2-manifold: the curve drops at 2 and stays low.
+    rv = est.residual_variance_
+    assert rv[1] < 0.1 * rv[0] and rv[1] < 0.02
+
+
+def test_image_stacks_and_views_are_accepted(disk_images):
+    rgb = np.repeat(disk_images[..., None], 3, axis=-1)
+    a = Isomap(n_neighbors=8).fit(rgb)
+    b = Isomap(n_neighbors=8).fit(rgb.reshape(len(rgb), -1).astype(np.float64))
+    np.testing.assert_allclose(a.embedding_, b.embedding_, rtol=1e-6, atol=1e-6)
+    assert a.sample_shape_ == (32, 32, 3) and a.n_features_in_ == 32 * 32 * 3
+    strided = np.asfortranarray(rgb.reshape(len(rgb), -1))[:, ::1]
+    c = Isomap(n_neighbors=8).fit(strided)
+    np.testing.assert_allclose(c.embedding_, a.embedding_, rtol=1e-6, atol=1e-6)
+    with pytest.raises(vcs.InputError, match="is expecting 3072 features"):
+        a.transform(disk_images[:3])
+
+
+def test_disconnected_graph_is_reported_with_sizes():
+    rng = np.random.default_rng(0)
+    X = np.vstack([rng.normal(size=(60, 2)), rng.normal(size=(25, 2)) + 100.0])
+    with pytest.raises(vcs.DisconnectedGraphError, match="2 connected components") as info:
+        Isomap(n_neighbors=5).fit(X)
+    assert info.value.component_sizes == [60, 25]
+    est = Isomap(n_neighbors=5, disconnected="connect").fit(X)
+    assert est.n_connected_components_ == 2 and est.bridges_.shape == (1, 3)
+    gap = cdist(X[:60], X[60:]).min()
+    assert est.bridges_[0, 2] == pytest.approx(gap, rel=1e-6)
+    with warnings.catch_warnings():
+        # scikit-learn warns that it connects the graph (and scipy about the CSR edit).
+        warnings.simplefilter("ignore")
+        ref = manifold.Isomap(n_neighbors=5, n_components=2, eigen_solver="dense").fit(X)
+    assert _rel_err(est.embedding_, ref.embedding_) < 1e-4
+
+
+@pytest.mark.parametrize(
+    ("X", "match"),
+    [
+        (np.full((20, 3), np.nan), "NaN"),
+        (np.ones((5, 3)), "n_samples = 5"),
+        (np.ones(7), "Reshape your data"),
+        (np.ones((0, 3)), "0 sample"),
+        (np.ones((20, 4, 4, 3, 2)), "ndim 5"),
+        (np.array([["a", "b"]] * 20), "could not convert"),
+        (np.ones((20, 3)) * 1j, "[Cc]omplex"),
+    ],
+)
+def test_bad_input_raises_input_error(X, match):
+    with pytest.raises(vcs.InputError, match=match):
+        Isomap(n_neighbors=10).fit(X)
+
+
+def test_bad_parameters_and_unfitted_use():
+    X = np.random.default_rng(0).normal(size=(30, 3))
+    with pytest.raises(vcs.InputError, match="n_neighbors"):
+        Isomap(n_neighbors=0).fit(X)
+    with pytest.raises(vcs.InputError, match="n_components = 40"):
+        Isomap(n_components=40).fit(X)
+    with pytest.raises(vcs.NotFittedError):
+        Isomap().transform(X)
+
+
+@parametrize_with_checks([Isomap(n_neighbors=5, disconnected="connect")])
+def test_sklearn_estimator_checks(estimator, check):
+    # disconnected="connect": the checks fit clustered toy data whose k-NN graphs fall apart,
+    # which vcs reports as an error by default (see the class docstring).
+    check(estimator)

@@ -1,0 +1,168 @@
+"""Background subtraction against the renderer's exact silhouettes, and mask packing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from vcs.errors import InputError, NotFittedError
+from vcs.sensing import (
+    BackgroundSubtractor,
+    median_background,
+    pack_masks,
+    pack_masks_numpy,
+    segment,
+    segment_obstacle,
+    unpack_masks,
+)
+from vcs.world import DEMOS, demo_scene, sample
+from vcs.world.raster import project_parts, silhouette
+
+
+def _iou(a, b):
+    axes = (-2, -1)
+    return (a & b).sum(axes) / np.maximum((a | b).sum(axes), 1)
+
+
+def _setup(name, resolution=(128, 128), n=60, **kw):
+    scene = demo_scene(name, resolution=resolution, **kw)
+    empty = np.stack([scene.observe(None, "empty") for _ in range(8)])
+    s = sample(scene, n, seed=3, progress=False)
+    truth = np.stack([scene.robot_mask(q) for q in s.q])
+    return scene, empty, s, truth
+
+
+@pytest.mark.parametrize("name", DEMOS)
+@pytest.mark.parametrize("noise", [0.0, 8.0])
+def test_segmentation_matches_ground_truth(name, noise):
+    scene, empty, s, truth = _setup(name, noise_std=noise)
+    masks = segment(s.images, empty)
+    iou = _iou(masks, truth)
+    assert np.median(iou) > 0.9 and iou.min() > 0.8, (np.median(iou), iou.min())
+    # Segmentation never claims a pixel the robot does not touch (bar a noise speck).
+    assert (masks & ~truth).sum() <= 2 * len(masks)
+
+
+@pytest.mark.parametrize("name", ["arm2", "carrier"])
+def test_segmentation_at_64_pixels(name):
+    # At 64x64 a link is four pixels wide, so the half-covered border pixels weigh more.
+    _, empty, s, truth = _setup(name, resolution=(64, 64), noise_std=5.0)
+    iou = _iou(segment(s.images, empty), truth)
+    assert np.median(iou) > 0.8
+
+
+def test_median_of_sightings_as_background():
+    # Without pictures of the empty workspace the median of the sightings is the background,
+    # wherever the robot covers a pixel less than half the time (the disk moves everywhere).
+    scene, empty, s, truth = _setup("disk", n=150, noise_std=5.0)
+    bg = median_background(s.images)
+    assert np.abs(bg.astype(int) - scene.background().astype(int)).max() <= 3
+    iou = _iou(segment(s.images), truth)
+    assert np.median(iou) > 0.9
+
+
+def test_fixed_base_goes_to_the_median_background():
+    scene, _, s, _ = _setup("arm2", n=150)
+    masks = segment(s.images)
+    cam, res = scene.cameras[0], scene.cameras[0].resolution
+
+    def links(q):
+        moving = [p for p in scene.robot.parts(q) if p.name != "base"]
+        return silhouette(project_parts(moving, cam), res)
+
+    base = silhouette(project_parts(scene.robot.parts(s.q[0])[:1], cam), res, False)
+    assert masks[:, base].mean() < 0.3  # the base, always there, is background now
+    # So is the hub that the first link covers in every pose.
+    moving = np.stack([links(q) for q in s.q])
+    moving &= ~moving.all(axis=0)
+    assert np.median(_iou(masks, moving)) > 0.85
+
+
+def test_lighting_change():
+    scene, empty, s, truth = _setup("arm3", brightness=1.1, noise_std=4.0)
+    # The background was taken under the same lighting; 10 % brighter everything still works
+    # with the default threshold.
+    masks = segment(s.images, scene.background())
+    assert np.median(_iou(masks, truth)) > 0.85
+
+
+def test_mog2_alternative():
+    _, empty, s, truth = _setup("arm2", noise_std=5.0)
+    empty = np.stack([empty[i % len(empty)] for i in range(40)])
+    sub = BackgroundSubtractor(method="mog2").fit(empty)
+    iou = _iou(sub.transform(s.images), truth)
+    assert np.median(iou) > 0.85
+    assert sub.background_.shape == s.images.shape[1:]
+
+
+def test_obstacle_segmentation():
+    for name in ("disk", "arm2", "scara", "carrier"):
+        scene = demo_scene(name, resolution=(128, 128), noise_std=5.0)
+        empty = np.stack([scene.observe(None, "empty") for _ in range(8)])
+        sub = BackgroundSubtractor().fit(empty)
+        obstacle = segment_obstacle(scene.observe(None, "obstacles"), sub)
+        truth, centre = scene.obstacle_mask(), scene.obstacle_mask(conservative=False)
+        # Thin axis-aligned walls gain a whole row of pixels in the conservative truth, so
+        # check both sides: nothing outside it, and nearly all of the pixel-centre truth found.
+        assert _iou(obstacle, truth) > 0.85, name
+        assert not (obstacle & ~truth).any(), name
+        assert (obstacle & centre).sum() >= 0.97 * centre.sum(), name
+        again = segment_obstacle(scene.observe(None, "obstacles"), empty)
+        assert _iou(again, obstacle) > 0.95
+
+
+def test_single_image_and_errors():
+    scene = demo_scene("arm2")
+    sub = BackgroundSubtractor()
+    with pytest.raises(NotFittedError):
+        sub.transform(scene.background())
+    sub.fit(scene.background())
+    assert sub.transform(scene.render([0.5, 0.5])).shape == (64, 64)
+    with pytest.raises(InputError, match="uint8"):
+        sub.transform(scene.background().astype(float))
+    with pytest.raises(InputError, match="background"):
+        sub.transform(np.zeros((1, 32, 32, 3), np.uint8))
+    with pytest.raises(InputError, match="method"):
+        BackgroundSubtractor(method="mean").fit(scene.background())
+
+
+def test_opening_removes_speckle():
+    bg = np.full((20, 20, 3), 100, np.uint8)
+    img = bg.copy()
+    img[3, 3] = 250  # one hot pixel
+    img[10:15, 10:15] = 250  # a real object
+    mask = segment(img[None], bg)[0]
+    assert not mask[3, 3] and mask[10:15, 10:15].all() and mask.sum() == 25
+    assert segment(img[None], bg, opening=1)[0].sum() == 26
+
+
+def _brute_pack(masks):
+    n, h, w = masks.shape
+    words = np.zeros((n, -(-(h * w) // 64)), dtype=np.uint64)
+    for i in range(n):
+        for p, v in enumerate(masks[i].ravel()):
+            if v:
+                words[i, p // 64] |= np.uint64(1) << np.uint64(p % 64)
+    return words
+
+
+@pytest.mark.parametrize("shape", [(3, 8, 8), (2, 5, 7), (4, 64, 64), (1, 1, 1)])
+def test_pack_masks_layout(shape):
+    masks = np.random.default_rng(0).random(shape) < 0.3
+    expected = _brute_pack(masks)
+    np.testing.assert_array_equal(pack_masks_numpy(masks), expected)
+    np.testing.assert_array_equal(pack_masks(masks), expected)
+    np.testing.assert_array_equal(pack_masks(masks.astype(np.uint8) * 7), expected)
+    np.testing.assert_array_equal(unpack_masks(expected, shape[1:]), masks)
+
+
+def test_pack_masks_core_agrees_with_numpy():
+    core = pytest.importorskip("vcs._core")
+    masks = np.random.default_rng(1).random((5, 37, 29)) < 0.5
+    np.testing.assert_array_equal(core.pack_masks(masks), pack_masks_numpy(masks))
+
+
+def test_pack_masks_rejects_bad_input():
+    with pytest.raises(InputError, match="shape"):
+        pack_masks(np.zeros((8, 8), bool))
+    with pytest.raises(InputError, match="bool or uint8"):
+        pack_masks(np.zeros((1, 8, 8), np.float32))

@@ -1,0 +1,180 @@
+"""Sightings: the container, its file format, and loading a user's own images or video."""
+
+from __future__ import annotations
+
+import zipfile
+
+import cv2
+import numpy as np
+import pytest
+from vcs.errors import FileFormatError, InputError
+from vcs.world import Sightings, demo_scene, read_q_csv, sample
+from vcs.world.sightings import FORMAT_VERSION
+
+
+@pytest.fixture(scope="module")
+def sightings():
+    return sample(demo_scene("arm3", noise_std=3.0), 50, seed=1, progress=False)
+
+
+def test_round_trip_is_exact(tmp_path, sightings):
+    path = sightings.save(tmp_path / "s.npz")
+    back = Sightings.load(path)
+    np.testing.assert_array_equal(back.images, sightings.images)
+    np.testing.assert_array_equal(back.q, sightings.q)
+    assert back.q.dtype == np.float64 and back.images.dtype == np.uint8
+    assert back.camera_names == sightings.camera_names
+    assert back.joint_names == ("joint1", "joint2", "joint3")
+    # Saving over an existing file replaces it and leaves no temporary file behind.
+    sightings[:10].save(path)
+    assert len(Sightings.load(path)) == 10
+    assert [p.name for p in tmp_path.iterdir()] == ["s.npz"]
+
+
+def test_round_trip_several_cameras(tmp_path):
+    from vcs.world import Scene
+
+    robot = demo_scene("scara").robot
+    scene = Scene(robot, cameras=[robot.ceiling_camera(), robot.side_camera()])
+    s = sample(scene, 5, progress=False)
+    back = Sightings.load(s.save(tmp_path / "two.npz"))
+    np.testing.assert_array_equal(back.images, s.images)
+    assert back.camera_names == ("ceiling", "side")
+    np.testing.assert_array_equal(back.view("side"), s.images[:, 1])
+
+
+@pytest.mark.parametrize("keep", [0.2, 0.6, 0.95])
+def test_truncated_file_is_refused(tmp_path, sightings, keep):
+    path = sightings.save(tmp_path / "s.npz")
+    data = path.read_bytes()
+    path.write_bytes(data[: int(len(data) * keep)])
+    with pytest.raises(FileFormatError, match="truncated or corrupt"):
+        Sightings.load(path)
+
+
+def test_corrupt_member_is_refused(tmp_path, sightings):
+    path = sightings.save(tmp_path / "s.npz")
+    data = bytearray(path.read_bytes())
+    mid = len(data) // 2
+    data[mid : mid + 64] = bytes(64)  # damage the compressed images, keep the zip directory
+    path.write_bytes(bytes(data))
+    with pytest.raises(FileFormatError):
+        Sightings.load(path)
+
+
+def test_foreign_files_are_refused(tmp_path):
+    text = tmp_path / "notes.npz"
+    text.write_text("q1,q2\n1,2\n")
+    with pytest.raises(FileFormatError, match="not a vcs sightings file"):
+        Sightings.load(text)
+    other = tmp_path / "other.npz"
+    np.savez(other, images=np.zeros((2, 4, 4, 3), np.uint8), q=np.zeros((2, 2)))
+    with pytest.raises(FileFormatError, match="marker"):
+        Sightings.load(other)
+    npy = tmp_path / "a.npy"
+    np.save(npy, np.zeros(3))
+    with pytest.raises(FileFormatError, match="not a vcs sightings file"):
+        Sightings.load(npy)
+    plain_zip = tmp_path / "z.npz"
+    with zipfile.ZipFile(plain_zip, "w") as z:
+        z.writestr("hello.txt", "hi")
+    with pytest.raises(FileFormatError, match="marker"):
+        Sightings.load(plain_zip)
+    with pytest.raises(FileNotFoundError):
+        Sightings.load(tmp_path / "missing.npz")
+
+
+def test_other_version_is_refused(tmp_path, sightings):
+    path = tmp_path / "v2.npz"
+    np.savez(
+        path,
+        format=np.array("vcs-sightings"),
+        version=np.array(FORMAT_VERSION + 1),
+        images=sightings.images,
+        q=sightings.q,
+        camera_names=np.array(["top"]),
+        joint_names=np.array(["a", "b", "c"]),
+    )
+    with pytest.raises(FileFormatError, match="version"):
+        Sightings.load(path)
+
+
+def test_container_validation():
+    img = np.zeros((3, 8, 8, 3), np.uint8)
+    with pytest.raises(InputError, match="uint8"):
+        Sightings(img.astype(float), np.zeros((3, 2)))
+    with pytest.raises(InputError, match="shape"):
+        Sightings(img, np.zeros((4, 2)))
+    with pytest.raises(InputError, match="finite"):
+        Sightings(img, np.array([[0, 1], [np.nan, 0], [0, 0]]))
+    with pytest.raises(InputError, match="cameras"):
+        Sightings(np.zeros((3, 2, 8, 8, 3), np.uint8), np.zeros((3, 1)), ("a", "b", "c"))
+    with pytest.raises(InputError, match="joint_names"):
+        Sightings(img, np.zeros((3, 2)), joint_names=("a",))
+    s = Sightings(img, np.zeros(3))
+    assert s.q.shape == (3, 1) and s.joint_names == ("q0",) and len(s) == 3
+
+
+def _write_csv(path, q, header=None):
+    lines = [",".join(header)] if header else []
+    lines += [",".join(repr(float(v)) for v in row) for row in q]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_from_folder(tmp_path, sightings):
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    # Names chosen so that sorting by name, not creation order, gives the frame order.
+    for i in reversed(range(len(sightings))):
+        bgr = cv2.cvtColor(sightings.images[i], cv2.COLOR_RGB2BGR)
+        assert cv2.imwrite(str(folder / f"frame_{i:04d}.png"), bgr)
+    (folder / "README.txt").write_text("not an image")
+    _write_csv(tmp_path / "q.csv", sightings.q, header=["a", "b", "c"])
+    s = Sightings.from_folder(folder, tmp_path / "q.csv")
+    np.testing.assert_array_equal(s.images, sightings.images)  # PNG is lossless
+    np.testing.assert_array_equal(s.q, sightings.q)  # repr() round-trips floats
+    assert s.joint_names == ("a", "b", "c")
+    _write_csv(tmp_path / "short.csv", sightings.q[:-1])
+    with pytest.raises(InputError, match="49 rows"):
+        Sightings.from_folder(folder, tmp_path / "short.csv")
+    with pytest.raises(InputError, match="no images"):
+        Sightings.from_folder(tmp_path, tmp_path / "q.csv")
+
+
+def test_from_video(tmp_path, sightings):
+    path = tmp_path / "babble.avi"
+    h, w = sightings.images.shape[1:3]
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10, (w, h))
+    assert writer.isOpened()
+    for img in sightings.images:
+        writer.write(cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+    writer.release()
+    _write_csv(tmp_path / "q.csv", sightings.q)
+    s = Sightings.from_video(path, tmp_path / "q.csv", camera_name="webcam")
+    assert s.images.shape == sightings.images.shape and s.camera_names == ("webcam",)
+    # MJPG is lossy: frames are close, not equal, and in the right order.
+    err = np.abs(s.images.astype(int) - sightings.images.astype(int)).mean(axis=(1, 2, 3))
+    assert np.all(err < 6.0)
+    np.testing.assert_array_equal(s.q, sightings.q)
+    _write_csv(tmp_path / "long.csv", np.vstack([sightings.q, sightings.q[:1]]))
+    with pytest.raises(InputError, match="frames"):
+        Sightings.from_video(path, tmp_path / "long.csv")
+    with pytest.raises(InputError, match="cannot open"):
+        Sightings.from_video(tmp_path / "nope.avi", tmp_path / "q.csv")
+
+
+def test_read_q_csv(tmp_path):
+    p = tmp_path / "q.csv"
+    p.write_text("x,y\n1,2\n\n3,4.5\n")
+    q, names = read_q_csv(p)
+    np.testing.assert_array_equal(q, [[1, 2], [3, 4.5]])
+    assert names == ("x", "y")
+    p.write_text("1,2\n3\n")
+    with pytest.raises(InputError, match="line 2"):
+        read_q_csv(p)
+    p.write_text("1,2\n3,abc\n")
+    with pytest.raises(InputError, match="line 2"):
+        read_q_csv(p)
+    p.write_text("1,2\n3,inf\n")
+    with pytest.raises(InputError, match="finite"):
+        read_q_csv(p)
