@@ -49,6 +49,32 @@ def synthetic_cases(n: int, res: int) -> list[Case]:
     ]  # fmt: skip
 
 
+def world_variant_cases(n: int) -> list[Case]:
+    """SCARA and carrier variants of ``vcs.world`` that no default was tuned on."""
+    try:
+        from vcs import world
+    except ImportError:
+        return []
+
+    def babble(scene) -> Callable[[], np.ndarray]:
+        return lambda: np.asarray(world.sample(scene, n, seed=7, progress=False).images)
+
+    scara = world.Scara
+    return [
+        ("world scara 48px links .5/.5 tool .5", 4,
+         babble(world.Scene(scara(link_lengths=(0.5, 0.5), tool_length=0.5),
+                            resolution=(48, 48)))),
+        ("world scara travel .4, wide limits", 4,
+         babble(world.Scene(scara(travel=0.4, limit_deg=(150, 120, 150))))),
+        ("world scara camera at 3 m", 4,
+         babble(world.Scene(scara(), cameras=[scara().ceiling_camera(height=3.0)]))),
+        ("world carrier 48px", 2,
+         babble(world.demo_scene("carrier", obstacles=False, resolution=(48, 48)))),
+        ("world carrier noise 2", 2,
+         babble(world.demo_scene("carrier", obstacles=False, noise_std=2.0))),
+    ]  # fmt: skip
+
+
 def world_cases(n: int, res: int) -> list[Case]:
     """The project's simulated robots (``vcs.world.demo_scene`` without obstacles, babbled
     with ``vcs.world.sample``), when ``vcs.world`` imports."""
@@ -67,7 +93,10 @@ def world_cases(n: int, res: int) -> list[Case]:
         def sightings(scene=scene) -> np.ndarray:
             return np.asarray(world.sample(scene, n, seed=0, progress=False).images)
 
-        cases.append((f"world {name}", int(scene.robot.n_dof), sightings))
+        # the carrier's 4 joints move on a 2-D set (closed chain, level box): manifold_dim
+        robot = scene.robot
+        true = int(getattr(robot, "manifold_dim", robot.n_dof))
+        cases.append((f"world {name}", true, sightings))
     return cases
 
 
@@ -84,7 +113,7 @@ def main() -> None:
     print(f"# N={n}, default resolution {res}x{res}")
     print(head)
     wrong = 0
-    for name, true, make in synthetic_cases(n, res) + world_cases(n, res):
+    for name, true, make in synthetic_cases(n, res) + world_cases(n, res) + world_variant_cases(n):
         try:
             x = make()
         except Exception as exc:

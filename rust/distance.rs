@@ -52,9 +52,7 @@ pub fn exact_sq_distance(a: &[f32], b: &[f32]) -> f64 {
 }
 
 fn exact_sq_norm(a: &[f32]) -> f64 {
-    a.chunks(256)
-        .map(|c| c.iter().map(|&v| v * v).sum::<f32>() as f64)
-        .sum()
+    a.chunks(256).map(|c| c.iter().map(|&v| v * v).sum::<f32>() as f64).sum()
 }
 
 /// Checks the buffer of an `n x d` matrix and that all of it is finite.
@@ -148,9 +146,7 @@ mod tests {
         let mut out = vec![0.0; n * n];
         for i in 0..n {
             for j in 0..n {
-                out[i * n + j] = (0..d)
-                    .map(|t| (x[i * d + t] as f64 - x[j * d + t] as f64).powi(2))
-                    .sum();
+                out[i * n + j] = (0..d).map(|t| (x[i * d + t] as f64 - x[j * d + t] as f64).powi(2)).sum();
             }
         }
         out
@@ -191,9 +187,6 @@ mod tests {
     fn rejects_bad_input() {
         assert!(matches!(pairwise_sq_distances(&[1.0, 2.0, 3.0], 2, 2), Err(Error::Shape(_))));
         assert!(matches!(pairwise_sq_distances(&[], 0, 2), Err(Error::Shape(_))));
-        assert!(matches!(
-            pairwise_sq_distances(&[1.0, f32::NAN], 1, 2),
-            Err(Error::NonFinite(_))
-        ));
+        assert!(matches!(pairwise_sq_distances(&[1.0, f32::NAN], 1, 2), Err(Error::NonFinite(_))));
     }
 }

@@ -29,13 +29,11 @@ impl fmt::Display for Error {
         match self {
             Error::Shape(m) => write!(f, "shape mismatch: {m}"),
             Error::NonFinite(m) => write!(f, "non-finite values: {m}"),
-            Error::TooFewSamples { n_samples, needed, what } => write!(
-                f,
-                "too few samples: {what} needs at least {needed} samples, got {n_samples}"
-            ),
+            Error::TooFewSamples { n_samples, needed, what } => {
+                write!(f, "too few samples: {what} needs at least {needed} samples, got {n_samples}")
+            }
             Error::Disconnected { component_sizes } => {
-                let shown: Vec<String> =
-                    component_sizes.iter().take(10).map(|s| s.to_string()).collect();
+                let shown: Vec<String> = component_sizes.iter().take(10).map(|s| s.to_string()).collect();
                 let more = if component_sizes.len() > 10 { ", ..." } else { "" };
                 write!(
                     f,
@@ -57,9 +55,7 @@ impl std::error::Error for Error {}
 /// Checks that a flat buffer holds `rows * cols` values.
 pub(crate) fn check_len(name: &str, len: usize, rows: usize, cols: usize) -> Result<()> {
     if rows.checked_mul(cols) != Some(len) {
-        return Err(Error::Shape(format!(
-            "{name} has {len} values, expected {rows} x {cols}"
-        )));
+        return Err(Error::Shape(format!("{name} has {len} values, expected {rows} x {cols}")));
     }
     Ok(())
 }

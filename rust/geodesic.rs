@@ -6,52 +6,120 @@
 //! threads and every thread writes its own output rows. The same kernel takes any list of
 //! sources, which is what landmark Isomap needs.
 
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
-
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::knn::Graph;
 
-#[derive(Copy, Clone, PartialEq)]
-struct Frontier {
-    dist: f64,
-    node: u32,
+const ABSENT: u32 = u32::MAX;
+const ARITY: usize = 4;
+
+/// A 4-ary min-heap of node ids keyed by their tentative distance, with each node's position
+/// so that a shorter path found later moves the node up instead of adding a stale copy.
+///
+/// On k-NN graphs this halves the heap traffic of std's lazy `BinaryHeap`: every node enters
+/// once, and the wider nodes make the tree shallower.
+#[derive(Default)]
+struct IndexedHeap {
+    nodes: Vec<u32>,
+    pos: Vec<u32>,
 }
 
-impl Eq for Frontier {}
-
-impl Ord for Frontier {
-    // Reversed, so that std's max-heap pops the nearest node first.
-    fn cmp(&self, other: &Self) -> Ordering {
-        other.dist.total_cmp(&self.dist).then_with(|| other.node.cmp(&self.node))
+impl IndexedHeap {
+    fn reset(&mut self, n: usize) {
+        self.nodes.clear();
+        self.pos.clear();
+        self.pos.resize(n, ABSENT);
     }
-}
 
-impl PartialOrd for Frontier {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
+    /// Inserts `v`, or moves it up after its key `dist[v]` decreased.
+    #[inline]
+    fn push_or_decrease(&mut self, v: u32, dist: &[f64]) {
+        let at = match self.pos[v as usize] {
+            ABSENT => {
+                self.nodes.push(v);
+                self.nodes.len() - 1
+            }
+            p => p as usize,
+        };
+        self.sift_up(at, v, dist);
+    }
+
+    #[inline]
+    fn sift_up(&mut self, mut at: usize, v: u32, dist: &[f64]) {
+        let key = dist[v as usize];
+        while at > 0 {
+            let parent = (at - 1) / ARITY;
+            let up = self.nodes[parent];
+            if dist[up as usize] <= key {
+                break;
+            }
+            self.nodes[at] = up;
+            self.pos[up as usize] = at as u32;
+            at = parent;
+        }
+        self.nodes[at] = v;
+        self.pos[v as usize] = at as u32;
+    }
+
+    /// Removes and returns the node of smallest key.
+    #[inline]
+    fn pop(&mut self, dist: &[f64]) -> Option<u32> {
+        let top = *self.nodes.first()?;
+        let last = self.nodes.pop().expect("heap is not empty");
+        self.pos[top as usize] = ABSENT;
+        if self.nodes.is_empty() {
+            return Some(top);
+        }
+        // Sift the last node down from the root (the "hole" method: one write per level).
+        let key = dist[last as usize];
+        let len = self.nodes.len();
+        let mut at = 0usize;
+        loop {
+            let first = at * ARITY + 1;
+            if first >= len {
+                break;
+            }
+            let end = (first + ARITY).min(len);
+            let mut best = first;
+            let mut best_key = dist[self.nodes[first] as usize];
+            for c in first + 1..end {
+                let k = dist[self.nodes[c] as usize];
+                if k < best_key {
+                    best = c;
+                    best_key = k;
+                }
+            }
+            if best_key >= key {
+                break;
+            }
+            let child = self.nodes[best];
+            self.nodes[at] = child;
+            self.pos[child as usize] = at as u32;
+            at = best;
+        }
+        self.nodes[at] = last;
+        self.pos[last as usize] = at as u32;
+        Some(top)
     }
 }
 
 /// Single-source Dijkstra into `dist` (length `n`), reusing `heap`'s allocation.
-fn dijkstra_into(graph: &Graph, source: usize, dist: &mut [f64], heap: &mut BinaryHeap<Frontier>) {
+fn dijkstra_into(graph: &Graph, source: usize, dist: &mut [f64], heap: &mut IndexedHeap) {
     dist.fill(f64::INFINITY);
-    heap.clear();
+    heap.reset(graph.n);
     dist[source] = 0.0;
-    heap.push(Frontier { dist: 0.0, node: source as u32 });
-    while let Some(Frontier { dist: du, node }) = heap.pop() {
+    heap.push_or_decrease(source as u32, dist);
+    while let Some(node) = heap.pop(dist) {
         let u = node as usize;
-        if du > dist[u] {
-            continue; // a stale entry: u was settled through a shorter path already
-        }
+        let du = dist[u];
         let (lo, hi) = (graph.indptr[u], graph.indptr[u + 1]);
         for (&v, &w) in graph.indices[lo..hi].iter().zip(&graph.weights[lo..hi]) {
             let alt = du + w;
+            // Settled nodes never pass this test: weights are non-negative, so alt >= dist[v].
             if alt < dist[v as usize] {
                 dist[v as usize] = alt;
-                heap.push(Frontier { dist: alt, node: v });
+                heap.push_or_decrease(v, dist);
             }
         }
     }
@@ -82,14 +150,14 @@ pub fn shortest_paths(graph: &Graph, sources: &[usize]) -> Result<Vec<f64>> {
         return Ok(out);
     }
     if sources.len() * n < crate::distance::PARALLEL_THRESHOLD {
-        let mut heap = BinaryHeap::new();
+        let mut heap = IndexedHeap::default();
         for (row, &s) in out.chunks_mut(n).zip(sources) {
             dijkstra_into(graph, s, row, &mut heap);
         }
     } else {
         out.par_chunks_mut(n)
             .zip(sources.par_iter())
-            .for_each_init(BinaryHeap::new, |heap, (row, &s)| dijkstra_into(graph, s, row, heap));
+            .for_each_init(IndexedHeap::default, |heap, (row, &s)| dijkstra_into(graph, s, row, heap));
     }
     Ok(out)
 }

@@ -156,10 +156,8 @@ pub fn knn(x: &[f32], n: usize, d: usize, k: usize, block: usize) -> Result<Neig
         pairs.par_iter().for_each_init(Vec::new, visit);
     }
 
-    let candidates: Vec<TopK> = candidates
-        .into_iter()
-        .flat_map(|m| m.into_inner().unwrap_or_else(|e| e.into_inner()))
-        .collect();
+    let candidates: Vec<TopK> =
+        candidates.into_iter().flat_map(|m| m.into_inner().unwrap_or_else(|e| e.into_inner())).collect();
     Ok(rerank(x, x, d, k, &candidates))
 }
 
@@ -323,7 +321,10 @@ impl Graph {
     /// finite and non-negative.
     pub fn validate(&self) -> Result<()> {
         if self.indptr.len() != self.n + 1 || self.indptr[0] != 0 {
-            return Err(Error::Shape(format!("indptr must have n + 1 = {} entries starting at 0", self.n + 1)));
+            return Err(Error::Shape(format!(
+                "indptr must have n + 1 = {} entries starting at 0",
+                self.n + 1
+            )));
         }
         if self.indptr.windows(2).any(|w| w[0] > w[1]) || self.indptr[self.n] != self.indices.len() {
             return Err(Error::Shape("indptr must be non-decreasing and end at len(indices)".into()));
@@ -364,7 +365,8 @@ impl Graph {
         for &r in &roots {
             size[r as usize] += 1;
         }
-        let mut order: Vec<u32> = (0..self.n as u32).filter(|&r| size[r as usize] > 0 && roots[r as usize] == r).collect();
+        let mut order: Vec<u32> =
+            (0..self.n as u32).filter(|&r| size[r as usize] > 0 && roots[r as usize] == r).collect();
         order.sort_by(|a, b| size[*b as usize].cmp(&size[*a as usize]).then(a.cmp(b)));
         let mut label = vec![0u32; self.n];
         for (l, &r) in order.iter().enumerate() {
@@ -513,7 +515,9 @@ mod tests {
         let got = knn_query(&queries, m, &data, n, d, k, 32).unwrap();
         for q in 0..m {
             let mut all: Vec<(f64, u32)> = (0..n)
-                .map(|j| (exact_sq_distance(&queries[q * d..(q + 1) * d], &data[j * d..(j + 1) * d]), j as u32))
+                .map(|j| {
+                    (exact_sq_distance(&queries[q * d..(q + 1) * d], &data[j * d..(j + 1) * d]), j as u32)
+                })
                 .collect();
             all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
             for t in 0..k {

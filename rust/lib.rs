@@ -3,12 +3,17 @@
 //! Each module is one pure kernel with no Python in it, so that it can be tested and
 //! benchmarked from Rust; the thin PyO3 wrappers live in `py/`.
 
+// Index loops over several arrays that share the index read more plainly in numeric kernels
+// than zipped iterators.
+#![allow(clippy::needless_range_loop)]
+
 pub mod distance;
 pub mod error;
 pub mod geodesic;
 pub mod knn;
 pub mod mds;
 pub mod overlap;
+pub mod prepare;
 pub mod residual;
 pub mod rng;
 

@@ -44,10 +44,8 @@ pub fn double_centre(g: &[f64], n: usize) -> Result<Centred> {
             "geodesic distances must be finite (is the graph disconnected?)".into(),
         ));
     }
-    let col_means: Vec<f64> = g
-        .par_chunks(n.max(1))
-        .map(|row| row.iter().map(|v| -0.5 * v * v).sum::<f64>() / n as f64)
-        .collect();
+    let col_means: Vec<f64> =
+        g.par_chunks(n.max(1)).map(|row| row.iter().map(|v| -0.5 * v * v).sum::<f64>() / n as f64).collect();
     let grand_mean = col_means.iter().sum::<f64>() / n as f64;
     let mut b = vec![0.0; n * n];
     b.par_chunks_mut(n.max(1)).zip(g.par_chunks(n.max(1))).enumerate().for_each(|(i, (brow, grow))| {
@@ -206,7 +204,14 @@ fn block_krylov(b: &[f64], n: usize, m: usize, seed: u64) -> Result<Eigenpairs> 
         let mut c = 0usize;
         loop {
             // Extend: AQ for the newest block, then the new columns of T = Q^T B Q.
-            matmul(cols_mut(&mut aq, n, c, c + p), Accum::Replace, bmat, cols(&basis, n, c, c + p), 1.0, Par::rayon(0));
+            matmul(
+                cols_mut(&mut aq, n, c, c + p),
+                Accum::Replace,
+                bmat,
+                cols(&basis, n, c, c + p),
+                1.0,
+                Par::rayon(0),
+            );
             products += 1;
             let mut tcol = vec![0.0; (c + p) * p];
             matmul(
@@ -248,15 +253,27 @@ fn block_krylov(b: &[f64], n: usize, m: usize, seed: u64) -> Result<Eigenpairs> 
             let smat = MatRef::from_column_major_slice(&s, c, keep);
             let mut y = vec![0.0; n * keep];
             let mut ay = vec![0.0; n * keep];
-            matmul(MatMut::from_column_major_slice_mut(&mut y, n, keep), Accum::Replace, cols(&basis, n, 0, c), smat, 1.0, Par::rayon(0));
-            matmul(MatMut::from_column_major_slice_mut(&mut ay, n, keep), Accum::Replace, cols(&aq, n, 0, c), smat, 1.0, Par::rayon(0));
+            matmul(
+                MatMut::from_column_major_slice_mut(&mut y, n, keep),
+                Accum::Replace,
+                cols(&basis, n, 0, c),
+                smat,
+                1.0,
+                Par::rayon(0),
+            );
+            matmul(
+                MatMut::from_column_major_slice_mut(&mut ay, n, keep),
+                Accum::Replace,
+                cols(&aq, n, 0, c),
+                smat,
+                1.0,
+                Par::rayon(0),
+            );
             let theta: Vec<f64> = order[..keep].iter().map(|&i| eig.eigenvalues[i]).collect();
             let scale = theta.iter().fold(0.0f64, |a, v| a.max(v.abs())).max(f64::MIN_POSITIVE);
             let converged = (0..m).all(|tt| {
-                let r: f64 = (0..n)
-                    .map(|i| (ay[tt * n + i] - theta[tt] * y[tt * n + i]).powi(2))
-                    .sum::<f64>()
-                    .sqrt();
+                let r: f64 =
+                    (0..n).map(|i| (ay[tt * n + i] - theta[tt] * y[tt * n + i]).powi(2)).sum::<f64>().sqrt();
                 r <= TOLERANCE * scale
             });
             if converged {
@@ -373,7 +390,8 @@ mod tests {
         assert!(pairs.values[2].abs() < 1e-8 * pairs.values[0]);
         for i in 0..n {
             for j in 0..n {
-                let d = ((emb[i * 3] - emb[j * 3]).powi(2) + (emb[i * 3 + 1] - emb[j * 3 + 1]).powi(2)).sqrt();
+                let d =
+                    ((emb[i * 3] - emb[j * 3]).powi(2) + (emb[i * 3 + 1] - emb[j * 3 + 1]).powi(2)).sqrt();
                 assert!((d - g[i * n + j]).abs() < 1e-6);
             }
         }
@@ -382,7 +400,10 @@ mod tests {
     #[test]
     fn rejects_bad_input() {
         assert!(matches!(top_eigenpairs(&[1.0; 4], 2, 3, 0), Err(Error::InvalidArgument(_))));
-        assert!(matches!(double_centre(&[0.0, f64::INFINITY, f64::INFINITY, 0.0], 2), Err(Error::NonFinite(_))));
+        assert!(matches!(
+            double_centre(&[0.0, f64::INFINITY, f64::INFINITY, 0.0], 2),
+            Err(Error::NonFinite(_))
+        ));
         assert!(matches!(double_centre(&[0.0; 3], 2), Err(Error::Shape(_))));
     }
 }

@@ -41,7 +41,14 @@ impl Moments {
 
 /// Walks the pairs `i < j` of row `i`, handing each pair's geodesic and its embedding
 /// distances for `d = 1..m` to `visit`.
-fn for_pairs_of_row(g: &[f64], emb: &[f64], n: usize, m: usize, i: usize, mut visit: impl FnMut(f64, &[f64])) {
+fn for_pairs_of_row(
+    g: &[f64],
+    emb: &[f64],
+    n: usize,
+    m: usize,
+    i: usize,
+    mut visit: impl FnMut(f64, &[f64]),
+) {
     let mut dist = vec![0.0; m];
     let yi = &emb[i * m..(i + 1) * m];
     for j in i + 1..n {
@@ -143,9 +150,9 @@ mod tests {
         let mut g = vec![0.0; n * n];
         for i in 0..n {
             for j in 0..n {
-                g[i * n + j] = ((emb[i * m] - emb[j * m]).powi(2) + (emb[i * m + 1] - emb[j * m + 1]).powi(2))
-                    .sqrt()
-                    * (1.0 + 0.1 * ((i + j) % 3) as f64);
+                g[i * n + j] =
+                    ((emb[i * m] - emb[j * m]).powi(2) + (emb[i * m + 1] - emb[j * m + 1]).powi(2)).sqrt()
+                        * (1.0 + 0.1 * ((i + j) % 3) as f64);
             }
         }
         let got = residual_variance(&g, n, &emb, m).unwrap();

@@ -24,8 +24,8 @@ BACKGROUND = (0.85, 0.85, 0.8)
 DEFAULT_COLOURS = ((0.8, 0.1, 0.1), (0.1, 0.6, 0.1), (0.1, 0.2, 0.8), (0.8, 0.6, 0.1))
 
 
-def _canvas(res: int, background: Sequence[float]) -> np.ndarray:
-    s = res * SUPERSAMPLE
+def _canvas(res: int, background: Sequence[float], supersample: int = SUPERSAMPLE) -> np.ndarray:
+    s = res * supersample
     img = np.empty((s, s, 3), np.float32)
     img[:] = background
     return img
@@ -124,9 +124,13 @@ def planar_arm(
 
 
 def trajectory_arm(
-    n: int, res: int = 32, *, seed: int = 0, **arm: object
+    n: int, res: int = 32, *, seed: int = 0, supersample: int = 8, **arm: object
 ) -> tuple[np.ndarray, np.ndarray]:
-    """A 2-link arm whose joints follow one smooth curve (the paper's Nao arm): 1 DOF."""
+    """A 2-link arm whose joints follow one smooth curve (the paper's Nao arm): 1 DOF.
+
+    Drawn at 8x: 1200 poses on one curve move the tip ~0.04 px apart at 32 px, where 4x
+    antialiasing leaves a staircase (whole repeated images) that reads as a second dimension.
+    """
     rng = _rng(seed)
     t = np.sort(rng.uniform(0.0, 1.0, size=n))
     q = np.stack([np.deg2rad(-100 + 200 * t), np.deg2rad(60 * np.sin(3 * t) - 20)], axis=1)
@@ -135,7 +139,7 @@ def trajectory_arm(
     colours = arm.get("colours", DEFAULT_COLOURS[:2])
     out = np.empty((n, res, res, 3), np.float32)
     for i in range(n):
-        img = _canvas(res, BACKGROUND)
+        img = _canvas(res, BACKGROUND, supersample)
         _draw_arm(img, (0.5, 0.5), q[i], lengths, widths, colours)
         out[i] = _finish(img, res)
     return out, t[:, None]

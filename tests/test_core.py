@@ -76,8 +76,9 @@ def test_graph_is_the_symmetric_union_of_knn_edges(rng):
 def test_shortest_paths_match_scipy_dijkstra(rng):
     x = rng.normal(size=(500, 3)).astype(np.float32)
     idx, dist = _core.knn(x, 6)
-    graph = NeighbourhoodGraph.from_edges(500, np.repeat(np.arange(500), 6), idx.ravel(),
-                                          dist.ravel())
+    graph = NeighbourhoodGraph.from_edges(
+        500, np.repeat(np.arange(500), 6), idx.ravel(), dist.ravel()
+    )
     want = shortest_path(graph.to_scipy(), method="D", directed=False)
     np.testing.assert_allclose(graph.shortest_paths(), want, rtol=1e-12)
     sources = np.array([3, 0, 499])
@@ -138,8 +139,9 @@ def test_pack_masks_and_overlaps_match_numpy(rng):
     padded[:, : packed.shape[1]] = packed
     np.testing.assert_array_equal(bits, padded.view("<u8"))
     obits = _core.pack_masks(obstacles.view(np.uint8))
-    want = np.einsum("np,kp->nk", masks.reshape(50, -1).astype(int),
-                     obstacles.reshape(4, -1).astype(int))
+    want = np.einsum(
+        "np,kp->nk", masks.reshape(50, -1).astype(int), obstacles.reshape(4, -1).astype(int)
+    )
     np.testing.assert_array_equal(_core.overlap_counts(bits, obits), want)
     np.testing.assert_array_equal(_core.overlap_any(bits, obits), want > 0)
 

@@ -11,6 +11,7 @@ import synthetic_robots as robots
 from scipy.sparse.csgraph import shortest_path
 from scipy.spatial.distance import cdist, pdist, squareform
 from vcs import dimension as dim
+from vcs import world
 from vcs.errors import InputError
 
 # ------------------------------------------------------------------------------------------
@@ -84,6 +85,56 @@ def test_unseen_variants(name: str) -> None:
         images = np.round(images * 255).astype(np.uint8)
     est = dim.estimate_dof(images)
     assert est.dof == true_dof, est.evidence
+
+
+# ------------------------------------------------------------------------------------------
+# The robots of vcs.world, babbled in their empty demo scenes at 64x64. The true DOF is the
+# dimension of the pose set: the joint count, except for the two-arm carrier, whose closed
+# chain and level box leave 2 of its 4 joints free (paper, figure 8).
+
+WORLD = {"disk": 1200, "arm2": 1500, "trajectory": 1200, "arm3": 2000, "scara": 2000}
+WORLD_SLOW = {"carrier": 2000}
+
+
+def _world_sightings(name: str, n: int, seed: int = 0, **scene_kwargs):
+    scene = world.demo_scene(name, obstacles=False, **scene_kwargs)
+    robot = scene.robot
+    true_dof = int(getattr(robot, "manifold_dim", robot.n_dof))
+    return world.sample(scene, n, seed=seed, progress=False).images, true_dof
+
+
+@pytest.mark.parametrize(
+    "name",
+    [*WORLD, *(pytest.param(n, marks=pytest.mark.slow) for n in WORLD_SLOW)],
+)
+def test_world_robots(name: str) -> None:
+    images, true_dof = _world_sightings(name, {**WORLD, **WORLD_SLOW}[name])
+    est = dim.estimate_dof(images)
+    assert est.dof == true_dof, est.evidence
+
+
+def test_world_carrier_is_two_dimensional() -> None:
+    # Kept fast (N = 1500, 48x48) so that the closed-chain case runs in every test session.
+    images, true_dof = _world_sightings("carrier", 1500, seed=1, resolution=(48, 48))
+    assert true_dof == 2
+    est = dim.estimate_dof(images)
+    assert est.dof == 2, est.evidence
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("label", "robot_kwargs", "res"),
+    [
+        ("scara_48px_long_links", {"link_lengths": (0.5, 0.5), "tool_length": 0.5}, 48),
+        ("scara_short_travel_wide_limits", {"travel": 0.4, "limit_deg": (150, 120, 150)}, 64),
+    ],
+)
+def test_world_scara_variants(label: str, robot_kwargs: dict, res: int) -> None:
+    robot = world.Scara(**robot_kwargs)
+    scene = world.Scene(robot, resolution=(res, res))
+    images = world.sample(scene, 2000, seed=7, progress=False).images
+    est = dim.estimate_dof(images)
+    assert est.dof == 4, f"{label}: {est.evidence}"
 
 
 # ------------------------------------------------------------------------------------------
@@ -170,16 +221,18 @@ def test_residual_variance_matches_corrcoef() -> None:
     np.testing.assert_allclose(rv, want, rtol=1e-10, atol=1e-12)
 
 
-def test_fallback_residual_variance_matches_brute_force() -> None:
+def test_isomap_residual_variance_matches_brute_force() -> None:
+    # what estimate_dof reads from vcs.manifold.Isomap, against an independent computation
     x = _sphere(300, 2, seed=5)
     k, m = 8, 4
-    rv, idx, dist = dim._sklearn_isomap(x, k, m)
+    rv, idx, dist = dim._isomap(x, k, m)
     # brute force: k-NN graph, Floyd-Warshall geodesics, dense classical MDS, corrcoef
     full = cdist(x, x)
     np.fill_diagonal(full, np.inf)
     nn = np.argsort(full, axis=1)[:, :k]
     np.testing.assert_array_equal(np.sort(idx, axis=1), np.sort(nn, axis=1))
-    np.testing.assert_allclose(dist, np.take_along_axis(full, idx, axis=1))
+    # the core's k-NN works in float32
+    np.testing.assert_allclose(dist, np.take_along_axis(full, idx, axis=1), rtol=1e-5)
     graph = np.zeros_like(full)
     rows = np.repeat(np.arange(len(x)), k)
     graph[rows, nn.ravel()] = full[rows, nn.ravel()]
@@ -193,6 +246,14 @@ def test_fallback_residual_variance_matches_brute_force() -> None:
     iu = np.triu_indices(n, 1)
     want = [1 - np.corrcoef(geo[iu], pdist(emb[:, :d]))[0, 1] ** 2 for d in range(1, m + 1)]
     np.testing.assert_allclose(rv, want, rtol=1e-6, atol=1e-9)
+
+
+def test_knn_matches_brute_force() -> None:
+    x = _cube(400, 3, seed=6) + 50.0  # an offset that float32 Gram distances would feel
+    idx, dist = dim._knn(x, 7)
+    want_idx, want_dist = _knn(x, 7)
+    np.testing.assert_array_equal(idx, want_idx)
+    np.testing.assert_allclose(dist, want_dist, rtol=1e-4)
 
 
 def test_elbow_rule() -> None:

@@ -9,6 +9,7 @@ import pytest
 from scipy.spatial.distance import cdist
 from sklearn import manifold
 from sklearn.datasets import make_swiss_roll
+from sklearn.neighbors import NearestNeighbors
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
 import vcs
@@ -36,8 +37,10 @@ def disk_images() -> np.ndarray:
     rng = np.random.default_rng(1)
     q = rng.uniform(0.2, 0.8, size=(700, 2))
     yy, xx = np.mgrid[0:32, 0:32] / 31.0
-    img = np.exp(-((xx[None] - q[:, 0, None, None]) ** 2 + (yy[None] - q[:, 1, None, None]) ** 2)
-                 / (2 * 0.08**2))
+    img = np.exp(
+        -((xx[None] - q[:, 0, None, None]) ** 2 + (yy[None] - q[:, 1, None, None]) ** 2)
+        / (2 * 0.08**2)
+    )
     return (255 * img).astype(np.uint8)
 
 
@@ -119,7 +122,7 @@ def test_disconnected_graph_is_reported_with_sizes():
         (np.ones(7), "Reshape your data"),
         (np.ones((0, 3)), "0 sample"),
         (np.ones((20, 4, 4, 3, 2)), "ndim 5"),
-        (np.array([["a", "b"]] * 20), "could not convert"),
+        (np.array([["a", "b"]] * 20), "numeric"),
         (np.ones((20, 3)) * 1j, "[Cc]omplex"),
     ],
 )
@@ -143,3 +146,18 @@ def test_sklearn_estimator_checks(estimator, check):
     # disconnected="connect": the checks fit clustered toy data whose k-NN graphs fall apart,
     # which vcs reports as an error by default (see the class docstring).
     check(estimator)
+
+
+def test_kneighbors_of_new_images_match_sklearn(disk_images):
+    # The new images differ from every sighting in pixels that never varied in training (a
+    # spot in a corner): those columns are dropped from the Gram product but must still count
+    # in the distances.
+    est = Isomap(n_neighbors=6).fit(disk_images[:600])
+    new = disk_images[600:620].copy()
+    new[:, :3, :3] = 200
+    dist, idx = est.kneighbors(new)
+    flat = disk_images[:600].reshape(600, -1).astype(np.float64)
+    ref = NearestNeighbors(n_neighbors=6).fit(flat)
+    want_dist, want_idx = ref.kneighbors(new.reshape(20, -1).astype(np.float64))
+    np.testing.assert_allclose(dist, want_dist, rtol=1e-5)
+    np.testing.assert_array_equal(idx, want_idx)

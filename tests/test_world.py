@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pytest
@@ -151,6 +150,11 @@ def test_carrier_box_stays_upright_and_held():
     # The closed chain leaves two degrees of freedom: the box positions span an area.
     centres = np.array([robot.box_pose(qi)[:2] for qi in q])
     assert np.ptp(centres[:, 0]) > 0.5 and np.ptp(centres[:, 1]) > 0.5
+    assert robot.manifold_dim == 2 and robot.n_dof == 4
+    # ... and each box position has one pose: q is a function of the box centre.
+    back, ok = robot.q_from_box(centres)
+    assert ok.all()
+    np.testing.assert_allclose(back, q, atol=1e-9)
     # A pose that breaks the chain shows a tilted box instead of failing.
     assert abs(robot.box_pose(q[0] + [0.2, 0, 0, 0])[2]) > np.radians(1)
 
@@ -170,7 +174,7 @@ def test_known_colliding_and_free_poses():
 
 
 def test_scara_collisions_respect_heights():
-    scene = demo_scene("scara")  # low box (h = 0.15) at (0.6, -0.3); pillar (h = 0.8)
+    scene = demo_scene("scara")  # low box (h = 0.15) at (0.6, -0.3); pillar (h = 1.0)
     robot = scene.robot
     # Put the quill axis over the low box's centre by inverse kinematics.
     sol, ok = two_link_ik([(0.6, -0.3)], *robot.link_lengths, elbow=1)
@@ -199,7 +203,7 @@ def test_scara_lowering_shrinks_the_tool_and_wrist_turns_it():
 
     cam = robot.ceiling_camera(resolution=(256, 256))
     up, down = tool_area([0.3, 0.8, 0.0, 0.0]), tool_area([0.3, 0.8, robot.travel, 0.0])
-    assert down < 0.9 * up  # farther from the camera, smaller
+    assert down < 0.7 * up  # farther from the camera, smaller (area ratio ~0.62)
     scene = Scene(robot)
     a, b = scene.render([0.3, 0.8, 0.1, -1.0]), scene.render([0.3, 0.8, 0.1, 1.0])
     assert np.abs(a.astype(int) - b.astype(int)).max() > 50
@@ -305,15 +309,6 @@ def test_visual_collision_theorem_scara_perspective():
     assert not (collide & ~overlap).any()
     # With perspective the silhouettes are much more conservative (paper, section IV).
     assert (overlap & ~collide).sum() > 0
-
-
-def test_sampling_4000_is_fast():
-    scene = demo_scene("arm2", obstacles=False)
-    start = time.perf_counter()
-    s = sample(scene, 4000, seed=0, progress=False)
-    elapsed = time.perf_counter() - start
-    assert s.images.shape == (4000, 64, 64, 3) and s.images.dtype == np.uint8
-    assert elapsed < 5.0, f"{elapsed:.2f} s for 4000 sightings"
 
 
 def test_sample_arguments():

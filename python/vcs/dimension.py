@@ -27,11 +27,11 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from vcs import _core
 from vcs.errors import DisconnectedGraphError, InputError
+from vcs.manifold import Isomap, NeighbourhoodGraph
 
 __all__ = [
     "DofEstimate",
@@ -345,47 +345,54 @@ def preprocess_images(
 
 
 # --------------------------------------------------------------------------------------------
-# Isomap: the project's Rust one when built, else scikit-learn.
+# Isomap and the k-NN graph, both from the Rust core.
 
 
-def _sklearn_isomap(
+def _isomap(
     X: NDArray, n_neighbors: int, n_components: int
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
-    """Fallback until ``vcs.manifold.Isomap`` exists; delete with it.
-
-    Returns the residual variance (n_components,), k-NN indices and distances (N, k).
-    """
-    from sklearn.manifold import Isomap as SkIsomap
-    from sklearn.neighbors import NearestNeighbors
-
-    nn = NearestNeighbors(n_neighbors=n_neighbors).fit(X)
-    dist, idx = nn.kneighbors()
-    n = len(X)
-    graph = csr_matrix((dist.ravel(), idx.ravel(), np.arange(0, n * n_neighbors + 1, n_neighbors)))
-    n_comp, labels = connected_components(graph, directed=True, connection="weak")
-    if n_comp > 1:
-        sizes = sorted(np.bincount(labels).tolist(), reverse=True)
-        raise DisconnectedGraphError(
-            f"the {n_neighbors}-NN graph has {n_comp} components, sizes {sizes[:5]}", sizes
-        )
-    iso = SkIsomap(n_neighbors=n_neighbors, n_components=n_components).fit(X)
-    rv = residual_variance(iso.dist_matrix_, iso.embedding_)
-    return rv, idx.astype(np.int64), dist.astype(np.float64)
-
-
-def _isomap(X: NDArray, n_neighbors: int, n_components: int):
-    try:
-        from vcs.manifold import Isomap
-    except ImportError:  # the Rust core is not built
-        return _sklearn_isomap(X, n_neighbors, n_components)
-    if not hasattr(Isomap, "fit"):  # a placeholder while the estimator is being written
-        return _sklearn_isomap(X, n_neighbors, n_components)
+    """Residual variance ``(n_components,)`` and the k-NN indices and distances ``(N, k)`` of
+    one :class:`vcs.manifold.Isomap` fit; raises :class:`DisconnectedGraphError`."""
     iso = Isomap(n_neighbors=n_neighbors, n_components=n_components).fit(X)
     return (
         np.asarray(iso.residual_variance_, dtype=np.float64),
         np.asarray(iso.knn_indices_, dtype=np.int64),
         np.asarray(iso.knn_distances_, dtype=np.float64),
     )
+
+
+def _knn(X: NDArray, n_neighbors: int) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """Exact k-NN, self excluded, with distances exact in float64.
+
+    The core searches in float32 through the Gram identity, whose distances are off by about
+    ``sqrt(eps_32) |x|``: negligible for the graph, but not for TwoNN and the MLE, which read
+    ratios of the smallest distances (near-duplicate sightings of a slow joint came out as
+    exact duplicates). So ``2 k`` candidates are taken and re-ranked by float64 distance.
+    """
+    data = np.asarray(X)
+    k = int(n_neighbors)
+    m = min(2 * k, len(data) - 1)
+    # Centring removes the shared background, which keeps the float32 Gram identity accurate
+    # (as in Isomap.fit); distances are unchanged.
+    centred = data.astype(np.float32) - data.mean(axis=0, dtype=np.float64).astype(np.float32)
+    cand, _ = _core.knn(np.ascontiguousarray(centred), m)
+    cand = np.asarray(cand, dtype=np.int64)
+    x = data.astype(np.float64, copy=False)
+    exact = np.empty(cand.shape)
+    for start in range(0, len(x), 1024):  # bounds the (rows, 2k, D) temporary
+        rows = slice(start, start + 1024)
+        diff = x[cand[rows]] - x[rows][:, None, :]
+        exact[rows] = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+    order = np.argsort(exact, axis=1, kind="stable")[:, :k]
+    return np.take_along_axis(cand, order, axis=1), np.take_along_axis(exact, order, axis=1)
+
+
+def _largest_component(idx: NDArray[np.int64], dist: NDArray[np.float64]) -> NDArray[np.int64]:
+    """Indices of the samples in the largest connected component of the k-NN graph."""
+    n, k = idx.shape
+    rows = np.repeat(np.arange(n, dtype=np.int64), k)
+    graph = NeighbourhoodGraph.from_edges(n, rows, idx.ravel(), dist.ravel())
+    return np.flatnonzero(graph.components() == 0)  # label 0 is the largest
 
 
 # --------------------------------------------------------------------------------------------
@@ -527,7 +534,7 @@ def estimate_dof(
     variance by less than 0.001).
 
     If the k-NN graph is disconnected, the residual variance is computed on its largest
-    component and the evidence says so; the local estimators use all samples.
+    component and the evidence says so; the local estimators use all distinct samples.
     """
     arr = _validate(X, n_neighbors, max_dim)
     if arr.ndim == 2:
@@ -536,29 +543,29 @@ def estimate_dof(
         feats = preprocess_images(arr, blur, downsample=downsample, mask=mask)
     notes: list[str] = []
     try:
-        rv, idx, dist = _isomap(feats, n_neighbors, max_dim)
+        rv = _isomap(feats, n_neighbors, max_dim)[0]
     except DisconnectedGraphError as exc:
         notes.append(f"disconnected graph ({exc}); residual variance on the largest component")
-        from sklearn.neighbors import NearestNeighbors
-
-        dist, idx = NearestNeighbors(n_neighbors=n_neighbors).fit(feats).kneighbors()
-        n = len(feats)
-        graph = csr_matrix(
-            (dist.ravel(), idx.ravel(), np.arange(0, n * n_neighbors + 1, n_neighbors))
-        )
-        _, labels = connected_components(graph, directed=True, connection="weak")
-        big = np.flatnonzero(labels == np.bincount(labels).argmax())
+        big = _largest_component(*_knn(feats, n_neighbors))
         if big.size <= max(n_neighbors, max_dim) + 1:
             rv = np.full(max_dim, np.nan)
         else:
+            # every neighbour of a sample in the component is in it: same graph, restricted
             rv = _isomap(feats[big], n_neighbors, max_dim)[0]
-    n_dup = int((dist[:, 0] == 0).sum())
+    # The local estimators see each distinct sighting once: a duplicate is not only its twin's
+    # zero first distance but a tie r1 = r2 for every sample near the pair, which TwoNN reads
+    # as infinite dimension (a slow joint rendered at 32 px repeats whole images). Their
+    # distances are float64-exact; Isomap's float32 graph needs no more.
+    distinct = np.unique(feats, axis=0)
+    n_dup = len(feats) - len(distinct)
     if n_dup:
-        notes.append(f"{n_dup} samples have an exact duplicate; left out of TwoNN and MLE")
-
-    raw = _local_estimates(feats, idx, dist)
+        notes.append(f"{n_dup} samples duplicate another; the local estimators see each once")
+    if len(distinct) < n_neighbors + 2:
+        raise InputError(f"X: only {len(distinct)} distinct samples for n_neighbors={n_neighbors}")
+    idx, dist = _knn(distinct, n_neighbors)
+    raw = _local_estimates(distinct, idx, dist)
     seed = 0 if random_state is None else int(random_state)
-    ref = _torus_reference(len(feats), n_neighbors, max_dim + 1, seed)
+    ref = _torus_reference(len(distinct), n_neighbors, max_dim + 1, seed)
     cal = {name: _calibrate(raw[name], ref[name]) for name in LOCAL_ESTIMATORS}
     median = float(np.median(list(cal.values())))
     elbow = residual_variance_elbow(rv) if np.isfinite(rv).all() else None

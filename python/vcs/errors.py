@@ -7,6 +7,8 @@ against scikit-learn's conventions (``except ValueError``) keeps working.
 
 from __future__ import annotations
 
+from sklearn.exceptions import NotFittedError as SklearnNotFittedError
+
 __all__ = [
     "VcsError",
     "InputError",
@@ -49,8 +51,12 @@ class FileFormatError(VcsError, ValueError):
     """A file is truncated, corrupt, of another version, or not a vcs file at all."""
 
 
-class NotFittedError(VcsError, ValueError):
-    """A model was used before it was fitted or trained."""
+class NotFittedError(VcsError, SklearnNotFittedError):
+    """A model was used before it was fitted or trained.
+
+    Also a :class:`sklearn.exceptions.NotFittedError` (hence a ValueError and an
+    AttributeError), so scikit-learn's tooling recognises it.
+    """
 
 
 class PlanningError(VcsError):

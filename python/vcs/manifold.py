@@ -27,6 +27,28 @@ __all__ = ["Isomap", "NeighbourhoodGraph"]
 _TRANSFORM_CHUNK = 256
 
 
+_CORE_DTYPES = (np.uint8, np.float32, np.float64)
+
+
+def _centre_varying(
+    data: NDArray,
+) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.int64] | None]:
+    """Centre the samples and drop the columns that never vary (Rust, one parallel pass).
+
+    Subtracting the mean sighting removes the shared background, most of each image's norm,
+    which keeps the Gram identity of the k-NN search accurate in float32. A pixel that no
+    pose ever changes adds nothing to any distance, so dropping it is exact and saves its
+    share of the Gram flops (about 40% on the built-in arms).
+
+    Returns the centred varying columns, the mean of all columns, and the indices of the
+    varying columns (None when all vary).
+    """
+    if data.dtype not in _CORE_DTYPES:
+        data = data.astype(np.float32)
+    centred, mean, columns = _core.centre_varying(np.ascontiguousarray(data))
+    return centred, mean, (None if columns.size == data.shape[1] else columns)
+
+
 class NeighbourhoodGraph:
     """The symmetric k-NN graph of the sightings, in CSR form (both directions stored).
 
@@ -38,15 +60,17 @@ class NeighbourhoodGraph:
         Euclidean image distance of each edge.
     """
 
-    def __init__(self, indptr: NDArray[np.int64], indices: NDArray[np.int64],
-                 weights: NDArray[np.float64]) -> None:
+    def __init__(
+        self, indptr: NDArray[np.int64], indices: NDArray[np.int64], weights: NDArray[np.float64]
+    ) -> None:
         self.indptr = indptr
         self.indices = indices
         self.weights = weights
 
     @classmethod
-    def from_edges(cls, n: int, rows: ArrayLike, cols: ArrayLike,
-                   weights: ArrayLike) -> NeighbourhoodGraph:
+    def from_edges(
+        cls, n: int, rows: ArrayLike, cols: ArrayLike, weights: ArrayLike
+    ) -> NeighbourhoodGraph:
         """Symmetric graph of undirected edges; a repeated edge keeps its smaller weight."""
         indptr, indices, w = _core.graph_from_edges(
             n,
@@ -62,7 +86,7 @@ class NeighbourhoodGraph:
 
     def neighbours(self, i: int) -> NDArray[np.int64]:
         """Indices of the neighbours of node ``i``."""
-        return self.indices[self.indptr[i]:self.indptr[i + 1]]
+        return self.indices[self.indptr[i] : self.indptr[i + 1]]
 
     def components(self) -> NDArray[np.int64]:
         """Connected-component label of every node, 0 for the largest component."""
@@ -207,11 +231,7 @@ class Isomap(TransformerMixin, BaseEstimator):
             )
         if m > n:
             raise InputError(f"n_components = {m} exceeds n_samples = {n}")
-        # Subtracting the mean sighting removes the shared background, which is most of each
-        # image's norm: that keeps the Gram identity accurate in float32. Distances are
-        # unchanged.
-        mean = data.mean(axis=0, dtype=np.float64).astype(np.float32)
-        centred = data - mean
+        centred, mean, columns = _centre_varying(data)
         idx, dist = _core.knn(centred, k, int(self.block_size))
         rows = np.repeat(np.arange(n, dtype=np.int64), k)
         graph = NeighbourhoodGraph.from_edges(n, rows, idx.ravel(), dist.ravel())
@@ -232,7 +252,9 @@ class Isomap(TransformerMixin, BaseEstimator):
             )
             bridges = np.column_stack([bi, bj, bd]).astype(np.float64)
             graph = NeighbourhoodGraph.from_edges(
-                n, np.concatenate([rows, bi]), np.concatenate([idx.ravel(), bj]),
+                n,
+                np.concatenate([rows, bi]),
+                np.concatenate([idx.ravel(), bj]),
                 np.concatenate([dist.ravel(), bd]),
             )
         geodesic = graph.shortest_paths()
@@ -253,6 +275,7 @@ class Isomap(TransformerMixin, BaseEstimator):
         self.sample_shape_ = sample_shape
         self._fit_data = centred
         self._mean = mean
+        self._columns = columns
         self._kernel_col_means = col_means
         self._kernel_grand_mean = grand_mean
         return self
@@ -263,13 +286,10 @@ class Isomap(TransformerMixin, BaseEstimator):
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "embedding_"):
-            raise NotFittedError(
-                "this Isomap instance is not fitted yet; call fit before using it"
-            )
+            raise NotFittedError("this Isomap instance is not fitted yet; call fit before using it")
 
-    def _validate(self, X: ArrayLike, *, reset: bool) -> tuple[NDArray[np.float32],
-                                                              tuple[int, ...]]:
-        """Samples as a C-contiguous float32 (n, D) array, and the shape of one sample.
+    def _validate(self, X: ArrayLike, *, reset: bool) -> tuple[NDArray, tuple[int, ...]]:
+        """Samples as a C-contiguous numeric (n, D) array, and the shape of one sample.
 
         Image stacks are flattened first; scikit-learn's ``validate_data`` then gives the
         messages (and feature-count bookkeeping) that its users and its estimator checks
@@ -288,7 +308,8 @@ class Isomap(TransformerMixin, BaseEstimator):
             if X.ndim > 2:
                 X, _ = flatten_samples(X, "X")
         try:
-            data = validate_data(self, X, reset=reset, dtype=np.float32, order="C")
+            # dtype="numeric" keeps uint8 images as they are: the core reads them directly.
+            data = validate_data(self, X, reset=reset, dtype="numeric", order="C")
         except (TypeError, ValueError) as exc:
             if isinstance(exc, InputError):
                 raise
@@ -296,9 +317,20 @@ class Isomap(TransformerMixin, BaseEstimator):
             raise kind(str(exc)) from exc
         return data, sample_shape
 
-    def _as_new_samples(self, X: ArrayLike) -> NDArray[np.float32]:
+    def _as_new_samples(self, X: ArrayLike) -> tuple[NDArray[np.float32], NDArray[np.float64]]:
+        """New samples in the training frame: centred varying columns, and the squared
+        distance each has on the columns that never varied in training (the same to every
+        training sample, so it changes distances but not which neighbours are nearest)."""
         data, _ = self._validate(X, reset=False)
-        return data - self._mean
+        # The same arithmetic as the core's centring (float64, then float32), so that a
+        # training sample queried again lands exactly on itself.
+        centred = (data.astype(np.float64) - self._mean).astype(np.float32)
+        if self._columns is None:
+            return centred, np.zeros(len(centred))
+        varying = np.ascontiguousarray(centred[:, self._columns])
+        rest = np.einsum("ij,ij->i", centred, centred, dtype=np.float64)
+        rest -= np.einsum("ij,ij->i", varying, varying, dtype=np.float64)
+        return varying, np.maximum(rest, 0.0)
 
     def kneighbors(
         self, X: ArrayLike, n_neighbors: int | None = None
@@ -307,8 +339,10 @@ class Isomap(TransformerMixin, BaseEstimator):
         in the order of scikit-learn's ``kneighbors``."""
         self._check_fitted()
         k = self.n_neighbors if n_neighbors is None else n_neighbors
-        queries = self._as_new_samples(X)
+        queries, constant_sq = self._as_new_samples(X)
         idx, dist = _core.knn_query(queries, self._fit_data, int(k), int(self.block_size))
+        if constant_sq.any():
+            dist = np.sqrt(dist**2 + constant_sq[:, None])
         return dist, idx
 
     def geodesics_to(self, X: ArrayLike) -> NDArray[np.float64]:
@@ -317,8 +351,8 @@ class Isomap(TransformerMixin, BaseEstimator):
         dist, idx = self.kneighbors(X)
         out = np.empty((dist.shape[0], self.dist_matrix_.shape[0]))
         for s in range(0, dist.shape[0], _TRANSFORM_CHUNK):
-            d, i = dist[s:s + _TRANSFORM_CHUNK], idx[s:s + _TRANSFORM_CHUNK]
-            out[s:s + len(d)] = np.min(self.dist_matrix_[i] + d[:, :, None], axis=1)
+            d, i = dist[s : s + _TRANSFORM_CHUNK], idx[s : s + _TRANSFORM_CHUNK]
+            out[s : s + len(d)] = np.min(self.dist_matrix_[i] + d[:, :, None], axis=1)
         return out
 
     def transform(self, X: ArrayLike) -> NDArray[np.float64]:
@@ -345,9 +379,7 @@ class Isomap(TransformerMixin, BaseEstimator):
         kernel -= kernel.mean(axis=1, keepdims=True)
         positive = self.eigenvalues_ > 0
         scaled = np.zeros_like(self.eigenvectors_)
-        scaled[:, positive] = self.eigenvectors_[:, positive] / np.sqrt(
-            self.eigenvalues_[positive]
-        )
+        scaled[:, positive] = self.eigenvectors_[:, positive] / np.sqrt(self.eigenvalues_[positive])
         return kernel @ scaled
 
     def reconstruction_error(self) -> float:
@@ -359,6 +391,6 @@ class Isomap(TransformerMixin, BaseEstimator):
         c, gm = self._kernel_col_means, self._kernel_grand_mean
         total = 0.0
         for s in range(0, n, _TRANSFORM_CHUNK):
-            b = -0.5 * g[s:s + _TRANSFORM_CHUNK] ** 2 - c[s:s + _TRANSFORM_CHUNK, None] - c + gm
+            b = -0.5 * g[s : s + _TRANSFORM_CHUNK] ** 2 - c[s : s + _TRANSFORM_CHUNK, None] - c + gm
             total += float(np.sum(b * b))
         return float(np.sqrt(max(total - float(np.sum(self.eigenvalues_**2)), 0.0)) / n)

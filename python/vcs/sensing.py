@@ -14,6 +14,8 @@ from typing import Literal
 import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from vcs import _core
 from vcs.errors import InputError, NotFittedError
 
 __all__ = [
@@ -22,7 +24,6 @@ __all__ = [
     "segment",
     "segment_obstacle",
     "pack_masks",
-    "pack_masks_numpy",
     "unpack_masks",
 ]
 
@@ -219,19 +220,6 @@ def segment_obstacle(
     return sub.transform(img)
 
 
-def pack_masks_numpy(masks: ArrayLike) -> NDArray[np.uint64]:
-    """Reference implementation of :func:`pack_masks` in numpy (used when the core is absent)."""
-    m = _masks(masks)
-    n, h, w = m.shape
-    n_words = -(-(h * w) // 64)
-    flat = np.zeros((n, n_words * 64), dtype=bool)
-    flat[:, : h * w] = m.reshape(n, h * w)
-    # Little bit order inside bytes and little-endian bytes inside words give bit p % 64 of
-    # word p // 64, the core's layout, on any host.
-    packed = np.packbits(flat, axis=1, bitorder="little")
-    return packed.view("<u8").astype(np.uint64)
-
-
 def _masks(masks: ArrayLike) -> NDArray[np.bool_]:
     m = np.asarray(masks)
     if m.ndim != 3:
@@ -256,22 +244,9 @@ def pack_masks(masks: ArrayLike) -> NDArray[np.uint64]:
         Pixel ``p = row * W + col`` is bit ``p % 64`` (least significant first) of word
         ``p // 64``; the padding bits of the last word are zero.
 
-    Notes
-    -----
-    Uses ``vcs._core.pack_masks`` when the Rust core is built, else :func:`pack_masks_numpy`;
-    the two agree bit for bit.
     """
-    m = _masks(masks)
-    core = _core_pack()
-    return pack_masks_numpy(m) if core is None else np.asarray(core(m))
-
-
-def _core_pack():
-    try:
-        from vcs._core import pack_masks as core_pack_masks  # noqa: PLC0415
-    except ImportError:
-        return None
-    return core_pack_masks
+    # A bool array is one byte per pixel, 0 or 1: the core reads it as uint8 without a copy.
+    return _core.pack_masks(_masks(masks).view(np.uint8))
 
 
 def unpack_masks(bits: ArrayLike, shape: tuple[int, int]) -> NDArray[np.bool_]:

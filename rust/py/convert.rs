@@ -67,7 +67,11 @@ pub(crate) fn input_error(py: Python<'_>, msg: String) -> PyErr {
 }
 
 /// The contiguous buffer of a 2-D array with its shape, without a copy.
-pub(crate) fn slice2<'a, T: Element>(py: Python<'_>, name: &str, a: &'a PyReadonlyArray2<'_, T>) -> PyResult<(&'a [T], usize, usize)> {
+pub(crate) fn slice2<'a, T: Element>(
+    py: Python<'_>,
+    name: &str,
+    a: &'a PyReadonlyArray2<'_, T>,
+) -> PyResult<(&'a [T], usize, usize)> {
     let (r, c) = (a.shape()[0], a.shape()[1]);
     // `as_slice` also accepts Fortran order, whose buffer would be read transposed.
     if !a.is_c_contiguous() {
@@ -79,12 +83,21 @@ pub(crate) fn slice2<'a, T: Element>(py: Python<'_>, name: &str, a: &'a PyReadon
     Ok((s, r, c))
 }
 
-pub(crate) fn slice1<'a, T: Element>(py: Python<'_>, name: &str, a: &'a PyReadonlyArray1<'_, T>) -> PyResult<&'a [T]> {
+pub(crate) fn slice1<'a, T: Element>(
+    py: Python<'_>,
+    name: &str,
+    a: &'a PyReadonlyArray1<'_, T>,
+) -> PyResult<&'a [T]> {
     a.as_slice().map_err(|_| to_pyerr(py, Error::Shape(format!("{name} must be a C-contiguous array"))))
 }
 
 /// Moves a row-major buffer into a new `rows x cols` numpy array (no copy).
-pub(crate) fn array2<T: Element>(py: Python<'_>, data: Vec<T>, rows: usize, cols: usize) -> PyResult<Bound<'_, PyArray2<T>>> {
+pub(crate) fn array2<T: Element>(
+    py: Python<'_>,
+    data: Vec<T>,
+    rows: usize,
+    cols: usize,
+) -> PyResult<Bound<'_, PyArray2<T>>> {
     let a = Array2::from_shape_vec((rows, cols), data)
         .map_err(|e| PyRuntimeError::new_err(format!("internal shape error: {e}")))?;
     Ok(a.into_pyarray(py))

@@ -2,12 +2,15 @@
 //! `python/vcs/_core.pyi`.
 
 use numpy::ndarray::Array1;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn,
+    PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
 
 use super::convert::{array2, graph_from_arrays, input_error, run, slice1, slice2};
-use crate::knn::{Graph, Neighbours, DEFAULT_BLOCK};
-use crate::{distance, geodesic, knn, mds, overlap, residual};
+use crate::knn::{Graph, Neighbours};
+use crate::{distance, geodesic, knn, mds, overlap, prepare, residual};
 
 type Py2<'py, T> = Bound<'py, PyArray2<T>>;
 type Py1<'py, T> = Bound<'py, PyArray1<T>>;
@@ -37,8 +40,13 @@ fn pairwise_sq_distances_py<'py>(py: Python<'py>, x: PyReadonlyArray2<'py, f32>)
 
 /// Exact k nearest neighbours of every row (itself excluded): (indices int64, distances float64).
 #[pyfunction(name = "knn")]
-#[pyo3(signature = (x, n_neighbors, block=DEFAULT_BLOCK))]
-fn knn_py<'py>(py: Python<'py>, x: PyReadonlyArray2<'py, f32>, n_neighbors: usize, block: usize) -> PyResult<(Py2<'py, i64>, Py2<'py, f64>)> {
+#[pyo3(signature = (x, n_neighbors, block = 512))]
+fn knn_py<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray2<'py, f32>,
+    n_neighbors: usize,
+    block: usize,
+) -> PyResult<(Py2<'py, i64>, Py2<'py, f64>)> {
     let (xs, n, d) = slice2(py, "x", &x)?;
     let nb = run(py, || knn::knn(xs, n, d, n_neighbors, block))?;
     neighbours_out(py, nb)
@@ -46,7 +54,7 @@ fn knn_py<'py>(py: Python<'py>, x: PyReadonlyArray2<'py, f32>, n_neighbors: usiz
 
 /// Exact k nearest rows of `data` for every row of `queries`.
 #[pyfunction(name = "knn_query")]
-#[pyo3(signature = (queries, data, n_neighbors, block=DEFAULT_BLOCK))]
+#[pyo3(signature = (queries, data, n_neighbors, block = 512))]
 fn knn_query_py<'py>(
     py: Python<'py>,
     queries: PyReadonlyArray2<'py, f32>,
@@ -72,7 +80,8 @@ fn graph_from_edges_py<'py>(
     cols: PyReadonlyArray1<'py, i64>,
     weights: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<(Py1<'py, i64>, Py1<'py, i64>, Py1<'py, f64>)> {
-    let (r, c, w) = (slice1(py, "rows", &rows)?, slice1(py, "cols", &cols)?, slice1(py, "weights", &weights)?);
+    let (r, c, w) =
+        (slice1(py, "rows", &rows)?, slice1(py, "cols", &cols)?, slice1(py, "weights", &weights)?);
     if r.len() != c.len() || r.len() != w.len() {
         return Err(input_error(py, "rows, cols and weights must have the same length".into()));
     }
@@ -104,7 +113,7 @@ fn graph_components_py<'py>(
 
 /// For each pair of components, the closest pair of rows between them: (rows, cols, distances).
 #[pyfunction(name = "closest_pairs_between_components")]
-#[pyo3(signature = (x, labels, block=DEFAULT_BLOCK))]
+#[pyo3(signature = (x, labels, block = 512))]
 fn closest_pairs_py<'py>(
     py: Python<'py>,
     x: PyReadonlyArray2<'py, f32>,
@@ -121,7 +130,11 @@ fn closest_pairs_py<'py>(
     let rows: Vec<i64> = edges.iter().map(|e| e.0 as i64).collect();
     let cols: Vec<i64> = edges.iter().map(|e| e.1 as i64).collect();
     let dist: Vec<f64> = edges.iter().map(|e| e.2).collect();
-    Ok((Array1::from(rows).into_pyarray(py), Array1::from(cols).into_pyarray(py), Array1::from(dist).into_pyarray(py)))
+    Ok((
+        Array1::from(rows).into_pyarray(py),
+        Array1::from(cols).into_pyarray(py),
+        Array1::from(dist).into_pyarray(py),
+    ))
 }
 
 /// Dijkstra distances (float64, (n_sources, n); inf where unreachable) from `sources`
@@ -153,7 +166,10 @@ fn shortest_paths_py<'py>(
 
 /// Double centring of -1/2 G^2: (B, column means of K, grand mean of K).
 #[pyfunction(name = "double_centre")]
-fn double_centre_py<'py>(py: Python<'py>, g: PyReadonlyArray2<'py, f64>) -> PyResult<(Py2<'py, f64>, Py1<'py, f64>, f64)> {
+fn double_centre_py<'py>(
+    py: Python<'py>,
+    g: PyReadonlyArray2<'py, f64>,
+) -> PyResult<(Py2<'py, f64>, Py1<'py, f64>, f64)> {
     let (gs, n, c) = slice2(py, "geodesic distances", &g)?;
     if n != c {
         return Err(input_error(py, format!("geodesic distances must be square, got {n} x {c}")));
@@ -166,7 +182,12 @@ fn double_centre_py<'py>(py: Python<'py>, g: PyReadonlyArray2<'py, f64>) -> PyRe
 /// (values descending, vectors (n, n_components)).
 #[pyfunction(name = "top_eigenpairs")]
 #[pyo3(signature = (b, n_components, seed=0))]
-fn top_eigenpairs_py<'py>(py: Python<'py>, b: PyReadonlyArray2<'py, f64>, n_components: usize, seed: u64) -> PyResult<(Py1<'py, f64>, Py2<'py, f64>)> {
+fn top_eigenpairs_py<'py>(
+    py: Python<'py>,
+    b: PyReadonlyArray2<'py, f64>,
+    n_components: usize,
+    seed: u64,
+) -> PyResult<(Py1<'py, f64>, Py2<'py, f64>)> {
     let (bs, n, c) = slice2(py, "matrix", &b)?;
     if n != c {
         return Err(input_error(py, format!("matrix must be square, got {n} x {c}")));
@@ -204,13 +225,59 @@ fn classical_mds_py<'py>(
     ))
 }
 
+/// A sample matrix of one of the dtypes images come in.
+#[derive(FromPyObject)]
+enum Samples<'py> {
+    U8(PyReadonlyArray2<'py, u8>),
+    F32(PyReadonlyArray2<'py, f32>),
+    F64(PyReadonlyArray2<'py, f64>),
+}
+
+/// Centred float32 samples without their constant columns: (data (n, d_kept), mean (d,),
+/// kept column indices (d_kept,)). Accepts uint8, float32 or float64 (n, d).
+#[pyfunction(name = "centre_varying")]
+#[allow(clippy::type_complexity)]
+fn centre_varying_py<'py>(
+    py: Python<'py>,
+    x: Samples<'py>,
+) -> PyResult<(Py2<'py, f32>, Py1<'py, f64>, Py1<'py, i64>)> {
+    let (p, n) = match &x {
+        Samples::U8(a) => {
+            let (s, n, d) = slice2(py, "x", a)?;
+            (run(py, || prepare::centre_varying(s, n, d))?, n)
+        }
+        Samples::F32(a) => {
+            let (s, n, d) = slice2(py, "x", a)?;
+            (run(py, || prepare::centre_varying(s, n, d))?, n)
+        }
+        Samples::F64(a) => {
+            let (s, n, d) = slice2(py, "x", a)?;
+            (run(py, || prepare::centre_varying(s, n, d))?, n)
+        }
+    };
+    let kept = p.columns.len();
+    let columns: Vec<i64> = p.columns.iter().map(|&c| c as i64).collect();
+    Ok((
+        array2(py, p.data, n, kept)?,
+        Array1::from(p.mean).into_pyarray(py),
+        Array1::from(columns).into_pyarray(py),
+    ))
+}
+
 /// Residual variance 1 - R^2 for d = 1..m from one (n, m) embedding.
 #[pyfunction(name = "residual_variance")]
-fn residual_variance_py<'py>(py: Python<'py>, g: PyReadonlyArray2<'py, f64>, embedding: PyReadonlyArray2<'py, f64>) -> PyResult<Py1<'py, f64>> {
+fn residual_variance_py<'py>(
+    py: Python<'py>,
+    g: PyReadonlyArray2<'py, f64>,
+    embedding: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Py1<'py, f64>> {
     let (gs, n, c) = slice2(py, "geodesic distances", &g)?;
     let (es, ne, m) = slice2(py, "embedding", &embedding)?;
     if n != c || ne != n {
-        return Err(input_error(py, format!("geodesic distances ({n} x {c}) and embedding ({ne} x {m}) do not match")));
+        return Err(input_error(
+            py,
+            format!("geodesic distances ({n} x {c}) and embedding ({ne} x {m}) do not match"),
+        ));
     }
     let rv = run(py, || residual::residual_variance(gs, n, es, m))?;
     Ok(Array1::from(rv).into_pyarray(py))
@@ -221,32 +288,45 @@ fn residual_variance_py<'py>(py: Python<'py>, g: PyReadonlyArray2<'py, f64>, emb
 fn pack_masks_py<'py>(py: Python<'py>, masks: PyReadonlyArrayDyn<'py, u8>) -> PyResult<Py2<'py, u64>> {
     let shape = masks.shape().to_vec();
     if shape.len() < 2 {
-        return Err(input_error(py, format!("masks must have shape (n, ...) with pixels, got ndim {}", shape.len())));
+        return Err(input_error(
+            py,
+            format!("masks must have shape (n, ...) with pixels, got ndim {}", shape.len()),
+        ));
     }
     let n = shape[0];
     let pixels: usize = shape[1..].iter().product();
     if !masks.is_c_contiguous() {
         return Err(input_error(py, "masks must be a C-contiguous array".into()));
     }
-    let data = masks
-        .as_slice()
-        .map_err(|_| input_error(py, "masks must be a C-contiguous array".into()))?;
+    let data = masks.as_slice().map_err(|_| input_error(py, "masks must be a C-contiguous array".into()))?;
     let bits = run(py, || overlap::pack_masks(data, n, pixels))?;
     array2(py, bits, n, overlap::words_for(pixels))
 }
 
-fn word_args<'a>(py: Python<'_>, a: &'a PyReadonlyArray2<'_, u64>, b: &'a PyReadonlyArray2<'_, u64>) -> PyResult<(&'a [u64], usize, &'a [u64], usize, usize)> {
+#[allow(clippy::type_complexity)]
+fn word_args<'a>(
+    py: Python<'_>,
+    a: &'a PyReadonlyArray2<'_, u64>,
+    b: &'a PyReadonlyArray2<'_, u64>,
+) -> PyResult<(&'a [u64], usize, &'a [u64], usize, usize)> {
     let (sa, n, wa) = slice2(py, "node masks", a)?;
     let (sb, k, wb) = slice2(py, "obstacle masks", b)?;
     if wa != wb {
-        return Err(input_error(py, format!("node masks have {wa} words, obstacle masks {wb}: the masks differ in size")));
+        return Err(input_error(
+            py,
+            format!("node masks have {wa} words, obstacle masks {wb}: the masks differ in size"),
+        ));
     }
     Ok((sa, n, sb, k, wa))
 }
 
 /// Shared-pixel counts (uint32, (n, k)) between packed node masks and packed obstacle masks.
 #[pyfunction(name = "overlap_counts")]
-fn overlap_counts_py<'py>(py: Python<'py>, nodes: PyReadonlyArray2<'py, u64>, obstacles: PyReadonlyArray2<'py, u64>) -> PyResult<Py2<'py, u32>> {
+fn overlap_counts_py<'py>(
+    py: Python<'py>,
+    nodes: PyReadonlyArray2<'py, u64>,
+    obstacles: PyReadonlyArray2<'py, u64>,
+) -> PyResult<Py2<'py, u32>> {
     let (a, n, b, k, w) = word_args(py, &nodes, &obstacles)?;
     let out = run(py, || overlap::overlap_counts(a, n, b, k, w))?;
     array2(py, out, n, k)
@@ -254,7 +334,11 @@ fn overlap_counts_py<'py>(py: Python<'py>, nodes: PyReadonlyArray2<'py, u64>, ob
 
 /// Whether each packed node mask shares any pixel with each packed obstacle mask (bool, (n, k)).
 #[pyfunction(name = "overlap_any")]
-fn overlap_any_py<'py>(py: Python<'py>, nodes: PyReadonlyArray2<'py, u64>, obstacles: PyReadonlyArray2<'py, u64>) -> PyResult<Py2<'py, bool>> {
+fn overlap_any_py<'py>(
+    py: Python<'py>,
+    nodes: PyReadonlyArray2<'py, u64>,
+    obstacles: PyReadonlyArray2<'py, u64>,
+) -> PyResult<Py2<'py, bool>> {
     let (a, n, b, k, w) = word_args(py, &nodes, &obstacles)?;
     let out = run(py, || overlap::overlap_any(a, n, b, k, w))?;
     array2(py, out, n, k)
@@ -271,6 +355,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(double_centre_py, m)?)?;
     m.add_function(wrap_pyfunction!(top_eigenpairs_py, m)?)?;
     m.add_function(wrap_pyfunction!(classical_mds_py, m)?)?;
+    m.add_function(wrap_pyfunction!(centre_varying_py, m)?)?;
     m.add_function(wrap_pyfunction!(residual_variance_py, m)?)?;
     m.add_function(wrap_pyfunction!(pack_masks_py, m)?)?;
     m.add_function(wrap_pyfunction!(overlap_counts_py, m)?)?;

@@ -43,12 +43,20 @@ class TwoArmCarrier(Robot):
     limit_deg : tuple of float
         Symmetric limits of shoulders and elbows, degrees.
 
+    Attributes
+    ----------
+    manifold_dim : int
+        Dimension of the set of poses the robot can take (2: the box position), which is what
+        :func:`vcs.estimate_dof` measures from sightings; ``n_dof`` stays the joint count 4.
+
     Notes
     -----
     The elbows point outwards (the left arm's elbow on the counter-clockwise side of its
     shoulder-to-hand line, the right arm's mirrored), one fixed branch of the inverse
     kinematics, so that each box position has exactly one pose.
     """
+
+    manifold_dim = 2
 
     def __init__(
         self,

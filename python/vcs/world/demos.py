@@ -32,7 +32,8 @@ def demo_scene(
     resolution : tuple of int
         ``(height, width)`` of the camera.
     **scene_kwargs
-        Passed to :class:`Scene` (``noise_std``, ``brightness``, ...).
+        Passed to :class:`Scene` (``noise_std``, ``brightness``, ...); the carrier defaults
+        to ``supersample=8``.
 
     Returns
     -------
@@ -60,7 +61,7 @@ def demo_scene(
             Box(
                 center=(-0.5, 0.55),
                 size=(0.15, 0.15),
-                height=0.8,
+                height=1.0,  # above the 0.8 m column: the links hit it whatever the quill does
                 colour=(110, 70, 160),
                 name="pillar",
             ),
@@ -68,6 +69,11 @@ def demo_scene(
     elif name == "carrier":
         robot = TwoArmCarrier()
         obs = [WallWithHole(start=(-1.6, 0.9), end=(1.6, 0.9), hole=(1.15, 2.05))]
+        # The box sweeps only ~25 px of the frame, so 2000 sightings lie ~0.4 px apart. At 4x
+        # supersampling OpenCV's antialiased fill leaves coverage errors of that order, which
+        # read as extra dimensions (estimate_dof gave 3); a real sensor integrates exactly,
+        # and 8x comes close at the same cost.
+        scene_kwargs.setdefault("supersample", 8)
     else:
         raise InputError(f"unknown demo {name!r}; choose one of {DEMOS}")
     return Scene(robot, obs if obstacles else (), resolution=resolution, **scene_kwargs)

@@ -39,12 +39,21 @@ class Scara(Robot):
     limit_deg : tuple of float
         Symmetric limits of the shoulder, elbow and wrist, in degrees. The wrist stays short of
         +-180 so that the tool never hides whole under the forearm.
+    tool_length : float
+        Length of the tool's long arm; the rest of the "L" scales with it.
 
     Notes
     -----
     Heights: column ``[0, H]``, upper arm ``[H - t, H]``, forearm ``[H - 2t, H - t]`` with
     ``t = 0.08``; the tool plate is ``0.04`` thick with its bottom at ``H - 2t - 0.06 - lower``.
     An obstacle of height ``h`` touches the tool only when that bottom is below ``h``.
+
+    The defaults (a 1 m reach, 0.5 m of quill travel, like industrial SCARAs of that reach with
+    0.4-0.45 m Z strokes) make the quill visible from the 2.5 m ceiling camera: lowering the tool
+    shrinks it by about 20% and pulls it towards the image centre by up to 4 px at 64x64. With
+    the earlier 0.25 m travel under a 0.5 m column the change was 10%, under a pixel on the tool,
+    and the sightings looked 3-dimensional to every estimator (``vcs.estimate_dof``); the tool,
+    0.4 m then, is 0.5 m long so that the wrist turns more than a blurred pixel or two.
     """
 
     thickness = 0.08
@@ -53,10 +62,12 @@ class Scara(Robot):
     def __init__(
         self,
         link_lengths: tuple[float, float] = (0.55, 0.45),
-        column_height: float = 0.5,
-        travel: float = 0.25,
+        column_height: float = 0.8,
+        travel: float = 0.5,
         limit_deg: tuple[float, float, float] = (135.0, 135.0, 120.0),
+        tool_length: float = 0.5,
     ) -> None:
+        self.tool_length = float(tool_length)
         self.link_lengths = np.asarray(link_lengths, dtype=np.float64)
         self.column_height = float(column_height)
         self.travel = float(travel)
@@ -93,9 +104,10 @@ class Scara(Robot):
         phi = t1 + t2 + t4
         ux, uy = np.array([np.cos(phi), np.sin(phi)]), np.array([-np.sin(phi), np.cos(phi)])
         # Sized to stay a few pixels wide at 64x64 and to reach out from under the forearm.
-        long_arm = rectangle(wrist + 0.12 * ux, (0.4, 0.12), phi)
-        finger = rectangle(wrist + 0.26 * ux + 0.1 * uy, (0.12, 0.2), phi)
-        heel = rectangle(wrist - 0.1 * ux, (0.1, 0.12), phi)
+        s = self.tool_length / 0.4
+        long_arm = rectangle(wrist + 0.12 * s * ux, (0.4 * s, 0.12 * s), phi)
+        finger = rectangle(wrist + s * (0.26 * ux + 0.1 * uy), (0.12 * s, 0.2 * s), phi)
+        heel = rectangle(wrist - 0.1 * s * ux, (0.1 * s, 0.12 * s), phi)
         return [
             Part("column", disc((0.0, 0.0), 0.1), (0.0, h), BASE_COLOUR),
             Part("upper_arm", segment_bar((0, 0), elbow, 0.16, 0.08), (h - t, h), PALETTE[1]),
@@ -108,7 +120,7 @@ class Scara(Robot):
 
     def workspace_bounds(self, n_poses: int = 0) -> tuple[float, float, float, float]:
         """The disk of full reach plus the tool's length."""
-        r = float(self.link_lengths.sum()) + 0.35
+        r = float(self.link_lengths.sum()) + 0.35 * self.tool_length / 0.4
         return (-r, r, -r, r)
 
     def ceiling_camera(

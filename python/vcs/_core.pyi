@@ -1,0 +1,73 @@
+"""Type stubs of the Rust extension ``vcs._core`` (kept honest by ``python -m mypy.stubtest``).
+
+Arrays must be C-contiguous and of the dtype shown; the Python layer (``vcs.manifold``,
+``vcs.sensing``) converts and validates before calling these.
+"""
+
+import numpy as np
+from numpy.typing import NDArray
+
+__version__: str
+__all__ = [
+    "__version__",
+    "centre_varying",
+    "classical_mds",
+    "closest_pairs_between_components",
+    "double_centre",
+    "graph_components",
+    "graph_from_edges",
+    "knn",
+    "knn_query",
+    "overlap_any",
+    "overlap_counts",
+    "pack_masks",
+    "pairwise_sq_distances",
+    "residual_variance",
+    "shortest_paths",
+    "top_eigenpairs",
+]
+
+def pairwise_sq_distances(x: NDArray[np.float32]) -> NDArray[np.float32]: ...
+def knn(
+    x: NDArray[np.float32], n_neighbors: int, block: int = 512
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]: ...
+def knn_query(
+    queries: NDArray[np.float32], data: NDArray[np.float32], n_neighbors: int, block: int = 512
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]: ...
+def graph_from_edges(
+    n: int, rows: NDArray[np.int64], cols: NDArray[np.int64], weights: NDArray[np.float64]
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]: ...
+def graph_components(
+    indptr: NDArray[np.int64], indices: NDArray[np.int64], weights: NDArray[np.float64]
+) -> NDArray[np.int64]: ...
+def closest_pairs_between_components(
+    x: NDArray[np.float32], labels: NDArray[np.int64], block: int = 512
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]: ...
+def shortest_paths(
+    indptr: NDArray[np.int64],
+    indices: NDArray[np.int64],
+    weights: NDArray[np.float64],
+    sources: NDArray[np.int64] | None = None,
+) -> NDArray[np.float64]: ...
+def double_centre(
+    g: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float]: ...
+def top_eigenpairs(
+    b: NDArray[np.float64], n_components: int, seed: int = 0
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+def classical_mds(
+    g: NDArray[np.float64], n_components: int, seed: int = 0
+) -> tuple[
+    NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float
+]: ...
+def centre_varying(
+    x: NDArray[np.uint8] | NDArray[np.float32] | NDArray[np.float64],
+) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.int64]]: ...
+def residual_variance(
+    g: NDArray[np.float64], embedding: NDArray[np.float64]
+) -> NDArray[np.float64]: ...
+def pack_masks(masks: NDArray[np.uint8]) -> NDArray[np.uint64]: ...
+def overlap_counts(
+    nodes: NDArray[np.uint64], obstacles: NDArray[np.uint64]
+) -> NDArray[np.uint32]: ...
+def overlap_any(nodes: NDArray[np.uint64], obstacles: NDArray[np.uint64]) -> NDArray[np.bool_]: ...

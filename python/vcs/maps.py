@@ -1,0 +1,517 @@
+"""The sensorimotor maps: ``f: q -> v`` and ``f^-1: v -> q`` (paper, algorithm 1, step 4).
+
+Both are small multi-layer perceptrons trained with torch, one :class:`SensorimotorMap`
+instance per direction. The paper learns them with an MLP and finds them "easy to learn and
+quite accurate" (section V-C), because the VCS coordinates ``v`` already capture the
+regularities of the images; :mod:`vcs.figure6` measures that claim.
+
+A map is a scikit-learn regressor: ``fit(X, y)`` then ``predict(X)``. Inputs and outputs are
+standardised inside it (Isomap's embedding has the scale of pixel distances, joints mix radians
+and metres), a seeded validation split drives early stopping and the best weights are
+restored, and the trained state is plain float arrays (:meth:`SensorimotorMap.to_arrays`) that
+:mod:`vcs.irep` stores without pickling.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Sequence
+from typing import Any, Literal
+
+import numpy as np
+import torch
+from numpy.typing import ArrayLike, NDArray
+from sklearn.base import BaseEstimator, RegressorMixin
+
+from vcs.errors import InputError, NotFittedError
+
+__all__ = ["SensorimotorMap", "pick_device"]
+
+Activation = Literal["tanh", "relu", "silu"]
+_ACTIVATIONS: dict[str, type[torch.nn.Module]] = {
+    "tanh": torch.nn.Tanh,
+    "relu": torch.nn.ReLU,
+    "silu": torch.nn.SiLU,
+}
+# A standard deviation below this (relative to the mean magnitude) is a constant column: an
+# image pixel no pose ever changes. Dividing by it would turn rounding noise into signal.
+_CONSTANT_SCALE = 1e-12
+
+
+def pick_device(device: str | torch.device | None = None) -> torch.device:
+    """The torch device a map trains on: ``device`` if given, else CUDA when present, else CPU."""
+    if device is None:
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    try:
+        return torch.device(device)
+    except (RuntimeError, TypeError) as exc:
+        raise InputError(f"device: {device!r} is not a torch device ({exc})") from exc
+
+
+def _as_matrix(X: ArrayLike, name: str, n_columns: int | None = None) -> NDArray[np.float64]:
+    """``X`` as a finite float64 ``(n, d)`` array; a 1-D array is one column per sample."""
+    try:
+        arr = np.asarray(X, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name}: cannot be read as a real array ({exc})") from exc
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.ndim != 2 or arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise InputError(f"{name}: expected a non-empty 2-D array (n_samples, n_features), "
+                         f"got shape {arr.shape}")
+    if n_columns is not None and arr.shape[1] != n_columns:
+        raise InputError(f"{name}: has {arr.shape[1]} columns, the map was fitted with {n_columns}")
+    if not np.isfinite(arr).all():
+        row = int(np.argwhere(~np.isfinite(arr))[0, 0])
+        raise InputError(f"{name}: contains NaN or infinity (first in row {row})")
+    return arr
+
+
+def _standardiser(arr: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    mean = arr.mean(axis=0)
+    scale = arr.std(axis=0)
+    tiny = _CONSTANT_SCALE * max(1.0, float(np.abs(mean).max()))
+    return mean, np.where(scale > tiny, scale, 1.0)
+
+
+def _build_mlp(
+    n_in: int, hidden: Sequence[int], n_out: int, activation: str, generator: torch.Generator | None
+) -> torch.nn.Sequential:
+    """An MLP with Xavier-initialised weights drawn from ``generator``.
+
+    ``skip_init`` builds the layers without touching torch's global random state, so fitting a
+    map neither depends on nor disturbs what the caller seeded.
+    """
+    sizes = [n_in, *hidden, n_out]
+    layers: list[torch.nn.Module] = []
+    gain = torch.nn.init.calculate_gain("tanh" if activation == "tanh" else "relu")
+    for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
+        lin = torch.nn.utils.skip_init(torch.nn.Linear, a, b)
+        last = i == len(sizes) - 2
+        with torch.no_grad():
+            if generator is not None:
+                torch.nn.init.xavier_uniform_(lin.weight, gain=1.0 if last else gain,
+                                              generator=generator)
+            lin.bias.zero_()
+        layers.append(lin)
+        if not last:
+            layers.append(_ACTIVATIONS[activation]())
+    return torch.nn.Sequential(*layers)
+
+
+def _linear_layers(model: torch.nn.Sequential) -> list[torch.nn.Linear]:
+    return [m for m in model if isinstance(m, torch.nn.Linear)]
+
+
+class SensorimotorMap(RegressorMixin, BaseEstimator):
+    """A small MLP regressor for the forward map ``q -> v`` or the inverse map ``v -> q``.
+
+    Parameters
+    ----------
+    hidden : sequence of int, default=(64, 64)
+        Width of each hidden layer.
+    activation : {"tanh", "relu", "silu"}, default="tanh"
+        Hidden non-linearity; tanh gives the smooth maps that joint-to-VCS maps are.
+    max_epochs : int, default=600
+        Most passes over the training split.
+    patience : int or None, default=60
+        Stop when the validation loss has not improved for this many epochs; the weights of
+        the best epoch are restored in any case. None trains all ``max_epochs`` (a fixed
+        budget, as :mod:`vcs.figure6` compares two learners).
+    batch_size : int, default=128
+        Samples per Adam step.
+    learning_rate : float, default=3e-3
+        Initial Adam step size; halved whenever the validation loss stalls for
+        ``max(5, patience // 4)`` epochs (20 without early stopping), down to 1e-3 of it.
+    weight_decay : float, default=0.0
+        Adam's L2 penalty.
+    validation_fraction : float, default=0.2
+        Share of the samples held out (a seeded random split) for early stopping and for
+        :attr:`validation_rmse_`; 0 trains on everything, without early stopping.
+    random_state : int, default=0
+        Seed of the split, the initial weights and the batch order. On CPU the same seed
+        gives the same map, bit for bit.
+    device : str or torch.device, optional
+        Where to train; default CUDA when available, else CPU. Predictions always come back
+        as numpy arrays.
+
+    Attributes
+    ----------
+    n_features_in_ : int
+        Inputs per sample.
+    n_outputs_ : int
+        Outputs per sample.
+    x_mean_, x_scale_ : ndarray of shape (n_features_in_,)
+        Input standardisation (a constant input column has scale 1).
+    y_mean_, y_scale_ : ndarray of shape (n_outputs_,)
+        Output standardisation.
+    history_ : dict of str to list of float
+        Per epoch: ``"train_loss"`` and ``"val_loss"`` (mean squared error in standardised
+        units), ``"val_rmse"`` (RMS error over the validation split and all outputs, in
+        output units), ``"lr"``, and ``"eval_rmse"`` on ``eval_set`` when one is given.
+    best_epoch_ : int
+        Epoch (0-based) whose weights were kept.
+    n_epochs_ : int
+        Epochs actually run.
+    validation_rmse_ : ndarray of shape (n_outputs_,)
+        Held-out RMS error of each output at the best epoch, in output units (the units of q
+        for the inverse map); NaN without a validation split.
+    device_ : str
+        The device used for training.
+
+    Notes
+    -----
+    Loss: mean squared error on standardised outputs, so that every output counts alike
+    whatever its units. Early stopping follows Prechelt (1998): train while the held-out loss
+    improves, then keep the weights of the best held-out epoch.
+    """
+
+    def __init__(
+        self,
+        *,
+        hidden: Sequence[int] = (64, 64),
+        activation: Activation = "tanh",
+        max_epochs: int = 600,
+        patience: int | None = 60,
+        batch_size: int = 128,
+        learning_rate: float = 3e-3,
+        weight_decay: float = 0.0,
+        validation_fraction: float = 0.2,
+        random_state: int = 0,
+        device: str | torch.device | None = None,
+    ) -> None:
+        self.hidden = hidden
+        self.activation = activation
+        self.max_epochs = max_epochs
+        self.patience = patience
+        self.batch_size = batch_size
+        self.learning_rate = learning_rate
+        self.weight_decay = weight_decay
+        self.validation_fraction = validation_fraction
+        self.random_state = random_state
+        self.device = device
+
+    # -- checks ---------------------------------------------------------------------------
+
+    def _check_params(self) -> None:
+        def positive_int(name: str, value: Any) -> None:
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+                raise InputError(f"{name} must be a positive integer, got {value!r}")
+
+        hidden = tuple(self.hidden)
+        for width in hidden:
+            positive_int("hidden", width)
+        positive_int("max_epochs", self.max_epochs)
+        positive_int("batch_size", self.batch_size)
+        if self.patience is not None:
+            positive_int("patience", self.patience)
+        if self.activation not in _ACTIVATIONS:
+            raise InputError(
+                f"activation must be one of {sorted(_ACTIVATIONS)}, got {self.activation!r}"
+            )
+        if not 0.0 <= float(self.validation_fraction) < 1.0:
+            raise InputError(
+                f"validation_fraction must be in [0, 1), got {self.validation_fraction!r}"
+            )
+        if not float(self.learning_rate) > 0 or not float(self.weight_decay) >= 0:
+            raise InputError(
+                f"need learning_rate > 0 and weight_decay >= 0, got {self.learning_rate!r}, "
+                f"{self.weight_decay!r}"
+            )
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "model_"):
+            raise NotFittedError(
+                "this SensorimotorMap is not trained yet; call fit (or discover) before predict"
+            )
+
+    # -- training -------------------------------------------------------------------------
+
+    def fit(
+        self,
+        X: ArrayLike,
+        y: ArrayLike,
+        *,
+        eval_set: tuple[ArrayLike, ArrayLike] | None = None,
+    ) -> SensorimotorMap:
+        """Train the MLP on ``(X, y)``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Inputs (``q`` for the forward map, ``v`` for the inverse map).
+        y : array-like of shape (n_samples, n_outputs) or (n_samples,)
+            Targets.
+        eval_set : (X_eval, y_eval), optional
+            Extra held-out data, never used for training or early stopping, whose RMS error
+            in output units is recorded every epoch in ``history_["eval_rmse"]`` (the
+            convergence curves of figure 6).
+
+        Returns
+        -------
+        self : SensorimotorMap
+
+        Raises
+        ------
+        InputError
+            Bad parameters; ``X`` or ``y`` not 2-D, of different lengths, NaN or infinite;
+            too few samples for the validation split.
+        """
+        self._check_params()
+        Xa = _as_matrix(X, "X")
+        ya = _as_matrix(y, "y")
+        n = Xa.shape[0]
+        if ya.shape[0] != n:
+            raise InputError(f"X has {n} samples but y has {ya.shape[0]}")
+        n_val = int(round(float(self.validation_fraction) * n))
+        if self.validation_fraction > 0:
+            n_val = max(1, n_val)
+        if n - n_val < 2:
+            raise InputError(
+                f"{n} samples leave {n - n_val} for training (validation_fraction = "
+                f"{self.validation_fraction}); at least 2 are needed"
+            )
+        eval_xy = None
+        if eval_set is not None:
+            ex = _as_matrix(eval_set[0], "eval_set X", Xa.shape[1])
+            ey = _as_matrix(eval_set[1], "eval_set y", ya.shape[1])
+            if len(ex) != len(ey):
+                raise InputError(f"eval_set: {len(ex)} inputs but {len(ey)} targets")
+            eval_xy = (ex, ey)
+
+        device = pick_device(self.device)
+        seed = int(self.random_state)
+        split_rng = np.random.default_rng(seed)
+        order = split_rng.permutation(n)
+        val_idx, train_idx = order[:n_val], order[n_val:]
+        # Standardise with the training split only: the held-out error must not have seen it.
+        self.x_mean_, self.x_scale_ = _standardiser(Xa[train_idx])
+        self.y_mean_, self.y_scale_ = _standardiser(ya[train_idx])
+        self.n_features_in_ = Xa.shape[1]
+        self.n_outputs_ = ya.shape[1]
+
+        def tensor(a: NDArray[np.float64]) -> torch.Tensor:
+            return torch.as_tensor(np.ascontiguousarray(a, dtype=np.float32), device=device)
+
+        xs, ys = self._scale_x(Xa), (ya - self.y_mean_) / self.y_scale_
+        x_tr, y_tr = tensor(xs[train_idx]), tensor(ys[train_idx])
+        x_va, y_va = tensor(xs[val_idx]), tensor(ys[val_idx])
+        generator = torch.Generator().manual_seed(seed)
+        model = _build_mlp(
+            self.n_features_in_, tuple(int(h) for h in self.hidden), self.n_outputs_,
+            str(self.activation), generator,
+        ).to(device)
+        optimiser = torch.optim.Adam(
+            model.parameters(), lr=float(self.learning_rate), weight_decay=float(self.weight_decay)
+        )
+        stall = 20 if self.patience is None else max(5, int(self.patience) // 4)
+        scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(
+            optimiser, factor=0.5, patience=stall, min_lr=1e-3 * float(self.learning_rate)
+        )
+        y_scale_t = torch.as_tensor(self.y_scale_, dtype=torch.float32, device=device)
+        x_ev = tensor(self._scale_x(eval_xy[0])) if eval_xy is not None else None
+        y_ev = tensor(eval_xy[1]) if eval_xy is not None else None
+        y_mean_t = torch.as_tensor(self.y_mean_, dtype=torch.float32, device=device)
+
+        history: dict[str, list[float]] = {"train_loss": [], "val_loss": [], "val_rmse": [],
+                                           "lr": []}
+        if eval_xy is not None:
+            history["eval_rmse"] = []
+        best_loss, best_epoch, best_state = math.inf, 0, copy.deepcopy(model.state_dict())
+        n_train, batch = len(train_idx), int(self.batch_size)
+        epoch = -1
+        for epoch in range(int(self.max_epochs)):
+            model.train()
+            perm = torch.randperm(n_train, generator=generator).to(device)
+            for start in range(0, n_train, batch):
+                rows = perm[start : start + batch]
+                loss = torch.mean((model(x_tr[rows]) - y_tr[rows]) ** 2)
+                optimiser.zero_grad(set_to_none=True)
+                loss.backward()
+                optimiser.step()
+            model.eval()
+            with torch.no_grad():
+                train_loss = float(torch.mean((model(x_tr) - y_tr) ** 2))
+                if n_val:
+                    err = model(x_va) - y_va
+                    val_loss = float(torch.mean(err**2))
+                    val_rmse = float(torch.sqrt(torch.mean((err * y_scale_t) ** 2)))
+                else:
+                    val_loss, val_rmse = train_loss, math.nan
+                if x_ev is not None and y_ev is not None:
+                    pred = model(x_ev) * y_scale_t + y_mean_t
+                    history["eval_rmse"].append(float(torch.sqrt(torch.mean((pred - y_ev) ** 2))))
+            history["train_loss"].append(train_loss)
+            history["val_loss"].append(val_loss)
+            history["val_rmse"].append(val_rmse)
+            history["lr"].append(float(optimiser.param_groups[0]["lr"]))
+            scheduler.step(val_loss)
+            if not n_val:
+                best_epoch = epoch
+                continue
+            if val_loss < best_loss:
+                best_loss, best_epoch = val_loss, epoch
+                best_state = copy.deepcopy(model.state_dict())
+            elif self.patience is not None and epoch - best_epoch >= int(self.patience):
+                break
+        if n_val:
+            model.load_state_dict(best_state)
+        else:
+            best_state = model.state_dict()
+        model.eval()
+        self.model_ = model
+        self.device_ = str(device)
+        self.history_ = history
+        self.best_epoch_ = int(best_epoch)
+        self.n_epochs_ = int(epoch + 1)
+        if n_val:
+            held_out = self.predict(Xa[val_idx]) - ya[val_idx]
+            self.validation_rmse_ = np.sqrt(np.mean(held_out**2, axis=0))
+        else:
+            self.validation_rmse_ = np.full(self.n_outputs_, np.nan)
+        return self
+
+    # -- prediction -----------------------------------------------------------------------
+
+    def _scale_x(self, X: NDArray[np.float64]) -> NDArray[np.float64]:
+        return (X - self.x_mean_) / self.x_scale_
+
+    def predict(self, X: ArrayLike) -> NDArray[np.float64]:
+        """Map inputs to outputs.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features_in_)
+
+        Returns
+        -------
+        ndarray of shape (n_samples, n_outputs_)
+
+        Raises
+        ------
+        NotFittedError
+            Before :meth:`fit`.
+        InputError
+            ``X`` of the wrong width, NaN or infinite.
+        """
+        self._check_fitted()
+        Xa = _as_matrix(X, "X", self.n_features_in_)
+        device = next(self.model_.parameters()).device
+        x = torch.as_tensor(self._scale_x(Xa).astype(np.float32), device=device)
+        with torch.no_grad():
+            out = self.model_(x).cpu().numpy().astype(np.float64)
+        return out * self.y_scale_ + self.y_mean_
+
+    # -- plain-array state, for files that must not be pickled ----------------------------
+
+    def to_arrays(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
+        """The trained map as JSON-able settings and plain numpy arrays.
+
+        Returns
+        -------
+        config : dict
+            Hyper-parameters, sizes, ``best_epoch``, ``n_epochs`` and ``validation_rmse``.
+        arrays : dict of str to ndarray
+            ``x_mean``, ``x_scale``, ``y_mean``, ``y_scale`` (float64) and, for every linear
+            layer ``i``, ``layer{i}.weight`` of shape (out, in) and ``layer{i}.bias``
+            (float32, as trained).
+        """
+        self._check_fitted()
+        config = {
+            "hidden": [int(h) for h in self.hidden],
+            "activation": str(self.activation),
+            "n_features_in": int(self.n_features_in_),
+            "n_outputs": int(self.n_outputs_),
+            "best_epoch": int(self.best_epoch_),
+            "n_epochs": int(self.n_epochs_),
+            "validation_rmse": [float(x) for x in self.validation_rmse_],
+            "params": {
+                "max_epochs": int(self.max_epochs),
+                "patience": None if self.patience is None else int(self.patience),
+                "batch_size": int(self.batch_size),
+                "learning_rate": float(self.learning_rate),
+                "weight_decay": float(self.weight_decay),
+                "validation_fraction": float(self.validation_fraction),
+                "random_state": int(self.random_state),
+            },
+        }
+        arrays: dict[str, NDArray[Any]] = {
+            "x_mean": np.asarray(self.x_mean_, dtype=np.float64),
+            "x_scale": np.asarray(self.x_scale_, dtype=np.float64),
+            "y_mean": np.asarray(self.y_mean_, dtype=np.float64),
+            "y_scale": np.asarray(self.y_scale_, dtype=np.float64),
+        }
+        for i, lin in enumerate(_linear_layers(self.model_)):
+            arrays[f"layer{i}.weight"] = lin.weight.detach().cpu().numpy().astype(np.float32)
+            arrays[f"layer{i}.bias"] = lin.bias.detach().cpu().numpy().astype(np.float32)
+        return config, arrays
+
+    @staticmethod
+    def array_shapes(config: dict[str, Any]) -> dict[str, tuple[int, ...]]:
+        """The shape every array of :meth:`to_arrays` must have for ``config``, so a file can
+        be checked before any array is read."""
+        n_in, n_out = int(config["n_features_in"]), int(config["n_outputs"])
+        sizes = [n_in, *(int(h) for h in config["hidden"]), n_out]
+        shapes: dict[str, tuple[int, ...]] = {
+            "x_mean": (n_in,), "x_scale": (n_in,), "y_mean": (n_out,), "y_scale": (n_out,),
+        }
+        for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
+            shapes[f"layer{i}.weight"] = (b, a)
+            shapes[f"layer{i}.bias"] = (b,)
+        return shapes
+
+    @classmethod
+    def from_arrays(
+        cls,
+        config: dict[str, Any],
+        arrays: dict[str, NDArray[Any]],
+        *,
+        device: str | torch.device | None = "cpu",
+    ) -> SensorimotorMap:
+        """Rebuild a trained map from :meth:`to_arrays` output (no training, no pickle).
+
+        Raises
+        ------
+        InputError
+            Missing arrays or arrays whose shapes do not match ``config``.
+        """
+        try:
+            shapes = cls.array_shapes(config)
+            params = dict(config.get("params", {}))
+            m = cls(hidden=tuple(int(h) for h in config["hidden"]),
+                    activation=config["activation"], device=device, **params)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"map config is incomplete or malformed ({exc!r})") from exc
+        for name, shape in shapes.items():
+            if name not in arrays:
+                raise InputError(f"map arrays lack {name!r}")
+            if tuple(arrays[name].shape) != shape:
+                raise InputError(
+                    f"map array {name!r} has shape {tuple(arrays[name].shape)}, expected {shape}"
+                )
+        m._check_params()
+        dev = pick_device(device)
+        model = _build_mlp(int(config["n_features_in"]), m.hidden, int(config["n_outputs"]),
+                           m.activation, None)
+        with torch.no_grad():
+            for i, lin in enumerate(_linear_layers(model)):
+                lin.weight.copy_(torch.from_numpy(np.asarray(arrays[f"layer{i}.weight"],
+                                                             dtype=np.float32)))
+                lin.bias.copy_(torch.from_numpy(np.asarray(arrays[f"layer{i}.bias"],
+                                                           dtype=np.float32)))
+        m.model_ = model.to(dev).eval()
+        m.device_ = str(dev)
+        m.x_mean_ = np.asarray(arrays["x_mean"], dtype=np.float64)
+        m.x_scale_ = np.asarray(arrays["x_scale"], dtype=np.float64)
+        m.y_mean_ = np.asarray(arrays["y_mean"], dtype=np.float64)
+        m.y_scale_ = np.asarray(arrays["y_scale"], dtype=np.float64)
+        m.n_features_in_ = int(config["n_features_in"])
+        m.n_outputs_ = int(config["n_outputs"])
+        m.best_epoch_ = int(config.get("best_epoch", 0))
+        m.n_epochs_ = int(config.get("n_epochs", 0))
+        m.validation_rmse_ = np.asarray(
+            config.get("validation_rmse", [math.nan] * m.n_outputs_), dtype=np.float64
+        )
+        m.history_ = {}
+        return m

@@ -1,0 +1,73 @@
+"""Figures a person would rather look at than numbers: the scree plot of the residual
+variance (paper, figures 1c and 2) and the VCS scatter."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only: never needs a display
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from numpy.typing import ArrayLike  # noqa: E402
+
+__all__ = ["scree_plot", "vcs_scatter"]
+
+
+def _save(fig: plt.Figure, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # Write then rename, so that a crash never leaves a half-written figure behind.
+    tmp = path.with_name(f".{path.name}.tmp")
+    fig.savefig(tmp, dpi=120, bbox_inches="tight", format=path.suffix.lstrip(".") or "png")
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
+def scree_plot(
+    residual_variance: ArrayLike, dof: int | None, path: str | Path, *, title: str = ""
+) -> Path:
+    """Residual variance against target dimension, the chosen DOF marked.
+
+    Parameters
+    ----------
+    residual_variance : array-like of shape (max_dim,)
+        ``1 - R^2`` for dimensions ``1..max_dim``.
+    dof : int or None
+        The estimated degrees of freedom, drawn as a vertical marker.
+    path : str or Path
+        PNG file to write.
+    """
+    rv = np.asarray(residual_variance, dtype=float)
+    dims = np.arange(1, len(rv) + 1)
+    fig, ax = plt.subplots(figsize=(4.2, 3.2))
+    ax.plot(dims, rv, "o-", color="tab:blue")
+    if dof is not None:
+        ax.axvline(dof, color="tab:red", ls="--", lw=1)
+        ax.annotate(f"DOF = {dof}", (dof, np.nanmax(rv)), color="tab:red",
+                    xytext=(4, -10), textcoords="offset points")
+    ax.set_xlabel("embedding dimension")
+    ax.set_ylabel("residual variance")
+    ax.set_xticks(dims)
+    ax.set_title(title or "Residual variance (scree plot)")
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def vcs_scatter(
+    embedding: ArrayLike, colour: ArrayLike, path: str | Path, *, label: str = "q",
+    title: str = "Visual Configuration Space",
+) -> Path:
+    """The first two VCS coordinates, coloured by a joint value."""
+    emb = np.asarray(embedding, dtype=float)
+    fig, ax = plt.subplots(figsize=(4.2, 3.6))
+    second = emb[:, 1] if emb.shape[1] > 1 else np.zeros(len(emb))
+    sc = ax.scatter(emb[:, 0], second, c=np.asarray(colour), s=4, cmap="viridis")
+    fig.colorbar(sc, ax=ax, label=label)
+    ax.set_xlabel("$v_1$")
+    ax.set_ylabel("$v_2$")
+    ax.set_title(title)
+    ax.set_aspect("equal", adjustable="datalim")
+    return _save(fig, path)
