@@ -6,6 +6,7 @@ measurement runs in a fresh subprocess so that its peak memory (ru_maxrss) is it
 
     python benches/compare_sklearn.py                 # N = 1000, 2000, 4000, 8000
     python benches/compare_sklearn.py --sizes 1000 4000 --sweep-max 4000
+    python benches/compare_sklearn.py --sizes 16000 --tools vcs.Isomap   # peak memory
 """
 
 from __future__ import annotations
@@ -60,8 +61,7 @@ def run_vcs(x: np.ndarray, clock: Clock, sweep: bool) -> None:
 
     m = SWEEP if sweep else M
     with clock("knn"):
-        data = x.astype(np.float32)
-        data -= data.mean(axis=0)
+        data, _, _ = _core.centre_varying(x)
         idx, dist = _core.knn(data, K)
         n = len(x)
         graph = NeighbourhoodGraph.from_edges(
@@ -179,6 +179,8 @@ def main() -> None:
         default=4000,
         help="largest N at which scikit-learn's d = 1..6 refit sweep is run",
     )
+    parser.add_argument("--tools", nargs="+", choices=sorted(RUNNERS), default=sorted(RUNNERS),
+                        help="only these tools (ratios need all of them)")
     parser.add_argument("--json", type=Path, help="also write all measurements here")
     parser.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
     parser.add_argument("--sweep", action="store_true", help=argparse.SUPPRESS)
@@ -194,10 +196,12 @@ def main() -> None:
     )
     for n in args.sizes:
         sightings(n)
-        res = {tool: measure(tool, n) for tool in RUNNERS}
-        res["vcs sweep"] = measure("vcs", n, sweep=True)
-        res["vcs.Isomap sweep"] = measure("vcs.Isomap", n, sweep=True)
-        if n <= args.sweep_max:
+        res = {tool: measure(tool, n) for tool in RUNNERS if tool in args.tools}
+        if "vcs" in args.tools:
+            res["vcs sweep"] = measure("vcs", n, sweep=True)
+        if "vcs.Isomap" in args.tools:
+            res["vcs.Isomap sweep"] = measure("vcs.Isomap", n, sweep=True)
+        if n <= args.sweep_max and "sklearn" in args.tools:
             res["sklearn sweep"] = measure("sklearn", n, sweep=True)
         for tool, r in res.items():
             s = r["stages"]
@@ -210,6 +214,8 @@ def main() -> None:
                 f"{n:>6} {tool:<16} {' '.join(cells)} {total:8.2f} {r['peak_mib']:8.0f}", flush=True
             )
             rows.append({"n": n, "tool": tool, **r})
+        if set(args.tools) != set(RUNNERS):
+            continue
         vcs_total = res["vcs.Isomap"]["stages"]["total"]
         ratios = {
             "Isomap.fit sklearn/vcs": res["sklearn"]["stages"]["total"] / vcs_total,

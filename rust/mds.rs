@@ -21,39 +21,145 @@ const DENSE_LIMIT: usize = 400;
 const TOLERANCE: f64 = 1e-10;
 const MAX_RESTARTS: usize = 40;
 
-/// `B = -1/2 J (G∘G) J` with the statistics that place new points in the same frame.
+/// The centring statistics of `K = -1/2 G∘G`, enough to apply or build `B = J K J`.
 #[derive(Debug, Clone)]
-pub struct Centred {
-    /// Row-major (and symmetric) `n x n`.
-    pub b: Vec<f64>,
-    /// Column means of `K = -1/2 G∘G` (scikit-learn's `KernelCenterer.K_fit_rows_`).
+pub struct Centring {
+    /// Column means of `K` (scikit-learn's `KernelCenterer.K_fit_rows_`).
     pub col_means: Vec<f64>,
     /// Mean of all entries of `K` (`K_fit_all_`).
     pub grand_mean: f64,
 }
 
-/// Double-centres the squared distance matrix.
+/// `B = -1/2 J (G∘G) J`, materialised, with its centring statistics.
+#[derive(Debug, Clone)]
+pub struct Centred {
+    /// Row-major (and symmetric) `n x n`.
+    pub b: Vec<f64>,
+    pub centring: Centring,
+}
+
+/// Centring statistics of the squared distance matrix `g` (`n x n`).
 ///
 /// # Errors
 /// [`Error::Shape`] unless `g` is `n x n`; [`Error::NonFinite`] for infinite distances (a
 /// disconnected graph).
-pub fn double_centre(g: &[f64], n: usize) -> Result<Centred> {
+pub fn centring(g: &[f64], n: usize) -> Result<Centring> {
     check_len("geodesic distances", g.len(), n, n)?;
-    if g.iter().any(|v| !v.is_finite()) {
+    if n == 0 {
+        return Err(Error::Shape("geodesic distances are empty".into()));
+    }
+    if g.par_iter().any(|v| !v.is_finite()) {
         return Err(Error::NonFinite(
             "geodesic distances must be finite (is the graph disconnected?)".into(),
         ));
     }
     let col_means: Vec<f64> =
-        g.par_chunks(n.max(1)).map(|row| row.iter().map(|v| -0.5 * v * v).sum::<f64>() / n as f64).collect();
+        g.par_chunks(n).map(|row| row.iter().map(|v| -0.5 * v * v).sum::<f64>() / n as f64).collect();
     let grand_mean = col_means.iter().sum::<f64>() / n as f64;
+    Ok(Centring { col_means, grand_mean })
+}
+
+/// Double-centres the squared distance matrix into a new `n x n` buffer.
+///
+/// # Errors
+/// As [`centring`].
+pub fn double_centre(g: &[f64], n: usize) -> Result<Centred> {
+    let c = centring(g, n)?;
     let mut b = vec![0.0; n * n];
-    b.par_chunks_mut(n.max(1)).zip(g.par_chunks(n.max(1))).enumerate().for_each(|(i, (brow, grow))| {
+    b.par_chunks_mut(n).zip(g.par_chunks(n)).enumerate().for_each(|(i, (brow, grow))| {
         for j in 0..n {
-            brow[j] = -0.5 * grow[j] * grow[j] - col_means[i] - col_means[j] + grand_mean;
+            brow[j] = -0.5 * grow[j] * grow[j] - c.col_means[i] - c.col_means[j] + c.grand_mean;
         }
     });
-    Ok(Centred { b, col_means, grand_mean })
+    Ok(Centred { b, centring: c })
+}
+
+/// A symmetric `n x n` operator, applied to blocks of vectors.
+trait SymmetricOperator: Sync {
+    fn n(&self) -> usize;
+    /// `y = A x` for column-major `x`, `y` of `n x p`.
+    fn apply(&self, x: MatRef<'_, f64>, y: MatMut<'_, f64>);
+}
+
+/// An explicit symmetric matrix.
+struct Dense<'a> {
+    b: &'a [f64],
+    n: usize,
+}
+
+impl SymmetricOperator for Dense<'_> {
+    fn n(&self) -> usize {
+        self.n
+    }
+
+    fn apply(&self, x: MatRef<'_, f64>, y: MatMut<'_, f64>) {
+        // Row-major and symmetric: the buffer is its own column-major view.
+        let b = MatRef::from_column_major_slice(self.b, self.n, self.n);
+        matmul(y, Accum::Replace, b, x, 1.0, Par::rayon(0));
+    }
+}
+
+/// `B = J K J` with `K = -1/2 G∘G`, applied without forming `B`: squaring a block of rows of
+/// `G` on the fly costs the same memory traffic as reading `B`, and saves an `n x n` buffer
+/// (2 GiB at n = 16000).
+struct CentredSquared<'a> {
+    g: &'a [f64],
+    n: usize,
+    centring: &'a Centring,
+}
+
+/// Rows of `G` squared at a time: a few MB of scratch per thread.
+const SQUARE_ROWS: usize = 128;
+
+impl SymmetricOperator for CentredSquared<'_> {
+    fn n(&self) -> usize {
+        self.n
+    }
+
+    fn apply(&self, x: MatRef<'_, f64>, mut y: MatMut<'_, f64>) {
+        let (n, p) = (self.n, x.ncols());
+        // K x, block of rows by block of rows, each on its own thread.
+        let blocks: Vec<(usize, Vec<f64>)> = (0..n.div_ceil(SQUARE_ROWS))
+            .into_par_iter()
+            .map(|blk| {
+                let (r0, r1) = (blk * SQUARE_ROWS, ((blk + 1) * SQUARE_ROWS).min(n));
+                let rows = r1 - r0;
+                let squared: Vec<f64> = self.g[r0 * n..r1 * n].iter().map(|v| -0.5 * v * v).collect();
+                let k = MatRef::from_row_major_slice(&squared, rows, n);
+                let mut out = vec![0.0; rows * p];
+                matmul(
+                    MatMut::from_column_major_slice_mut(&mut out, rows, p),
+                    Accum::Replace,
+                    k,
+                    x,
+                    1.0,
+                    Par::Seq,
+                );
+                (r0, out)
+            })
+            .collect();
+        for (r0, out) in blocks {
+            let rows = out.len() / p.max(1);
+            for j in 0..p {
+                for r in 0..rows {
+                    y[(r0 + r, j)] = out[j * rows + r];
+                }
+            }
+        }
+        // B x = K x - c (1^T x) - 1 (c^T x) + g 1 (1^T x).
+        let c = &self.centring.col_means;
+        for j in 0..p {
+            let col = x.col(j);
+            let (mut sum, mut cdot) = (0.0, 0.0);
+            for i in 0..n {
+                sum += col[i];
+                cdot += c[i] * col[i];
+            }
+            for i in 0..n {
+                y[(i, j)] += -c[i] * sum - cdot + self.centring.grand_mean * sum;
+            }
+        }
+    }
 }
 
 /// The `m` algebraically largest eigenpairs of a symmetric matrix.
@@ -77,7 +183,14 @@ pub fn top_eigenpairs(b: &[f64], n: usize, m: usize, seed: u64) -> Result<Eigenp
     if m == 0 || m > n {
         return Err(Error::InvalidArgument(format!("asked for {m} eigenpairs of a {n} x {n} matrix")));
     }
-    let mut pairs = if n <= DENSE_LIMIT { dense(b, n, m)? } else { block_krylov(b, n, m, seed)? };
+    let mut pairs = if n <= DENSE_LIMIT {
+        dense(b, n, m)?
+    } else {
+        match block_krylov(&Dense { b, n }, m, seed) {
+            Some(pairs) => pairs,
+            None => dense(b, n, m)?, // did not converge: the dense solver always does
+        }
+    };
     fix_signs(&mut pairs.vectors, n, m);
     Ok(pairs)
 }
@@ -186,10 +299,11 @@ fn orthonormalise(w: &mut [f64], n: usize, p: usize, basis: &[f64], c: usize, rn
 
 /// Block Krylov eigensolver with Rayleigh-Ritz extraction and restarts from the best Ritz
 /// vectors.
-fn block_krylov(b: &[f64], n: usize, m: usize, seed: u64) -> Result<Eigenpairs> {
+/// `None` if it does not converge within its restarts.
+fn block_krylov(op: &impl SymmetricOperator, m: usize, seed: u64) -> Option<Eigenpairs> {
+    let n = op.n();
     let p = (m + 6).max(8).min(n / 4).max(m);
     let max_cols = (16 * p).min(n / 2).max(2 * p);
-    let bmat = MatRef::from_column_major_slice(b, n, n);
     let mut rng = SplitMix64::new(seed);
     let mut basis = vec![0.0; n * max_cols];
     let mut aq = vec![0.0; n * max_cols];
@@ -204,14 +318,7 @@ fn block_krylov(b: &[f64], n: usize, m: usize, seed: u64) -> Result<Eigenpairs> 
         let mut c = 0usize;
         loop {
             // Extend: AQ for the newest block, then the new columns of T = Q^T B Q.
-            matmul(
-                cols_mut(&mut aq, n, c, c + p),
-                Accum::Replace,
-                bmat,
-                cols(&basis, n, c, c + p),
-                1.0,
-                Par::rayon(0),
-            );
+            op.apply(cols(&basis, n, c, c + p), cols_mut(&mut aq, n, c, c + p));
             products += 1;
             let mut tcol = vec![0.0; (c + p) * p];
             matmul(
@@ -283,7 +390,7 @@ fn block_krylov(b: &[f64], n: usize, m: usize, seed: u64) -> Result<Eigenpairs> 
                         vectors[i * m + tt] = y[tt * n + i];
                     }
                 }
-                return Ok(Eigenpairs { values: theta[..m].to_vec(), vectors, products });
+                return Some(Eigenpairs { values: theta[..m].to_vec(), vectors, products });
             }
             if c + p > max_cols {
                 // Restart from the best `p` Ritz vectors: orthonormal already, up to rounding.
@@ -296,29 +403,39 @@ fn block_krylov(b: &[f64], n: usize, m: usize, seed: u64) -> Result<Eigenpairs> 
             basis[c * n..(c + p) * n].copy_from_slice(&w);
         }
     }
-    // Did not converge: fall back to the dense decomposition, which always does.
-    let mut pairs = dense(b, n, m)?;
-    pairs.products = products;
-    Ok(pairs)
+    None
 }
 
 /// The Isomap embedding of geodesic distances: `(n x m row-major embedding, pairs, centring)`.
 ///
-/// Eigenvalues below zero (geodesics are not exactly euclidean) give zero columns, as in
-/// scikit-learn's `KernelPCA`.
+/// `B` is never formed for large `n`: the eigensolver applies it from `G` directly. Eigenvalues
+/// below zero (geodesics are not exactly euclidean) give zero columns, as in scikit-learn's
+/// `KernelPCA`.
 ///
 /// # Errors
-/// As [`double_centre`] and [`top_eigenpairs`].
-pub fn classical_mds(g: &[f64], n: usize, m: usize, seed: u64) -> Result<(Vec<f64>, Eigenpairs, Centred)> {
-    let centred = double_centre(g, n)?;
-    let pairs = top_eigenpairs(&centred.b, n, m, seed)?;
+/// As [`centring`] and [`top_eigenpairs`].
+pub fn classical_mds(g: &[f64], n: usize, m: usize, seed: u64) -> Result<(Vec<f64>, Eigenpairs, Centring)> {
+    let stats = centring(g, n)?;
+    if m == 0 || m > n {
+        return Err(Error::InvalidArgument(format!("asked for {m} eigenpairs of a {n} x {n} matrix")));
+    }
+    let implicit = if n <= DENSE_LIMIT {
+        None
+    } else {
+        block_krylov(&CentredSquared { g, n, centring: &stats }, m, seed)
+    };
+    let mut pairs = match implicit {
+        Some(pairs) => pairs,
+        None => dense(&double_centre(g, n)?.b, n, m)?,
+    };
+    fix_signs(&mut pairs.vectors, n, m);
     let mut embedding = pairs.vectors.clone();
     for row in embedding.chunks_mut(m) {
         for (x, &l) in row.iter_mut().zip(&pairs.values) {
             *x *= l.max(0.0).sqrt();
         }
     }
-    Ok((embedding, pairs, centred))
+    Ok((embedding, pairs, stats))
 }
 
 #[cfg(test)]
@@ -340,7 +457,7 @@ mod tests {
 
     fn check_against_dense(a: &[f64], n: usize, m: usize) {
         let want = dense(a, n, m).unwrap();
-        let got = block_krylov(a, n, m, 7).unwrap();
+        let got = block_krylov(&Dense { b: a, n }, m, 7).unwrap();
         for t in 0..m {
             assert!((got.values[t] - want.values[t]).abs() < 1e-8 * want.values[0].abs(), "{t}");
             let d: f64 = (0..n).map(|i| got.vectors[i * m + t] * want.vectors[i * m + t]).sum();
@@ -349,9 +466,60 @@ mod tests {
     }
 
     #[test]
-    fn krylov_matches_dense_on_random_matrix() {
+    fn krylov_matches_dense_on_separated_spectrum() {
+        // Eight dominant directions over a random bulk, like an MDS kernel: distinct top
+        // eigenvalues, a gap, then noise.
         let n = 500;
-        check_against_dense(&random_symmetric(n, 1), n, 6);
+        let mut a = random_symmetric(n, 1);
+        a.iter_mut().for_each(|v| *v *= 0.05);
+        let mut rng = SplitMix64::new(8);
+        for t in 0..8 {
+            let u: Vec<f64> = (0..n).map(|_| rng.next_normal()).collect();
+            let scale = (80.0 - 8.0 * t as f64) / n as f64;
+            for i in 0..n {
+                for j in 0..n {
+                    a[i * n + j] += scale * u[i] * u[j];
+                }
+            }
+        }
+        check_against_dense(&a, n, 6);
+    }
+
+    #[test]
+    fn clustered_spectrum_falls_back_to_dense() {
+        // A random symmetric matrix has no gap at the top: whatever the Krylov solver does,
+        // top_eigenpairs must return the dense answer.
+        let n = 450;
+        let a = random_symmetric(n, 1);
+        let got = top_eigenpairs(&a, n, 4, 0).unwrap();
+        let want = dense(&a, n, 4).unwrap();
+        for t in 0..4 {
+            assert!((got.values[t] - want.values[t]).abs() < 1e-8 * want.values[0].abs());
+        }
+    }
+
+    #[test]
+    fn implicit_kernel_equals_explicit_double_centring() {
+        let n = 300;
+        let mut rng = SplitMix64::new(3);
+        let pts: Vec<f64> = (0..n * 3).map(|_| rng.next_normal()).collect();
+        let mut g = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                g[i * n + j] = (0..3).map(|t| (pts[i * 3 + t] - pts[j * 3 + t]).powi(2)).sum::<f64>().sqrt();
+            }
+        }
+        let explicit = double_centre(&g, n).unwrap();
+        let x: Vec<f64> = (0..n * 5).map(|_| rng.next_normal()).collect();
+        let xm = MatRef::from_column_major_slice(&x, n, 5);
+        let (mut y1, mut y2) = (vec![0.0; n * 5], vec![0.0; n * 5]);
+        Dense { b: &explicit.b, n }.apply(xm, MatMut::from_column_major_slice_mut(&mut y1, n, 5));
+        CentredSquared { g: &g, n, centring: &explicit.centring }
+            .apply(xm, MatMut::from_column_major_slice_mut(&mut y2, n, 5));
+        let scale = y1.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        for (a, b) in y1.iter().zip(&y2) {
+            assert!((a - b).abs() < 1e-10 * scale);
+        }
     }
 
     #[test]

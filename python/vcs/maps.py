@@ -58,8 +58,9 @@ def _as_matrix(X: ArrayLike, name: str, n_columns: int | None = None) -> NDArray
     if arr.ndim == 1:
         arr = arr[:, None]
     if arr.ndim != 2 or arr.shape[0] == 0 or arr.shape[1] == 0:
-        raise InputError(f"{name}: expected a non-empty 2-D array (n_samples, n_features), "
-                         f"got shape {arr.shape}")
+        raise InputError(
+            f"{name}: expected a non-empty 2-D array (n_samples, n_features), got shape {arr.shape}"
+        )
     if n_columns is not None and arr.shape[1] != n_columns:
         raise InputError(f"{name}: has {arr.shape[1]} columns, the map was fitted with {n_columns}")
     if not np.isfinite(arr).all():
@@ -91,8 +92,9 @@ def _build_mlp(
         last = i == len(sizes) - 2
         with torch.no_grad():
             if generator is not None:
-                torch.nn.init.xavier_uniform_(lin.weight, gain=1.0 if last else gain,
-                                              generator=generator)
+                torch.nn.init.xavier_uniform_(
+                    lin.weight, gain=1.0 if last else gain, generator=generator
+                )
             lin.bias.zero_()
         layers.append(lin)
         if not last:
@@ -299,8 +301,11 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         x_va, y_va = tensor(xs[val_idx]), tensor(ys[val_idx])
         generator = torch.Generator().manual_seed(seed)
         model = _build_mlp(
-            self.n_features_in_, tuple(int(h) for h in self.hidden), self.n_outputs_,
-            str(self.activation), generator,
+            self.n_features_in_,
+            tuple(int(h) for h in self.hidden),
+            self.n_outputs_,
+            str(self.activation),
+            generator,
         ).to(device)
         optimiser = torch.optim.Adam(
             model.parameters(), lr=float(self.learning_rate), weight_decay=float(self.weight_decay)
@@ -314,8 +319,12 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         y_ev = tensor(eval_xy[1]) if eval_xy is not None else None
         y_mean_t = torch.as_tensor(self.y_mean_, dtype=torch.float32, device=device)
 
-        history: dict[str, list[float]] = {"train_loss": [], "val_loss": [], "val_rmse": [],
-                                           "lr": []}
+        history: dict[str, list[float]] = {
+            "train_loss": [],
+            "val_loss": [],
+            "val_rmse": [],
+            "lr": [],
+        }
         if eval_xy is not None:
             history["eval_rmse"] = []
         best_loss, best_epoch, best_state = math.inf, 0, copy.deepcopy(model.state_dict())
@@ -454,7 +463,10 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         n_in, n_out = int(config["n_features_in"]), int(config["n_outputs"])
         sizes = [n_in, *(int(h) for h in config["hidden"]), n_out]
         shapes: dict[str, tuple[int, ...]] = {
-            "x_mean": (n_in,), "x_scale": (n_in,), "y_mean": (n_out,), "y_scale": (n_out,),
+            "x_mean": (n_in,),
+            "x_scale": (n_in,),
+            "y_mean": (n_out,),
+            "y_scale": (n_out,),
         }
         for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
             shapes[f"layer{i}.weight"] = (b, a)
@@ -479,8 +491,12 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         try:
             shapes = cls.array_shapes(config)
             params = dict(config.get("params", {}))
-            m = cls(hidden=tuple(int(h) for h in config["hidden"]),
-                    activation=config["activation"], device=device, **params)
+            m = cls(
+                hidden=tuple(int(h) for h in config["hidden"]),
+                activation=config["activation"],
+                device=device,
+                **params,
+            )
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"map config is incomplete or malformed ({exc!r})") from exc
         for name, shape in shapes.items():
@@ -492,14 +508,17 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
                 )
         m._check_params()
         dev = pick_device(device)
-        model = _build_mlp(int(config["n_features_in"]), m.hidden, int(config["n_outputs"]),
-                           m.activation, None)
+        model = _build_mlp(
+            int(config["n_features_in"]), m.hidden, int(config["n_outputs"]), m.activation, None
+        )
         with torch.no_grad():
             for i, lin in enumerate(_linear_layers(model)):
-                lin.weight.copy_(torch.from_numpy(np.asarray(arrays[f"layer{i}.weight"],
-                                                             dtype=np.float32)))
-                lin.bias.copy_(torch.from_numpy(np.asarray(arrays[f"layer{i}.bias"],
-                                                           dtype=np.float32)))
+                lin.weight.copy_(
+                    torch.from_numpy(np.asarray(arrays[f"layer{i}.weight"], dtype=np.float32))
+                )
+                lin.bias.copy_(
+                    torch.from_numpy(np.asarray(arrays[f"layer{i}.bias"], dtype=np.float32))
+                )
         m.model_ = model.to(dev).eval()
         m.device_ = str(dev)
         m.x_mean_ = np.asarray(arrays["x_mean"], dtype=np.float64)

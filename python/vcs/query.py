@@ -173,8 +173,12 @@ class QueryBatch:
 
     def __getitem__(self, i: int) -> QueryResult:
         return QueryResult(
-            v=self.v[i], q=self.q[i], residual=float(self.residual[i]),
-            known=bool(self.known[i]), neighbours=self.neighbours[i], weights=self.weights[i],
+            v=self.v[i],
+            q=self.q[i],
+            residual=float(self.residual[i]),
+            known=bool(self.known[i]),
+            neighbours=self.neighbours[i],
+            weights=self.weights[i],
         )
 
 
@@ -285,8 +289,9 @@ class VisualQuery:
         if F.ndim != 2 or V.ndim != 2 or len(F) != len(V):
             raise InputError(f"features (n, D) and v (n, dof) must match; got {F.shape}, {V.shape}")
         if len(F) < k + 1:
-            raise InputError(f"{len(F)} sightings; visual querying with n_neighbors = {k} "
-                             f"needs at least {k + 1}")
+            raise InputError(
+                f"{len(F)} sightings; visual querying with n_neighbors = {k} needs at least {k + 1}"
+            )
         if not (np.isfinite(F).all() and np.isfinite(V).all()):
             raise InputError("features and v must be finite")
         self.features_ = F
@@ -318,8 +323,9 @@ class VisualQuery:
             scale = float(np.median(self.knn_distances_)) or 1.0
         self.residual_scale_ = scale
         self.loo_residuals_ = raw / scale
-        self.threshold_ = self._default_threshold() if self.threshold is None else float(
-            self.threshold)
+        self.threshold_ = (
+            self._default_threshold() if self.threshold is None else float(self.threshold)
+        )
         return self
 
     def _default_threshold(self) -> float:
@@ -382,22 +388,28 @@ class VisualQuery:
         self._check_fitted()
         F = np.asarray(features)
         if F.ndim != 2 or F.shape[1] != self.features_.shape[1]:
-            raise InputError(f"query features must be (n, {self.features_.shape[1]}), "
-                             f"got {F.shape}")
+            raise InputError(
+                f"query features must be (n, {self.features_.shape[1]}), got {F.shape}"
+            )
         F = np.ascontiguousarray(F, dtype=np.float32)
         if not np.isfinite(F).all():
             raise InputError("query features contain NaN or infinity")
         idx, _ = self._search(F, self.n_neighbors)
-        x = F.astype(np.float64)
-        nb = self.features_[idx].astype(np.float64)
-        # Nearest first by exact distance: the core's float32 order can swap near-ties.
-        d = np.linalg.norm(nb - x[:, None, :], axis=2)
-        order = np.argsort(d, axis=1, kind="stable")
-        idx = np.take_along_axis(idx, order, axis=1)
-        nb = np.take_along_axis(nb, order[:, :, None], axis=1)
-        w = reconstruction_weights(x, nb, self.reg)
-        residual = _residual_norms(x, nb, w) / self.residual_scale_
-        v = np.einsum("nk,nkd->nd", w, self.v_[idx])
+        k = idx.shape[1]
+        v = np.empty((len(F), self.v_.shape[1]))
+        residual = np.empty(len(F))
+        w = np.empty((len(F), k))
+        for s in range(0, len(F), _CHUNK):
+            rows = slice(s, s + _CHUNK)
+            x = F[rows].astype(np.float64)
+            nb = self.features_[idx[rows]].astype(np.float64)
+            # Nearest first by exact distance: the core's float32 order can swap near-ties.
+            order = np.argsort(np.linalg.norm(nb - x[:, None, :], axis=2), axis=1, kind="stable")
+            idx[rows] = np.take_along_axis(idx[rows], order, axis=1)
+            nb = np.take_along_axis(nb, order[:, :, None], axis=1)
+            w[rows] = reconstruction_weights(x, nb, self.reg)
+            residual[rows] = _residual_norms(x, nb, w[rows]) / self.residual_scale_
+            v[rows] = np.einsum("nk,nkd->nd", w[rows], self.v_[idx[rows]])
         return v, residual, idx, w
 
     def locate(
@@ -408,9 +420,15 @@ class VisualQuery:
 
     # -- growing --------------------------------------------------------------------------
 
-    def add_features(self, features: ArrayLike) -> tuple[NDArray[np.float64],
-                                                          NDArray[np.float64],
-                                                          list[tuple[int, int, float]]]:
+    def add_features(
+        self, features: ArrayLike
+    ) -> tuple[
+        NDArray[np.float64],
+        NDArray[np.float64],
+        NDArray[np.int64],
+        NDArray[np.float64],
+        list[tuple[int, int, float]],
+    ]:
         """Add sightings one at a time, each placed by the weights of its neighbours among
         all sightings before it (the fitted ones and those added earlier).
 
@@ -420,6 +438,8 @@ class VisualQuery:
             The VCS coordinates given to the new sightings.
         residual : ndarray of shape (n_new,)
             Their normalised residuals at the time they were added.
+        neighbours, weights : ndarray of shape (n_new, k)
+            The sightings each was reconstructed from, and the weights.
         edges : list of (int, int, float)
             New neighbourhood-graph edges ``(i, j, distance)``: each new sighting to its ``k``
             nearest, and existing sightings to the new one when it enters their ``k``
@@ -430,7 +450,7 @@ class VisualQuery:
         if F.ndim != 2 or F.shape[1] != self.features_.shape[1]:
             raise InputError(f"features must be (n, {self.features_.shape[1]}), got {F.shape}")
         k = int(self.n_neighbors)
-        vs, res, edges = [], [], []
+        vs, res, nbs, ws, edges = [], [], [], [], []
         all_f = self.features_.astype(np.float64)
         kth = self.knn_distances_[:, -1].copy()
         idx_rows = list(self.knn_indices_)
@@ -460,11 +480,19 @@ class VisualQuery:
             all_v = np.vstack([all_v, v_new[None]])
             vs.append(v_new)
             res.append(r)
+            nbs.append(nn.astype(np.int64))
+            ws.append(w[0])
         self.features_ = np.ascontiguousarray(np.vstack([self.features_, F]))
         self.v_ = all_v
         self.knn_indices_ = np.stack(idx_rows).astype(np.int64)
         self.knn_distances_ = np.stack(dist_rows)
-        return np.array(vs).reshape(len(F), -1), np.array(res), edges
+        return (
+            np.array(vs).reshape(len(F), -1),
+            np.array(res),
+            np.array(nbs).reshape(len(F), k),
+            np.array(ws).reshape(len(F), k),
+            edges,
+        )
 
 
 def _drop_self(idx: NDArray[np.int64], k: int) -> NDArray[np.int64]:
@@ -521,8 +549,10 @@ class DistinguishabilityReport:
     def summary(self) -> str:
         """One paragraph for a person."""
         if self.distinguishable:
-            return (f"visually distinguishable: none of {self.n_checked} image-space neighbour "
-                    f"pairs differ by more than {self.threshold:.0%} of the joint ranges in q")
+            return (
+                f"visually distinguishable: none of {self.n_checked} image-space neighbour "
+                f"pairs differ by more than {self.threshold:.0%} of the joint ranges in q"
+            )
         worst = self.pairs[0]
         return (
             f"NOT visually distinguishable: {len(self)} of {self.n_checked} image-space "
@@ -567,12 +597,17 @@ def distinguishability(
     if Q.ndim == 1:
         Q = Q[:, None]
     if idx.ndim != 2 or idx.shape != dist.shape or len(Q) != len(idx):
-        raise InputError(f"knn_indices {idx.shape}, knn_distances {dist.shape} and q {Q.shape} "
-                         "must describe the same sightings")
+        raise InputError(
+            f"knn_indices {idx.shape}, knn_distances {dist.shape} and q {Q.shape} "
+            "must describe the same sightings"
+        )
     if not np.isfinite(Q).all():
         raise InputError("q contains NaN or infinity")
-    rng = Q.max(axis=0) - Q.min(axis=0) if joint_range is None else np.asarray(
-        joint_range, dtype=np.float64)
+    rng = (
+        Q.max(axis=0) - Q.min(axis=0)
+        if joint_range is None
+        else np.asarray(joint_range, dtype=np.float64)
+    )
     if rng.shape != (Q.shape[1],):
         raise InputError(f"joint_range must have shape ({Q.shape[1]},), got {rng.shape}")
     rng = np.where(rng > 0, rng, 1.0)
@@ -636,9 +671,14 @@ def plot_pairs(
                 label += " q=" + ",".join(f"{x:.2f}" for x in np.asarray(q)[s])
             ax.set_title(label, fontsize=7)
         if r < len(report):
-            axes[r, 0].text(0, -0.12, f"q dist {report.q_distance[r]:.2f}, image dist "
-                            f"{report.image_distance[r]:.2f}", transform=axes[r, 0].transAxes,
-                            fontsize=7, va="top")
+            axes[r, 0].text(
+                0,
+                -0.12,
+                f"q dist {report.q_distance[r]:.2f}, image dist {report.image_distance[r]:.2f}",
+                transform=axes[r, 0].transAxes,
+                fontsize=7,
+                va="top",
+            )
     if not len(report):
         axes[0, 0].set_title("no look-alike pairs", fontsize=8)
     fig.suptitle("Visually indistinguishable sightings", fontsize=9)

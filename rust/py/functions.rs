@@ -175,7 +175,11 @@ fn double_centre_py<'py>(
         return Err(input_error(py, format!("geodesic distances must be square, got {n} x {c}")));
     }
     let out = run(py, || mds::double_centre(gs, n))?;
-    Ok((array2(py, out.b, n, n)?, Array1::from(out.col_means).into_pyarray(py), out.grand_mean))
+    Ok((
+        array2(py, out.b, n, n)?,
+        Array1::from(out.centring.col_means).into_pyarray(py),
+        out.centring.grand_mean,
+    ))
 }
 
 /// The `n_components` algebraically largest eigenpairs of a symmetric matrix:
@@ -211,11 +215,7 @@ fn classical_mds_py<'py>(
     if n != c {
         return Err(input_error(py, format!("geodesic distances must be square, got {n} x {c}")));
     }
-    let (emb, pairs, centred) = run(py, || {
-        let (emb, pairs, mut centred) = mds::classical_mds(gs, n, n_components, seed)?;
-        centred.b = Vec::new(); // B is not needed any more: free n^2 doubles before returning
-        Ok((emb, pairs, centred))
-    })?;
+    let (emb, pairs, centred) = run(py, || mds::classical_mds(gs, n, n_components, seed))?;
     Ok((
         array2(py, emb, n, n_components)?,
         Array1::from(pairs.values).into_pyarray(py),

@@ -1,0 +1,74 @@
+"""Figure 6 of the paper: an MLP learning q from the images versus from the VCS coordinates v.
+
+    python benches/figure6.py [--n 2000] [--epochs 200] [--out bench-results/figure6.png]
+
+For the disk robot and the 2-link arm: babble ``n`` sightings, discover the VCS (``v`` at the
+estimated DOF; the embedding never sees q), then train two MLPs of the same hidden sizes for
+the same number of epochs with the same seed, one on the raw pixels and one on ``v``, and
+report their held-out RMS error in q units (metres for the disk, radians for the arm). The
+issue's target: the error from ``v`` at least 10x lower (the paper reports two orders of
+magnitude). Writes the convergence curves as a PNG.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import torch
+
+from vcs.figure6 import figure6, plot_figure6
+from vcs.irep import discover
+from vcs.world import demo_scene, sample
+
+UNITS = {"disk": "m", "arm2": "rad"}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--n", type=int, default=2000, help="sightings per robot")
+    parser.add_argument("--epochs", type=int, default=200)
+    parser.add_argument("--hidden", type=int, nargs="+", default=[64, 64])
+    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    parser.add_argument("--out", default="bench-results/figure6.png")
+    parser.add_argument("--robots", nargs="+", default=["disk", "arm2"])
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+
+    results = {}
+    header = (
+        f"{'robot':<6} {'n':>5} {'dof':>3} {'epochs':>6} {'unit':>4} "
+        f"{'RMS from images':>15} {'RMS from v':>11} {'ratio':>7} "
+        f"{'images %range':>13} {'v %range':>9} {'seconds':>8}"
+    )
+    rows = []
+    for name in args.robots:
+        start = time.perf_counter()
+        scene = demo_scene(name, obstacles=False)
+        s = sample(scene, args.n, seed=0, progress=False)
+        irep = discover(s.images, s.q, progress=False)
+        r = figure6(s.images, s.q, irep.v, hidden=args.hidden, epochs=args.epochs)
+        elapsed = time.perf_counter() - start
+        span = scene.robot.joint_limits[:, 1] - scene.robot.joint_limits[:, 0]
+        pct_img = 100 * (r.image_rmse_per_joint / span).max()
+        pct_v = 100 * (r.vcs_rmse_per_joint / span).max()
+        rows.append(
+            f"{name:<6} {args.n:>5} {irep.dof:>3} {args.epochs:>6} {UNITS.get(name, ''):>4} "
+            f"{r.image_rmse:15.4g} {r.vcs_rmse:11.4g} {r.ratio:7.1f} {pct_img:13.2f} "
+            f"{pct_v:9.2f} {elapsed:8.1f}"
+        )
+        results[name] = r
+    print(
+        f"MLP hidden {args.hidden}, same epochs and seed for both; held-out test split 20%; "
+        f"%range = worst joint's RMS as % of its range; torch threads {args.threads}"
+    )
+    print(header)
+    print("\n".join(rows))
+    ok = all(r.ratio >= 10 for r in results.values())
+    print(f"target (v-based error >= 10x lower on every robot): {'met' if ok else 'MISSED'}")
+    png = plot_figure6(results, args.out, units=UNITS)
+    print(f"convergence curves: {png}")
+
+
+if __name__ == "__main__":
+    main()

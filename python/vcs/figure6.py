@@ -1,0 +1,187 @@
+"""Figure 6 of the paper: learning q from the images directly versus from the VCS coordinates.
+
+The paper trains a multi-layer perceptron to map to the motor parameters ``q`` once from the
+raw images and once from the manifold coordinates ``v``, and reports that the error from ``v``
+is two orders of magnitude lower and converges faster (section V-C). :func:`figure6` repeats
+the experiment with two :class:`~vcs.maps.SensorimotorMap` learners of the same size, the same
+training budget and the same seeds, differing only in their input, and returns both held-out
+error curves in the units of ``q``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from vcs.errors import InputError
+from vcs.maps import SensorimotorMap
+
+__all__ = ["Figure6Result", "figure6", "plot_figure6"]
+
+
+@dataclass(frozen=True)
+class Figure6Result:
+    """Both learners' held-out errors.
+
+    Attributes
+    ----------
+    image_curve, vcs_curve : ndarray of shape (epochs,)
+        RMS error over the test sightings and all joints after each epoch, in q units, for
+        the learner on images and the learner on ``v``.
+    image_rmse, vcs_rmse : float
+        Final test RMS error (at each learner's best validation epoch), in q units.
+    image_rmse_per_joint, vcs_rmse_per_joint : ndarray of shape (n_joints,)
+    joint_range : ndarray of shape (n_joints,)
+        Range of each joint over the sightings, to read the errors as fractions.
+    n_train, n_test : int
+        Sightings used for training (validation included) and for the test.
+    hidden : tuple of int
+        Hidden layers of both learners.
+    """
+
+    image_curve: NDArray[np.float64]
+    vcs_curve: NDArray[np.float64]
+    image_rmse: float
+    vcs_rmse: float
+    image_rmse_per_joint: NDArray[np.float64]
+    vcs_rmse_per_joint: NDArray[np.float64]
+    joint_range: NDArray[np.float64]
+    n_train: int
+    n_test: int
+    hidden: tuple[int, ...]
+
+    @property
+    def ratio(self) -> float:
+        """``image_rmse / vcs_rmse``: how many times lower the error from ``v`` is."""
+        return float(self.image_rmse / self.vcs_rmse) if self.vcs_rmse > 0 else float("inf")
+
+
+def figure6(
+    images: ArrayLike,
+    q: ArrayLike,
+    v: ArrayLike,
+    *,
+    hidden: Sequence[int] = (64, 64),
+    epochs: int = 200,
+    test_fraction: float = 0.2,
+    random_state: int = 0,
+    device: str | None = None,
+) -> Figure6Result:
+    """Train an MLP on images and one on ``v`` to predict ``q``; compare held-out errors.
+
+    Parameters
+    ----------
+    images : array-like of shape (N, H, W[, C])
+        The sightings; each is flattened and scaled to [0, 1] (uint8) before the learner's
+        per-input standardisation.
+    q : array-like of shape (N, n_joints)
+        Their commands, the target of both learners.
+    v : array-like of shape (N, dof)
+        Their VCS coordinates (e.g. ``IRepresentation.v``; the embedding never sees ``q``).
+    hidden : sequence of int, default=(64, 64)
+        Hidden layers of both learners.
+    epochs : int, default=200
+        Training budget of both learners (no early stopping: the same number of epochs, the
+        weights of the best validation epoch kept).
+    test_fraction : float, default=0.2
+        Share of the sightings held out for the curves and the final errors.
+    random_state : int, default=0
+        Seed of the test split and of both learners (the same for both).
+    device : str, optional
+        Torch device; default CUDA when available.
+
+    Returns
+    -------
+    Figure6Result
+    """
+    imgs = np.asarray(images)
+    if imgs.ndim < 2:
+        raise InputError(f"images must be a stack (N, ...), got shape {imgs.shape}")
+    X_img = imgs.reshape(len(imgs), -1).astype(np.float32)
+    if imgs.dtype == np.uint8:
+        X_img /= 255.0
+    Q = np.asarray(q, dtype=np.float64)
+    Q = Q[:, None] if Q.ndim == 1 else Q
+    V = np.asarray(v, dtype=np.float64)
+    V = V[:, None] if V.ndim == 1 else V
+    n = len(X_img)
+    if len(Q) != n or len(V) != n:
+        raise InputError(f"images ({n}), q ({len(Q)}) and v ({len(V)}) must have one row each")
+    if not 0 < test_fraction < 1:
+        raise InputError(f"test_fraction must be in (0, 1), got {test_fraction}")
+    order = np.random.default_rng(random_state).permutation(n)
+    n_test = max(1, int(round(test_fraction * n)))
+    test, train = order[:n_test], order[n_test:]
+
+    def learner() -> SensorimotorMap:
+        return SensorimotorMap(
+            hidden=tuple(hidden),
+            max_epochs=int(epochs),
+            patience=None,
+            random_state=random_state,
+            device=device,
+        )
+
+    results = {}
+    for name, X in (("image", X_img), ("vcs", V)):
+        m = learner().fit(X[train], Q[train], eval_set=(X[test], Q[test]))
+        err = m.predict(X[test]) - Q[test]
+        results[name] = (
+            np.asarray(m.history_["eval_rmse"]),
+            float(np.sqrt(np.mean(err**2))),
+            np.sqrt(np.mean(err**2, axis=0)),
+        )
+    return Figure6Result(
+        image_curve=results["image"][0],
+        vcs_curve=results["vcs"][0],
+        image_rmse=results["image"][1],
+        vcs_rmse=results["vcs"][1],
+        image_rmse_per_joint=results["image"][2],
+        vcs_rmse_per_joint=results["vcs"][2],
+        joint_range=Q.max(axis=0) - Q.min(axis=0),
+        n_train=len(train),
+        n_test=n_test,
+        hidden=tuple(int(h) for h in hidden),
+    )
+
+
+def plot_figure6(
+    results: Mapping[str, Figure6Result],
+    path: str | Path,
+    *,
+    units: Mapping[str, str] | None = None,
+) -> Path:
+    """Convergence curves of both learners, one panel per robot, as the paper's figure 6.
+
+    Parameters
+    ----------
+    results : mapping of str to Figure6Result
+        Robot name to its result.
+    path : str or Path
+        PNG to write (atomically).
+    units : mapping of str to str, optional
+        Unit of q per robot, for the axis label.
+    """
+    from vcs.plots import _save, plt
+
+    fig, axes = plt.subplots(1, len(results), figsize=(4.4 * len(results), 3.4), squeeze=False)
+    for ax, (name, r) in zip(axes[0], results.items(), strict=True):
+        epochs = np.arange(1, len(r.image_curve) + 1)
+        ax.semilogy(
+            epochs, r.image_curve, color="tab:red", label=f"from images: {r.image_rmse:.3g}"
+        )
+        ax.semilogy(epochs, r.vcs_curve, color="tab:blue", label=f"from VCS v: {r.vcs_rmse:.3g}")
+        ax.set_title(f"{name}: {r.ratio:.0f}x lower error from v")
+        ax.set_xlabel("epoch")
+        unit = (units or {}).get(name, "q units")
+        ax.set_ylabel(f"held-out RMS error of q ({unit})")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    fig.suptitle(
+        f"MLP {list(next(iter(results.values())).hidden)} learning q (paper, fig. 6)", fontsize=9
+    )
+    return _save(fig, path)

@@ -1,0 +1,275 @@
+"""The i-representation: algorithm 1 end to end, and its file format."""
+
+from __future__ import annotations
+
+import io
+import json
+import pickle
+import zipfile
+
+import numpy as np
+import pytest
+
+from vcs.errors import FileFormatError, InputError, NotFittedError
+from vcs.irep import FORMAT_VERSION, IRepresentation, discover
+from vcs.maps import SensorimotorMap
+from vcs.world import demo_scene, sample
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return demo_scene("disk", obstacles=False)
+
+
+@pytest.fixture(scope="module")
+def sightings(scene):
+    return sample(scene, 800, seed=0, progress=False)
+
+
+@pytest.fixture(scope="module")
+def irep(sightings):
+    return discover(
+        sightings.images, sightings.q, progress=False, joint_names=sightings.joint_names
+    )
+
+
+@pytest.fixture(scope="module")
+def probes(scene):
+    s = sample(scene, 20, seed=5, progress=False)
+    noise = np.random.default_rng(0).integers(0, 256, size=(1, 64, 64, 3), dtype=np.uint8)
+    return np.concatenate([s.images, noise, scene.background()[None]])
+
+
+@pytest.fixture()
+def saved(irep, tmp_path):
+    return irep.save(tmp_path / "disk.vcs")
+
+
+def test_discover_builds_the_i_representation(irep, sightings, scene):
+    assert irep.dof == 2
+    assert irep.v.shape == (800, 2) and irep.n_fitted == 800
+    assert irep.joint_names == ("x", "y")
+    assert irep.images.shape == (800, 64, 64, 3) and irep.masks.shape == (800, 64, 64)
+    assert irep.graph.n_nodes == 800
+    assert irep.residual_variance.shape == (6,) and "twonn" in irep.dof_evidence
+    # The masks are the robot: they agree with the renderer's ground truth.
+    truth = np.stack([scene.robot_mask(q, conservative=False) for q in sightings.q[:50]])
+    iou = (irep.masks[:50] & truth).sum() / (irep.masks[:50] | truth).sum()
+    assert iou > 0.7
+    # The VCS is the disk's plane: v is an (almost) affine function of q.
+    A = np.column_stack([sightings.q, np.ones(800)])
+    fit = A @ np.linalg.lstsq(A, irep.v, rcond=None)[0]
+    assert np.sum((fit - irep.v) ** 2) / np.sum((irep.v - irep.v.mean(0)) ** 2) < 0.05
+
+
+def test_maps_are_accurate_in_q_units(irep, scene):
+    span = scene.robot.joint_limits[:, 1] - scene.robot.joint_limits[:, 0]
+    assert np.all(irep.inverse_map.validation_rmse_ < 0.02 * span)
+    # f and f^-1 are inverse to each other on the sightings.
+    q_back = irep.inverse(irep.forward(irep.q))
+    assert np.sqrt(np.mean((q_back - irep.q) ** 2)) < 0.03 * span.mean()
+    assert irep.forward(irep.q[0]).shape == (2,) and irep.inverse(irep.v[0]).shape == (2,)
+
+
+def test_dof_can_be_given(sightings):
+    rep = discover(sightings.images[:200], sightings.q[:200], dof=3, progress=False, max_epochs=20)
+    assert rep.dof == 3 and rep.v.shape == (200, 3)
+    assert "given" in rep.dof_evidence
+
+
+def test_round_trip_gives_identical_queries(irep, saved, probes):
+    back = IRepresentation.load(saved)
+    a, b = irep.query_many(probes), back.query_many(probes)
+    for field in ("v", "q", "residual", "known", "neighbours", "weights"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+    assert not b.known[-1] and not b.known[-2]
+    np.testing.assert_array_equal(back.images, irep.images)
+    np.testing.assert_array_equal(back.masks, irep.masks)
+    np.testing.assert_array_equal(back.graph.indices, irep.graph.indices)
+    np.testing.assert_array_equal(back.forward(irep.q), irep.forward(irep.q))
+    assert back.joint_names == irep.joint_names and back.dof == irep.dof
+    r = back.query(probes[0])
+    assert r.q.shape == (2,) and r.known
+
+
+def test_file_is_a_plain_npz(saved):
+    with np.load(saved, allow_pickle=False) as data:
+        assert data["images"].dtype == np.uint8
+        header = json.loads(bytes(data["header"]).decode())
+    assert header["format"] == "vcs-irep" and header["version"] == FORMAT_VERSION
+
+
+def test_save_is_atomic_and_replaces(irep, saved):
+    mtime = saved.stat().st_mtime_ns
+    irep.save(saved)
+    assert saved.stat().st_mtime_ns >= mtime
+    assert [p.name for p in saved.parent.iterdir()] == [saved.name]
+
+
+# --------------------------------------------------------------------------------------------
+# Files from strangers.
+
+
+def _members(path) -> dict[str, bytes]:
+    with zipfile.ZipFile(path) as zf:
+        return {n: zf.read(n) for n in zf.namelist()}
+
+
+def _write(path, members: dict[str, bytes]) -> None:
+    with zipfile.ZipFile(path, "w") as zf:
+        for name, data in members.items():
+            zf.writestr(name, data)
+
+
+def _npy(arr: np.ndarray, allow_pickle: bool = False) -> bytes:
+    buf = io.BytesIO()
+    np.lib.format.write_array(buf, arr, allow_pickle=allow_pickle)
+    return buf.getvalue()
+
+
+def _header(members) -> dict:
+    arr = np.lib.format.read_array(io.BytesIO(members["header.npy"]))
+    return json.loads(arr.tobytes().decode())
+
+
+def _with_header(members, header) -> dict[str, bytes]:
+    blob = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
+    return {**members, "header.npy": _npy(blob)}
+
+
+@pytest.mark.parametrize("keep", [0.1, 0.5, 0.9, 0.999])
+def test_truncated_file_is_refused(saved, keep):
+    data = saved.read_bytes()
+    saved.write_bytes(data[: int(len(data) * keep)])
+    with pytest.raises(FileFormatError, match="truncated or corrupt"):
+        IRepresentation.load(saved)
+
+
+def test_other_version_is_refused(saved):
+    members = _members(saved)
+    header = _header(members)
+    header["version"] = FORMAT_VERSION + 1
+    _write(saved, _with_header(members, header))
+    with pytest.raises(FileFormatError, match=f"version {FORMAT_VERSION + 1}"):
+        IRepresentation.load(saved)
+
+
+def test_pickled_object_is_refused(saved):
+    members = _members(saved)
+    evil = np.array([{"__reduce__": "os.system"}], dtype=object)
+    members["v.npy"] = _npy(evil, allow_pickle=True)
+    _write(saved, members)
+    with pytest.raises(FileFormatError, match="pickles are refused"):
+        IRepresentation.load(saved)
+
+
+def test_a_pickle_instead_of_a_file_is_refused(saved):
+    saved.write_bytes(pickle.dumps({"images": np.zeros(3)}))
+    with pytest.raises(FileFormatError, match="not a vcs i-representation"):
+        IRepresentation.load(saved)
+
+
+def test_header_whose_shapes_disagree_is_refused(saved):
+    members = _members(saved)
+    header = _header(members)
+    header["arrays"]["v"]["shape"] = [800, 3]  # the header's dof is 2
+    _write(saved, _with_header(members, header))
+    with pytest.raises(FileFormatError, match="header declares v"):
+        IRepresentation.load(saved)
+
+
+def test_member_that_disagrees_with_the_header_is_refused(saved):
+    members = _members(saved)
+    members["q.npy"] = _npy(np.zeros((800, 3)))  # declared (800, 2)
+    _write(saved, members)
+    with pytest.raises(FileFormatError, match="the header declares"):
+        IRepresentation.load(saved)
+
+
+def test_huge_declared_sizes_are_refused_before_allocation(saved):
+    members = _members(saved)
+    header = _header(members)
+    n = 10**9  # 12 TB of images if anything trusted it
+    for spec in header["arrays"].values():
+        if spec["shape"] and spec["shape"][0] == 800:
+            spec["shape"][0] = n
+    header["arrays"]["graph_indptr"]["shape"] = [n + 1]
+    _write(saved, _with_header(members, header))
+    with pytest.raises(FileFormatError, match="declares"):
+        IRepresentation.load(saved)
+
+
+def test_extra_or_missing_members_are_refused(saved):
+    members = _members(saved)
+    _write(saved, {**members, "extra.npy": _npy(np.zeros(2))})
+    with pytest.raises(FileFormatError, match="do not match the header"):
+        IRepresentation.load(saved)
+    del members["masks.npy"]
+    _write(saved, members)
+    with pytest.raises(FileFormatError, match="do not match the header"):
+        IRepresentation.load(saved)
+
+
+def test_out_of_range_graph_is_refused(saved):
+    members = _members(saved)
+    idx = np.lib.format.read_array(io.BytesIO(members["graph_indices.npy"]))
+    idx[0] = 10**6
+    members["graph_indices.npy"] = _npy(idx)
+    _write(saved, members)
+    with pytest.raises(FileFormatError, match="graph_indices"):
+        IRepresentation.load(saved)
+
+
+def test_other_npz_is_refused(saved):
+    np.savez(saved.with_suffix(".npz"), a=np.zeros(3))
+    with pytest.raises(FileFormatError, match="no header"):
+        IRepresentation.load(saved.with_suffix(".npz"))
+
+
+# --------------------------------------------------------------------------------------------
+# Bad input.
+
+
+def test_bad_q_is_refused(sightings):
+    imgs = sightings.images[:100]
+    with pytest.raises(InputError, match="one row per image"):
+        discover(imgs, sightings.q[:99], progress=False)
+    q = sightings.q[:100].copy()
+    q[7, 1] = np.nan
+    with pytest.raises(InputError, match="row 7"):
+        discover(imgs, q, progress=False)
+
+
+def test_bad_images_are_refused(sightings):
+    with pytest.raises(InputError, match="uint8"):
+        discover(sightings.images[:50].astype(np.float32), sightings.q[:50], progress=False)
+    with pytest.raises(InputError, match=r"\(N, H, W, 3\)"):
+        discover(sightings.images[:50, :, :, 0], sightings.q[:50], progress=False)
+    with pytest.raises(InputError, match="dof"):
+        discover(sightings.images[:50], sightings.q[:50], dof=0, progress=False)
+    with pytest.raises(InputError, match="masks"):
+        discover(
+            sightings.images[:50],
+            sightings.q[:50],
+            masks=np.zeros((50, 8, 8), bool),
+            progress=False,
+        )
+
+
+def test_bad_map_arguments_are_named(irep):
+    with pytest.raises(InputError, match="2 values"):
+        irep.forward([0.1, 0.2, 0.3])
+    with pytest.raises(InputError, match="dof = 2"):
+        irep.inverse([0.1])
+    with pytest.raises(NotFittedError):
+        SensorimotorMap().predict(np.zeros((1, 2)))
+
+
+def test_refit_is_explicit(sightings, scene):
+    rep = discover(sightings.images[:300], sightings.q[:300], progress=False, max_epochs=50)
+    extra = sample(scene, 30, seed=9, progress=False)
+    rep.add_sightings(extra.images, extra.q)
+    assert rep.n_fitted == 300 and rep.n_sightings == 330
+    new = rep.refit()
+    assert new.n_fitted == 330 and new.v.shape == (330, new.dof)
+    assert rep.n_fitted == 300  # the old one is untouched

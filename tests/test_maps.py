@@ -1,0 +1,153 @@
+"""The sensorimotor maps: torch MLPs trained with standardisation and early stopping."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from vcs.errors import InputError, NotFittedError
+from vcs.maps import SensorimotorMap, pick_device
+
+
+def _smooth(q: np.ndarray) -> np.ndarray:
+    """A smooth, non-linear map R^2 -> R^2 with a large offset and scale, like Isomap's v."""
+    return (
+        300.0 * np.column_stack([np.sin(1.3 * q[:, 0]) + q[:, 1] ** 2, np.cos(q[:, 0] - q[:, 1])])
+        + 1000.0
+    )
+
+
+@pytest.fixture(scope="module")
+def data():
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-1, 1, size=(1200, 2))
+    q_test = rng.uniform(-1, 1, size=(300, 2))
+    return q, _smooth(q), q_test, _smooth(q_test)
+
+
+@pytest.fixture(scope="module")
+def fitted(data):
+    q, v, *_ = data
+    return SensorimotorMap(max_epochs=300, patience=40).fit(q, v)
+
+
+def test_held_out_error_is_small_in_output_units(fitted, data):
+    _, v, q_test, v_test = data
+    span = v.max(axis=0) - v.min(axis=0)
+    rmse = np.sqrt(np.mean((fitted.predict(q_test) - v_test) ** 2, axis=0))
+    assert np.all(rmse < 0.01 * span), rmse / span
+    # The reported validation error is in the same (output) units and of the same size.
+    assert fitted.validation_rmse_.shape == (2,)
+    assert np.all(fitted.validation_rmse_ < 0.01 * span)
+    assert np.all(fitted.validation_rmse_ > 0.2 * rmse)
+
+
+def test_inverse_direction_recovers_q(data):
+    q, v, q_test, v_test = data
+    inv = SensorimotorMap(max_epochs=300, patience=40).fit(v, q)
+    rmse = np.sqrt(np.mean((inv.predict(v_test) - q_test) ** 2, axis=0))
+    assert np.all(rmse < 0.02 * 2.0), rmse  # q spans 2
+
+
+def test_training_is_deterministic_for_a_seed(data):
+    q, v, q_test, _ = data
+    a = SensorimotorMap(max_epochs=20, random_state=3).fit(q[:300], v[:300])
+    b = SensorimotorMap(max_epochs=20, random_state=3).fit(q[:300], v[:300])
+    c = SensorimotorMap(max_epochs=20, random_state=4).fit(q[:300], v[:300])
+    np.testing.assert_array_equal(a.predict(q_test), b.predict(q_test))
+    assert a.history_ == b.history_
+    assert not np.array_equal(a.predict(q_test), c.predict(q_test))
+
+
+def test_fit_leaves_the_global_torch_rng_alone(data):
+    q, v, *_ = data
+    torch.manual_seed(123)
+    want = torch.rand(3)
+    torch.manual_seed(123)
+    SensorimotorMap(max_epochs=2).fit(q[:100], v[:100])
+    assert torch.equal(torch.rand(3), want)
+
+
+def test_early_stopping_restores_the_best_epoch():
+    # Few noisy samples and a wide net: the validation loss turns up while training goes on.
+    rng = np.random.default_rng(1)
+    x = rng.uniform(-1, 1, size=(60, 1))
+    y = np.sin(3 * x) + rng.normal(scale=0.3, size=x.shape)
+    m = SensorimotorMap(
+        hidden=(256, 256), max_epochs=2000, patience=30, learning_rate=1e-2, batch_size=16
+    ).fit(x, y)
+    h = m.history_
+    assert m.n_epochs_ < 2000
+    assert m.n_epochs_ == m.best_epoch_ + 30 + 1
+    assert m.best_epoch_ == int(np.argmin(h["val_loss"]))
+    # The kept weights are those of the best epoch: their validation error is the minimum.
+    assert float(m.validation_rmse_[0]) == pytest.approx(min(h["val_rmse"]), rel=1e-4)
+    assert h["val_loss"][-1] > min(h["val_loss"])
+
+
+def test_standardisation_makes_scale_irrelevant(data):
+    q, v, q_test, _ = data
+    a = SensorimotorMap(max_epochs=30).fit(q[:400], v[:400])
+    b = SensorimotorMap(max_epochs=30).fit(1e4 * q[:400] - 5, 1e-3 * v[:400])
+    np.testing.assert_allclose(
+        1e3 * b.predict(1e4 * q_test - 5), a.predict(q_test), rtol=1e-3, atol=1e-2
+    )
+
+
+def test_plain_array_round_trip(fitted, data):
+    _, _, q_test, _ = data
+    config, arrays = fitted.to_arrays()
+    assert all(isinstance(a, np.ndarray) and a.dtype.kind == "f" for a in arrays.values())
+    assert {k: a.shape for k, a in arrays.items()} == SensorimotorMap.array_shapes(config)
+    back = SensorimotorMap.from_arrays(config, arrays)
+    np.testing.assert_array_equal(back.predict(q_test), fitted.predict(q_test))
+    np.testing.assert_array_equal(back.validation_rmse_, fitted.validation_rmse_)
+    bad = dict(arrays, **{"layer1.weight": arrays["layer1.weight"][:, :3]})
+    with pytest.raises(InputError, match="layer1.weight"):
+        SensorimotorMap.from_arrays(config, bad)
+
+
+def test_eval_set_records_a_convergence_curve(data):
+    q, v, q_test, v_test = data
+    m = SensorimotorMap(max_epochs=15, patience=None).fit(
+        q[:300], v[:300], eval_set=(q_test, v_test)
+    )
+    assert len(m.history_["eval_rmse"]) == m.n_epochs_ == 15
+    assert m.history_["eval_rmse"][-1] < m.history_["eval_rmse"][0]
+
+
+def test_no_validation_split_trains_on_everything(data):
+    q, v, *_ = data
+    m = SensorimotorMap(max_epochs=5, validation_fraction=0.0).fit(q[:50], v[:50])
+    assert m.n_epochs_ == 5 and np.isnan(m.validation_rmse_).all()
+
+
+def test_device_defaults_to_cuda_when_present():
+    want = "cuda" if torch.cuda.is_available() else "cpu"
+    assert pick_device(None).type == want
+    assert pick_device("cpu").type == "cpu"
+    with pytest.raises(InputError, match="device"):
+        pick_device("no-such-device")
+
+
+def test_bad_input_is_named(fitted, data):
+    q, v, *_ = data
+    with pytest.raises(NotFittedError, match="not trained"):
+        SensorimotorMap().predict(q)
+    with pytest.raises(InputError, match="columns"):
+        fitted.predict(np.zeros((3, 5)))
+    with pytest.raises(InputError, match="NaN"):
+        fitted.predict(np.array([[0.0, np.nan]]))
+    with pytest.raises(InputError, match="samples"):
+        SensorimotorMap().fit(q[:10], v[:9])
+    with pytest.raises(InputError, match="NaN"):
+        SensorimotorMap().fit(np.where(q == q[3, 0], np.nan, q), v)
+    with pytest.raises(InputError, match="hidden"):
+        SensorimotorMap(hidden=(0,)).fit(q, v)
+    with pytest.raises(InputError, match="validation_fraction"):
+        SensorimotorMap(validation_fraction=1.0).fit(q, v)
+    with pytest.raises(InputError, match="activation"):
+        SensorimotorMap(activation="sigmoid").fit(q, v)
+    with pytest.raises(InputError, match="at least 2"):
+        SensorimotorMap().fit(q[:2], v[:2])
