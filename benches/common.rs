@@ -14,9 +14,16 @@ pub fn disk_images(n: usize, side: usize, seed: u64) -> Vec<f32> {
         for y in 0..side {
             for x in 0..side {
                 let (fx, fy) = (x as f64 / side as f64 - cx, y as f64 / side as f64 - cy);
-                out.push((255.0 * (-(fx * fx + fy * fy) / 0.01).exp()) as f32);
+                // Quantised like 8-bit pixels (and free of subnormal floats, which would
+                // make the arithmetic, not the algorithm, the thing measured).
+                out.push((255.0 * (-(fx * fx + fy * fy) / 0.01).exp()).round() as f32);
             }
         }
     }
     out
+}
+
+/// The grey images as three identical channels: rows the size of 64x64 RGB sightings.
+pub fn rgb(gray: &[f32], side: usize) -> Vec<f32> {
+    gray.chunks(side * side).flat_map(|img| img.iter().chain(img).chain(img).copied()).collect()
 }

@@ -179,8 +179,13 @@ def main() -> None:
         default=4000,
         help="largest N at which scikit-learn's d = 1..6 refit sweep is run",
     )
-    parser.add_argument("--tools", nargs="+", choices=sorted(RUNNERS), default=sorted(RUNNERS),
-                        help="only these tools (ratios need all of them)")
+    parser.add_argument(
+        "--tools",
+        nargs="+",
+        choices=sorted(RUNNERS),
+        default=sorted(RUNNERS),
+        help="only these tools (ratios need all of them)",
+    )
     parser.add_argument("--json", type=Path, help="also write all measurements here")
     parser.add_argument("--worker", nargs=2, help=argparse.SUPPRESS)
     parser.add_argument("--sweep", action="store_true", help=argparse.SUPPRESS)

@@ -7,6 +7,7 @@ import zipfile
 import cv2
 import numpy as np
 import pytest
+
 from vcs.errors import FileFormatError, InputError
 from vcs.world import Sightings, demo_scene, read_q_csv, sample
 from vcs.world.sightings import FORMAT_VERSION

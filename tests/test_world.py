@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
+
 from vcs.errors import InputError
 from vcs.world import (
     DEMOS,

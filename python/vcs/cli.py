@@ -35,10 +35,15 @@ def _dof(args: argparse.Namespace) -> int:
     estimate = estimate_dof(sightings.images, max_dim=args.max_dim)
     t_dof = time.perf_counter() - t0 - t_sample
     iso = Isomap(n_neighbors=10, n_components=max(2, estimate.dof)).fit(sightings.images)
-    scree = scree_plot(estimate.residual_variance, estimate.dof, out / "scree.png",
-                       title=f"{args.robot}: residual variance")
-    scatter = vcs_scatter(iso.embedding_, sightings.q[:, 0], out / "vcs.png",
-                          label=sightings.joint_names[0])
+    scree = scree_plot(
+        estimate.residual_variance,
+        estimate.dof,
+        out / "scree.png",
+        title=f"{args.robot}: residual variance",
+    )
+    scatter = vcs_scatter(
+        iso.embedding_, sightings.q[:, 0], out / "vcs.png", label=sightings.joint_names[0]
+    )
     summary = {
         "robot": args.robot,
         "n_sightings": args.n,
@@ -52,8 +57,10 @@ def _dof(args: argparse.Namespace) -> int:
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     rv = " ".join(f"{v:.4f}" for v in estimate.residual_variance)
-    print(f"{args.robot}: {args.n} sightings in {t_sample:.1f} s; "
-          f"estimated DOF = {estimate.dof} (confidence {estimate.confidence:.2f})")
+    print(
+        f"{args.robot}: {args.n} sightings in {t_sample:.1f} s; "
+        f"estimated DOF = {estimate.dof} (confidence {estimate.confidence:.2f})"
+    )
     print(f"residual variance d=1..{args.max_dim}: {rv}")
     print(f"evidence: {estimate.evidence}")
     print(f"figures: {scree}, {scatter}")
@@ -63,8 +70,9 @@ def _dof(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     from vcs.world import DEMOS
 
-    parser = argparse.ArgumentParser(prog="vcs", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="vcs", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     dof = sub.add_parser("dof", help="estimate the degrees of freedom of a built-in robot")
     dof.add_argument("--robot", choices=DEMOS, default="arm2")

@@ -46,8 +46,13 @@ def scree_plot(
     ax.plot(dims, rv, "o-", color="tab:blue")
     if dof is not None:
         ax.axvline(dof, color="tab:red", ls="--", lw=1)
-        ax.annotate(f"DOF = {dof}", (dof, np.nanmax(rv)), color="tab:red",
-                    xytext=(4, -10), textcoords="offset points")
+        ax.annotate(
+            f"DOF = {dof}",
+            (dof, np.nanmax(rv)),
+            color="tab:red",
+            xytext=(4, -10),
+            textcoords="offset points",
+        )
     ax.set_xlabel("embedding dimension")
     ax.set_ylabel("residual variance")
     ax.set_xticks(dims)
@@ -57,7 +62,11 @@ def scree_plot(
 
 
 def vcs_scatter(
-    embedding: ArrayLike, colour: ArrayLike, path: str | Path, *, label: str = "q",
+    embedding: ArrayLike,
+    colour: ArrayLike,
+    path: str | Path,
+    *,
+    label: str = "q",
     title: str = "Visual Configuration Space",
 ) -> Path:
     """The first two VCS coordinates, coloured by a joint value."""
