@@ -209,3 +209,14 @@ def scara(
         _bar(img, tip + d * s, tip + d * s + nrm * 0.4 * s, 0.3 * s, (0.9, 0.3, 0.7))
         out[i] = _finish(img, res)
     return out, q
+
+
+def sensor_noise(images: np.ndarray, noise_std: float, seed: int = 0) -> np.ndarray:
+    """What a camera would deliver: ``images`` in [0, 1] as uint8, with i.i.d. Gaussian noise
+    of ``noise_std`` grey levels on every pixel and channel, rounded and clipped as
+    ``vcs.world.Scene.observe`` does."""
+    rng = _rng(seed)
+    out = np.asarray(images, np.float32) * np.float32(255.0)
+    if noise_std > 0:
+        out += rng.standard_normal(out.shape, dtype=np.float32) * np.float32(noise_std)
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)

@@ -10,6 +10,7 @@ import pytest
 import synthetic_robots as robots
 from scipy.sparse.csgraph import shortest_path
 from scipy.spatial.distance import cdist, pdist, squareform
+
 from vcs import dimension as dim
 from vcs import world
 from vcs.errors import InputError
@@ -121,6 +122,50 @@ def test_world_carrier_is_two_dimensional() -> None:
     assert est.dof == 2, est.evidence
 
 
+# ------------------------------------------------------------------------------------------
+# Sensor noise: the same robots through a camera with i.i.d. Gaussian noise of 2 and 5 grey
+# levels. Without the noise floor the local estimators read the noise as extra dimensions
+# (the 64 x 64 carrier at 2 grey levels: TwoNN 6.8, dof 6).
+
+
+def test_world_carrier_with_sensor_noise() -> None:
+    # the fast case: the robot whose motion covers fewest pixels, so noise hurts it most
+    images, true_dof = _world_sightings("carrier", 1500, seed=1, resolution=(48, 48), noise_std=2)
+    est = dim.estimate_dof(images)
+    assert est.dof == true_dof == 2, est.evidence
+    assert est.noise_std == pytest.approx(2.0, rel=0.15)
+    assert est.scale > 1 and "sensor noise" in est.evidence
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("noise", [2.0, 5.0])
+@pytest.mark.parametrize("name", [*WORLD, *WORLD_SLOW])
+def test_world_robots_with_sensor_noise(name: str, noise: float) -> None:
+    n = {**WORLD, **WORLD_SLOW}[name]
+    images, true_dof = _world_sightings(name, n, noise_std=noise)
+    est = dim.estimate_dof(images)
+    assert est.dof == true_dof, est.evidence
+    assert est.noise_std == pytest.approx(noise, rel=0.15)
+
+
+NOISY_SYNTHETIC = {
+    "body_full_rotation": REQUIRED["body_full_rotation"],
+    "body_small_rotation": REQUIRED["body_small_rotation"],
+    "arm3": REQUIRED["arm3"],
+    "scara": REQUIRED["scara"],
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("noise", [2.0, 5.0])
+@pytest.mark.parametrize("name", list(NOISY_SYNTHETIC))
+def test_synthetic_robots_with_sensor_noise(name: str, noise: float) -> None:
+    true_dof, make = NOISY_SYNTHETIC[name]
+    images = robots.sensor_noise(make()[0], noise, seed=5)
+    est = dim.estimate_dof(images)
+    assert est.dof == true_dof, est.evidence
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("label", "robot_kwargs", "res"),
@@ -190,6 +235,65 @@ def test_estimate_dof_on_spheres(d: int) -> None:
 def test_estimate_dof_on_cubes(d: int) -> None:
     est = dim.estimate_dof(_cube(1500, d, seed=20 + d))
     assert est.dof == d, est.evidence
+
+
+@pytest.mark.parametrize("d", [1, 2, 3, 4])
+def test_gride_and_censored_mle_on_point_clouds(d: int) -> None:
+    x = _sphere(1500, d, seed=30 + d)
+    _, dist = _knn(x, 24)
+    # GRIDE (1, 2) is the TwoNN likelihood, whose maximum is n / sum(log mu)
+    mu = dist[:, 1] / dist[:, 0]
+    assert dim.gride_dimension(dist, 1, 2) == pytest.approx(len(mu) / np.log(mu).sum())
+    # censoring at rank 1 is the plain estimator
+    assert dim.mle_dimension(dist, 10, min_rank=1) == pytest.approx(dim.mle_dimension(dist[:, :10]))
+    tol = 0.1 * d + 0.1
+    assert abs(dim.gride_dimension(dist, 4, 8) - d) < tol
+    assert abs(dim.gride_dimension(dist, 8, 16) - d) < tol
+    assert abs(dim.mle_dimension(dist, 13, min_rank=4) - d) < tol
+
+
+def test_noise_std_is_measured_on_images() -> None:
+    clean, _ = robots.planar_arm(40, 2, 32)
+    assert dim.estimate_noise_std(clean) == 0.0
+    assert dim.estimate_noise_std(robots.sensor_noise(clean, 0.0)) == 0.0
+    for sigma in (1.0, 2.0, 5.0):
+        # rounding to uint8 adds 1/12 grey level^2 of its own; the antialiased edges of
+        # these thin links at 32 px add up to ~7% (an upper bound, as documented)
+        want = np.sqrt(sigma**2 + 1 / 12)
+        got = dim.estimate_noise_std(robots.sensor_noise(clean, sigma, seed=1))
+        assert want * 0.97 < got < want * 1.1
+
+
+def test_noise_floor_matches_distances_of_pure_noise() -> None:
+    # two noisy renders of the same pose lie delta apart
+    clean, _ = robots.disk_robot(1, 32)
+    pair = robots.sensor_noise(np.repeat(clean, 400, axis=0), 5.0, seed=2)
+    f = dim.preprocess_images(pair).astype(np.float64)
+    got = np.sqrt(np.mean(np.sum((f[::2] - f[1::2]) ** 2, axis=1)))
+    want = dim._noise_floor(pair.shape, 5.0 / 255, 0.09, True, None)
+    assert got == pytest.approx(want, rel=0.05)
+
+
+def test_local_pca_noise_variance_removes_isotropic_noise() -> None:
+    # a unit square in R^200 with noise of norm ~ the neighbourhood radius; many ambient
+    # dimensions keep the spread of the noise spectrum (Marchenko-Pastur, k / D) small
+    rng = np.random.default_rng(7)
+    x = _embedded(rng.uniform(size=(1500, 2)), 200, seed=8)
+    sigma = 0.002
+    noisy = x + sigma * rng.normal(size=x.shape)
+    idx, _ = _knn(noisy)
+    plain = dim.local_pca_dimension(noisy, idx)
+    denoised = dim.local_pca_dimension(noisy, idx, noise_variance=sigma**2 * x.shape[1])
+    assert plain > 5.0 and abs(denoised - 2.0) < 0.2
+
+
+def test_estimate_dof_with_known_noise_on_features() -> None:
+    x = _sphere(1500, 2, seed=8) * 0.3
+    noisy = x + 0.004 * np.random.default_rng(8).normal(size=x.shape)
+    assert dim.estimate_dof(noisy, max_dim=4).dof > 2  # noise at the neighbour scale
+    est = dim.estimate_dof(noisy, max_dim=4, noise_std=0.004)
+    assert est.dof == 2, est.evidence
+    assert est.noise_floor == pytest.approx(0.004 * np.sqrt(2 * x.shape[1]))
 
 
 def test_mle_is_the_inverse_average() -> None:
@@ -333,6 +437,8 @@ def test_preprocess_blur_downsample_and_mask() -> None:
         (np.ones((30, 3)), {"max_dim": 0}, "max_dim"),
         (np.ones((30, 8, 8)), {"mask": np.ones((4, 4), bool)}, "mask"),
         (np.ones((30, 8, 8)), {"blur": -1.0}, "blur"),
+        (np.ones((30, 3)), {"noise_std": -1.0}, "noise_std"),
+        (np.ones((30, 3)), {"noise_std": "loud"}, "noise_std"),
     ],
 )
 def test_bad_input_raises_input_error(x, kwargs, match) -> None:

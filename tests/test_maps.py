@@ -11,11 +11,10 @@ from vcs.maps import SensorimotorMap, pick_device
 
 
 def _smooth(q: np.ndarray) -> np.ndarray:
-    """A smooth, non-linear map R^2 -> R^2 with a large offset and scale, like Isomap's v."""
-    return (
-        300.0 * np.column_stack([np.sin(1.3 * q[:, 0]) + q[:, 1] ** 2, np.cos(q[:, 0] - q[:, 1])])
-        + 1000.0
-    )
+    """A smooth, non-linear, invertible map of [-1, 1]^2 (its Jacobian determinant is at
+    least 1 - 0.36), with a large offset and scale, like Isomap's v."""
+    v = np.column_stack([q[:, 0] + 0.3 * np.sin(2 * q[:, 1]), q[:, 1] + 0.3 * q[:, 0] ** 2])
+    return 300.0 * v + 1000.0
 
 
 @pytest.fixture(scope="module")

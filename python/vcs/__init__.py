@@ -7,7 +7,11 @@ or geometry, discover its degrees of freedom and a low-dimensional Visual Config
 
 The modules follow the paper: :mod:`vcs.world` (the simulated robots and cameras),
 :mod:`vcs.sensing` (background subtraction, silhouettes), :mod:`vcs.manifold` (the VCS:
-k-NN graph and Isomap, algorithm 1 steps 1-3), :mod:`vcs.dimension` (degrees of freedom).
+k-NN graph and Isomap, algorithm 1 steps 1-3), :mod:`vcs.dimension` (degrees of freedom),
+:mod:`vcs.maps` (the sensorimotor maps f and f^-1, step 4), :mod:`vcs.query` (visual querying,
+step 5), :mod:`vcs.irep` (the i-representation: algorithm 1 end to end, saved and loaded),
+:mod:`vcs.figure6` (the paper's figure 6) and :mod:`vcs.roadmap` (the Visual Roadmap,
+algorithm 2).
 """
 
 from vcs import sensing, world
@@ -23,7 +27,12 @@ from vcs.errors import (
     PlanningError,
     VcsError,
 )
+from vcs.figure6 import Figure6Result, figure6
+from vcs.irep import IRepresentation, discover
 from vcs.manifold import Isomap, NeighbourhoodGraph
+from vcs.maps import SensorimotorMap
+from vcs.query import DistinguishabilityReport, QueryBatch, QueryResult, VisualQuery
+from vcs.roadmap import RoadmapPath, VisualRoadmap
 from vcs.sensing import BackgroundSubtractor, pack_masks, segment, segment_obstacle
 from vcs.world import Scene, Sightings, demo_scene, sample
 
@@ -34,6 +43,19 @@ __all__ = [
     "NeighbourhoodGraph",
     "estimate_dof",
     "DofEstimate",
+    # the i-representation: maps, querying, figure 6
+    "discover",
+    "IRepresentation",
+    "SensorimotorMap",
+    "VisualQuery",
+    "QueryResult",
+    "QueryBatch",
+    "DistinguishabilityReport",
+    "figure6",
+    "Figure6Result",
+    # the Visual Roadmap
+    "VisualRoadmap",
+    "RoadmapPath",
     # the world and the camera
     "world",
     "Scene",

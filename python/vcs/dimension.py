@@ -9,12 +9,21 @@ combines it with three local intrinsic-dimension estimators that look only at k-
 neighbourhoods, after an image preprocessing that makes pixel distance track pose distance:
 
 * :func:`twonn_dimension` -- TwoNN (Facco et al. 2017), from the ratio of the two nearest
-  neighbour distances;
+  neighbour distances, and its generalisation :func:`gride_dimension` (GRIDE, Denti et al.
+  2022) to the ratio of the ``n2``-th and ``n1``-th;
 * :func:`mle_dimension` -- Levina-Bickel maximum likelihood with the MacKay-Ghahramani
-  averaging of inverses;
+  averaging of inverses, optionally censored below a neighbour rank;
 * :func:`local_pca_dimension` -- the number of principal components needed to explain a
   fraction of the variance of each k-NN neighbourhood;
 * :func:`residual_variance_elbow` -- the paper's rule on the residual-variance curve.
+
+Real cameras add sensor noise, which all three local estimators read, at the scale of the
+nearest neighbours, as extra dimensions: noise of a few grey levels adds a floor ``delta``
+to every distance between sightings that is larger than the distance between neighbouring
+poses of a robot whose motion covers few pixels. :func:`estimate_dof` therefore measures the
+pixel noise (:func:`estimate_noise_std`), turns it into that floor in feature space, removes
+it from the distances and the neighbourhood spectra, and reads the two ratio estimators at
+the smallest neighbour rank that stands clear of it.
 
 The combination rule is documented in :data:`RULE` and in :func:`estimate_dof`.
 """
@@ -22,11 +31,14 @@ The combination rule is documented in :data:`RULE` and in :func:`estimate_dof`.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
+from typing import Literal
 
 import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import brentq
 from scipy.spatial import cKDTree
 
 from vcs import _core
@@ -37,6 +49,8 @@ __all__ = [
     "DofEstimate",
     "RULE",
     "estimate_dof",
+    "estimate_noise_std",
+    "gride_dimension",
     "local_pca_dimension",
     "mle_dimension",
     "preprocess_images",
@@ -54,11 +68,19 @@ RULE = (
     "direction), is calibrated by mapping its value through the values it gives on a flat "
     "d-torus with the same number of samples and neighbours, d = 1..max_dim+1. dof = the "
     "median of the (calibrated) values, rounded to the nearest integer, rounding down when "
-    "it lies within 0.1 of a half-integer, clipped to "
+    "it lies within 0.1 of a half-integer (up when the noise floor moved the rank, n1 > 1), "
+    "clipped to "
     "1..max_dim. The residual-variance elbow (lowest d with RV(d) <= max(0.005, min RV + "
     "0.1 (RV(1) - min RV))) confirms: it has no vote, but when it disagrees the confidence is "
     "multiplied by 0.8 and the disagreement is reported. confidence = mean over the local "
-    "estimators of max(0, 1 - |calibrated - dof|), times that factor."
+    "estimators of max(0, 1 - |calibrated - dof|), times that factor. Sensor noise: the pixel "
+    "noise sigma is measured on the images (Immerkaer's Laplacian-difference mask, robust "
+    "spread); its contribution delta^2 = 2 E|L n|^2 to every squared distance, L the "
+    "preprocessing, is subtracted from the k-NN distances, and delta^2 / 2 from each "
+    "eigenvalue of the local PCA Gram matrices. TwoNN and the MLE are then read at the "
+    "smallest neighbour rank n1 in 1, 2, 4, .., 32 whose median distance is at least 1.5 "
+    "delta: GRIDE on r_{2 n1} / r_{n1} in place of TwoNN, and the MLE censored below rank "
+    "n1 over n_neighbors ranks. If no rank clears the floor, the confidence is halved."
 )
 
 
@@ -83,9 +105,17 @@ class DofEstimate:
         True when some estimator, rounded, names a different dimension than ``dof``.
     evidence : str
         Human-readable account of who said what, and of anything unusual (duplicates, a
-        disconnected graph).
+        disconnected graph, sensor noise).
     rule : str
         The rule that turned the evidence into ``dof``.
+    noise_std : float
+        Pixel noise used, in the units of ``X`` (grey levels for uint8 images); 0 when none
+        was found or given.
+    noise_floor : float
+        Its contribution ``delta`` to every distance between preprocessed sightings.
+    scale : int
+        The neighbour rank ``n1`` at which TwoNN (GRIDE) and the MLE were read: 1 without
+        noise.
     """
 
     dof: int
@@ -96,6 +126,9 @@ class DofEstimate:
     disagreement: bool
     evidence: str
     rule: str = field(default=RULE, repr=False)
+    noise_std: float = 0.0
+    noise_floor: float = 0.0
+    scale: int = 1
 
 
 # --------------------------------------------------------------------------------------------
@@ -140,7 +173,56 @@ def twonn_dimension(knn_distances: ArrayLike, discard_fraction: float = 0.1) -> 
     return float(x @ y / denom) if denom > 0 else float("inf")
 
 
-def mle_dimension(knn_distances: ArrayLike, n_neighbors: int | None = None) -> float:
+def gride_dimension(knn_distances: ArrayLike, n1: int = 1, n2: int = 2) -> float:
+    """GRIDE maximum-likelihood dimension from ``r_n2 / r_n1`` (Denti et al. 2022).
+
+    Parameters
+    ----------
+    knn_distances : array-like of shape (n_samples, k), k >= n2
+        Sorted distances to the nearest neighbours, self excluded.
+    n1, n2 : int, default=1, 2
+        Neighbour ranks, ``1 <= n1 < n2 <= k``; ``(1, 2)`` is the TwoNN likelihood.
+
+    Returns
+    -------
+    float
+        The root of the score of the likelihood below (it is strictly decreasing in ``d``,
+        so the root exists and is unique); ``nan`` if no sample has ``0 < r_n1 < r_n2``.
+
+    Notes
+    -----
+    For a locally uniform density in dimension ``d`` the ratio ``mu = r_n2 / r_n1`` has the
+    density ``f(mu) = d (mu^d - 1)^(n2-n1-1) / (mu^((n2-1) d + 1) B(n2-n1, n1))``, again
+    independent of the density. Reading it at ``n1 > 1`` moves the estimate to the scale of
+    the ``n1``-th neighbour, above a noise floor that hides the first ones; ``n2 = 2 n1``
+    keeps the ratio as informative as TwoNN's (Denti, Doimo, Laio and Mira, Sci. Rep. 12,
+    20005, 2022).
+    """
+    d = np.asarray(knn_distances, dtype=np.float64)
+    n1, n2 = int(n1), int(n2)
+    if not 1 <= n1 < n2 <= d.shape[1]:
+        raise InputError(f"n1, n2: need 1 <= n1 < n2 <= {d.shape[1]}, got {n1}, {n2}")
+    a, b = d[:, n1 - 1], d[:, n2 - 1]
+    ok = a > 0
+    lm = np.log(b[ok] / a[ok])
+    lm = lm[lm > 0]  # a tie r_n1 = r_n2 has zero likelihood for n2 > n1 + 1
+    if lm.size == 0:
+        return float("nan")
+    n, total = lm.size, float(lm.sum())
+
+    def score(dim: float) -> float:
+        # mu^d / (mu^d - 1) = -1 / expm1(-d log mu), stable for large d log mu
+        return n / dim - (n2 - n1 - 1) * float(np.sum(lm / np.expm1(-dim * lm))) - (n2 - 1) * total
+
+    lo, hi = 1e-3, 1e3
+    if score(hi) >= 0:
+        return float("inf")
+    return float(brentq(score, lo, hi, xtol=1e-10))
+
+
+def mle_dimension(
+    knn_distances: ArrayLike, n_neighbors: int | None = None, *, min_rank: int = 1
+) -> float:
     """Levina-Bickel maximum-likelihood dimension, MacKay-Ghahramani averaged.
 
     Parameters
@@ -149,6 +231,9 @@ def mle_dimension(knn_distances: ArrayLike, n_neighbors: int | None = None) -> f
         Sorted distances to the nearest neighbours, self excluded.
     n_neighbors : int, optional
         Number of neighbours ``k`` used; default all columns.
+    min_rank : int, default=1
+        Neighbours of rank below ``min_rank`` are censored: the likelihood uses only that
+        they lie within ``T_min_rank``, not their distances (which noise has scrambled).
 
     Returns
     -------
@@ -161,17 +246,32 @@ def mle_dimension(knn_distances: ArrayLike, n_neighbors: int | None = None) -> f
     for a locally uniform density (the ``d log(T_k/T_j)`` are ``k-1`` unit exponentials), so
     MacKay and Ghahramani (2005) average these inverses over the points rather than the
     per-point dimensions ``m_k``, whose mean is biased upwards.
+
+    Censored below ``n1 = min_rank`` (type-II censoring of the ``k-1`` uniform variables
+    ``(T_j/T_k)^d``), the maximum-likelihood inverse is
+    ``1/m = ((n1-1) log(T_k/T_n1) + sum_{n1<=j<k} log(T_k/T_j)) / (k - n1)``, again unbiased;
+    ``min_rank = 1`` is the estimator above.
     """
     d = np.asarray(knn_distances, dtype=np.float64)
     k = d.shape[1] if n_neighbors is None else int(n_neighbors)
-    t = _positive_rows(d[:, :k])
-    inv = np.log(t[:, -1:] / t[:, :-1]).sum(axis=1) / (k - 1)
+    r = int(min_rank)
+    if not 1 <= r < k:
+        raise InputError(f"min_rank: need 1 <= min_rank < n_neighbors = {k}, got {min_rank}")
+    t = d[:, :k]
+    t = t[t[:, r - 1] > 0]
+    y = np.log(t[:, -1:] / t[:, r - 1 : -1])  # ranks r..k-1
+    inv = ((r - 1) * y[:, 0] + y.sum(axis=1)) / (k - r)
     mean_inv = float(inv.mean())
     return 1.0 / mean_inv if mean_inv > 0 else float("inf")
 
 
 def local_pca_dimension(
-    X: ArrayLike, knn_indices: ArrayLike, threshold: float = 0.9, batch: int = 512
+    X: ArrayLike,
+    knn_indices: ArrayLike,
+    threshold: float = 0.9,
+    batch: int = 512,
+    *,
+    noise_variance: float = 0.0,
 ) -> float:
     """Mean number of principal components explaining ``threshold`` of each neighbourhood.
 
@@ -184,6 +284,9 @@ def local_pca_dimension(
         Fraction of the neighbourhood variance the components must explain.
     batch : int, default=512
         Neighbourhoods processed at once (memory ``batch * (k+1)^2``).
+    noise_variance : float, default=0.0
+        Expected squared norm ``E|n|^2`` of the noise of one sample, subtracted from every
+        eigenvalue of the Gram matrix before counting.
 
     Returns
     -------
@@ -195,22 +298,29 @@ def local_pca_dimension(
     -----
     The spectra come from the ``(k+1) x (k+1)`` Gram matrix of the centred neighbourhood,
     which has the same non-zero eigenvalues as its covariance and is far smaller when
-    ``n_features`` is large (image pixels).
+    ``n_features`` is large (image pixels). Independent noise of squared norm ``tau`` adds
+    ``tau C`` to that Gram matrix in expectation, ``C`` the centring projector, so it raises
+    each of its ``k`` non-trivial eigenvalues by ``tau``: ``noise_variance`` takes it off.
     """
     X = np.asarray(X, dtype=np.float64)
     idx = np.asarray(knn_indices, dtype=np.int64)
     hood = np.concatenate([np.arange(len(X))[:, None], idx], axis=1)
-    return _mean_pca_count(lambda rows: X[hood[rows]], len(X), threshold, batch)
+    return _mean_pca_count(
+        lambda rows: X[hood[rows]], len(X), threshold, batch, float(noise_variance)
+    )
 
 
-def _mean_pca_count(neighbourhoods, n: int, threshold: float, batch: int) -> float:
+def _mean_pca_count(
+    neighbourhoods, n: int, threshold: float, batch: int, noise_variance: float = 0.0
+) -> float:
     """Mean component count; ``neighbourhoods(rows)`` gives their points, (len(rows), k+1, D)."""
     counts = np.empty(n)
     for start in range(0, n, batch):
         rows = np.arange(start, min(start + batch, n))
         p = neighbourhoods(rows)
         p = p - p.mean(axis=1, keepdims=True)
-        ev = np.linalg.eigvalsh(p @ p.transpose(0, 2, 1))[:, ::-1].clip(min=0.0)
+        ev = np.linalg.eigvalsh(p @ p.transpose(0, 2, 1))[:, ::-1]
+        ev = (ev - noise_variance).clip(min=0.0)
         total = ev.sum(axis=1, keepdims=True)
         frac = np.cumsum(ev, axis=1) / np.where(total > 0, total, 1.0)
         counts[rows] = (frac < threshold - 1e-12).sum(axis=1) + 1
@@ -345,6 +455,107 @@ def preprocess_images(
 
 
 # --------------------------------------------------------------------------------------------
+# Sensor noise.
+
+# Immerkaer's mask: the outer product of two second differences [1, -2, 1]. It annihilates
+# images that are locally constant or linear, and |M|_F = 6.
+_NOISE_MASK = np.outer([1.0, -2.0, 1.0], [1.0, -2.0, 1.0]).astype(np.float32)
+_TRUNCATE = 3.0  # responses beyond 3 standard deviations are edges, not noise
+# variance of a unit normal truncated to +-3: 1 - 2 c phi(c) / (2 Phi(c) - 1)
+_TRUNCATED_VARIANCE = 1.0 - 2.0 * _TRUNCATE * math.exp(-0.5 * _TRUNCATE**2) / math.sqrt(
+    2.0 * math.pi
+) / math.erf(_TRUNCATE / math.sqrt(2.0))
+NOISE_MARGIN = 1.5  # the ratio estimators are read where the median distance is >= 1.5 delta
+MAX_NOISE_RANK = 32
+
+
+def estimate_noise_std(images: ArrayLike, max_images: int = 64) -> float:
+    """Standard deviation of i.i.d. pixel noise, measured on the images themselves.
+
+    Parameters
+    ----------
+    images : array-like of shape (n_samples, height, width) or (n_samples, height, width, channels)
+        Sightings, any real or uint8 dtype; at least 3 x 3 pixels.
+    max_images : int, default=64
+        Images looked at, evenly spaced through the set.
+
+    Returns
+    -------
+    float
+        ``sigma`` in the units of ``images`` (grey levels for uint8); 0 when most filter
+        responses are exactly zero, as on noise-free renders of an untextured scene.
+
+    Notes
+    -----
+    Immerkaer (1996, "Fast noise variance estimation", CVIU 64): the mask
+    ``M = [1, -2, 1]^T [1, -2, 1]`` cancels the image wherever it is locally constant or
+    linear and maps i.i.d. noise of standard deviation ``sigma`` to responses of standard
+    deviation ``|M|_F sigma = 6 sigma``. Edges give large responses at few pixels, so the
+    spread is read robustly: ``1.4826 median |r|`` to start, then the standard deviation of
+    the responses within 3 of it, corrected for the truncation, to a fixed point (the median
+    alone is off by ~10% on uint8 images, whose responses are integers). A textured
+    background counts as noise: the estimate is then an upper bound.
+    """
+    imgs = np.asarray(images)
+    if imgs.ndim not in (3, 4) or imgs.shape[1] < 3 or imgs.shape[2] < 3:
+        raise InputError(f"images: need (n, height >= 3, width >= 3[, c]), got {imgs.shape}")
+    step = max(1, len(imgs) // max(1, int(max_images)))
+    resp = [
+        cv2.filter2D(np.ascontiguousarray(im, dtype=np.float32), -1, _NOISE_MASK)[1:-1, 1:-1]
+        for im in imgs[::step]
+    ]
+    r = np.abs(np.concatenate([x.ravel() for x in resp])).astype(np.float64)
+    spread = 1.4826 * float(np.median(r))
+    if spread <= 0.0:
+        return 0.0
+    for _ in range(50):
+        inside = r[r <= _TRUNCATE * spread]
+        new = math.sqrt(float(inside @ inside) / inside.size / _TRUNCATED_VARIANCE)
+        if abs(new - spread) <= 1e-6 * spread:
+            spread = new
+            break
+        spread = new
+    return spread / 6.0
+
+
+def _noise_floor(
+    shape: tuple[int, ...],
+    sigma: float,
+    blur: float,
+    downsample: bool,
+    mask: ArrayLike | None,
+    n_probes: int = 64,
+) -> float:
+    """``delta = sqrt(2 E|L n|^2)``: what i.i.d. noise ``n`` of std ``sigma`` adds, in
+    quadrature, to the distance between two preprocessed sightings.
+
+    :func:`preprocess_images` is linear (mask, blur, area resize), so noise and image add in
+    feature space and ``E|x_i + L n_i - x_j - L n_j|^2 = |x_i - x_j|^2 + 2 E|L n|^2``. The
+    expectation is taken over seeded Gaussian probes pushed through that same function, which
+    keeps it exact for any blur, downsampling or mask (64 probes: ~4% in delta at 64 x 64).
+    """
+    if sigma <= 0.0:
+        return 0.0
+    rng = np.random.default_rng(0)
+    probes = rng.standard_normal((n_probes, *shape[1:]), dtype=np.float32) * np.float32(sigma)
+    m = None
+    if mask is not None:
+        m = np.asarray(mask, dtype=bool)
+        if m.ndim == 3:  # per-sample masks: the probes take the first ones, in turn
+            m = m[np.arange(n_probes) % len(m)]
+    feats = preprocess_images(probes, blur, downsample=downsample, mask=m).astype(np.float64)
+    return math.sqrt(2.0 * float(np.einsum("ij,ij->", feats, feats)) / n_probes)
+
+
+def _noise_rank(median_distance: NDArray[np.float64], delta: float, max_rank: int) -> int:
+    """Smallest rank n1 in 1, 2, 4, ... whose median k-NN distance is >= NOISE_MARGIN delta."""
+    n1 = 1
+    while n1 < max_rank and median_distance[n1 - 1] < NOISE_MARGIN * delta:
+        n1 *= 2
+    return n1
+
+
+# --------------------------------------------------------------------------------------------
 # Isomap and the k-NN graph, both from the Rust core.
 
 
@@ -379,8 +590,9 @@ def _knn(X: NDArray, n_neighbors: int) -> tuple[NDArray[np.int64], NDArray[np.fl
     cand = np.asarray(cand, dtype=np.int64)
     x = data.astype(np.float64, copy=False)
     exact = np.empty(cand.shape)
-    for start in range(0, len(x), 1024):  # bounds the (rows, 2k, D) temporary
-        rows = slice(start, start + 1024)
+    step = max(1, min(1024, (1 << 22) // max(1, m * x.shape[1])))
+    for start in range(0, len(x), step):  # bounds the (rows, 2k, D) temporary to 32 MB
+        rows = slice(start, start + step)
         diff = x[cand[rows]] - x[rows][:, None, :]
         exact[rows] = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
     order = np.argsort(exact, axis=1, kind="stable")[:, :k]
@@ -400,12 +612,22 @@ def _largest_component(idx: NDArray[np.int64], dist: NDArray[np.float64]) -> NDA
 
 
 def _local_estimates(
-    X: NDArray, idx: NDArray[np.int64], dist: NDArray[np.float64]
+    X: NDArray,
+    idx: NDArray[np.int64],
+    dist: NDArray[np.float64],
+    n_neighbors: int,
+    delta: float = 0.0,
+    n1: int = 1,
 ) -> dict[str, float]:
+    """The three local estimators; with a noise floor ``delta``, on the distances with
+    ``delta^2`` removed, TwoNN and the MLE read at rank ``n1`` (GRIDE and censoring)."""
+    k = int(n_neighbors)
+    if delta > 0.0:
+        dist = np.sqrt(np.maximum(dist * dist - delta * delta, 0.0))
     return {
-        "twonn": twonn_dimension(dist),
-        "mle": mle_dimension(dist),
-        "local_pca": local_pca_dimension(X, idx),
+        "twonn": twonn_dimension(dist[:, :2]) if n1 == 1 else gride_dimension(dist, n1, 2 * n1),
+        "mle": mle_dimension(dist, n1 + k - 1, min_rank=n1),
+        "local_pca": local_pca_dimension(X, idx[:, :k], noise_variance=0.5 * delta * delta),
     }
 
 
@@ -489,6 +711,7 @@ def estimate_dof(
     blur: float = 0.09,
     downsample: bool = True,
     mask: ArrayLike | None = None,
+    noise_std: float | Literal["auto"] = "auto",
     random_state: int | None = None,
 ) -> DofEstimate:
     """Estimate the robot's degrees of freedom from unordered sightings.
@@ -510,6 +733,10 @@ def estimate_dof(
         Downsample after blurring.
     mask : array-like of bool, optional
         Foreground mask, (height, width) or (n_samples, height, width).
+    noise_std : float or "auto", default="auto"
+        Standard deviation of i.i.d. sensor noise in the units of ``X`` (grey levels for
+        uint8 images). "auto" measures it on images with :func:`estimate_noise_std` and
+        assumes none for feature vectors; 0 turns the noise handling off.
     random_state : int, optional
         Seed of the reference tori used for calibration; None means seed 0, so that the same
         sightings always give the same estimate.
@@ -533,14 +760,43 @@ def estimate_dof(
     below it when one DOF moves few pixels (a body rotating a little changes the residual
     variance by less than 0.001).
 
+    Sensor noise. I.i.d. noise of ``sigma`` per pixel adds ``delta^2 = 2 E|L n|^2`` to the
+    expected squared distance between any two preprocessed sightings (``L`` the linear
+    preprocessing; ``delta = sqrt(2 D) sigma`` for ``D`` raw features). On a robot whose
+    motion covers few pixels this floor exceeds the distance between neighbouring poses
+    (the world carrier at 64 x 64 and 2000 sightings: nearest neighbours 0.6 delta apart at
+    2 grey levels of noise), so every neighbourhood looks like a ball of noise and TwoNN read
+    6.8 for a 2-manifold. With ``delta > 0`` the estimators see ``sqrt(r^2 - delta^2)`` for
+    every k-NN distance ``r`` and ``delta^2 / 2`` is taken off every local PCA eigenvalue
+    (:func:`local_pca_dimension`); that removes the bias but not the spread of the noise,
+    which still scrambles the nearest ranks, so TwoNN and the MLE are read at the smallest
+    rank ``n1`` whose median distance is ``1.5 delta`` or more: GRIDE on ``r_2n1 / r_n1``
+    (:func:`gride_dimension`) and the MLE censored below ``n1``. A larger ``n1`` is a
+    coarser scale, where curvature biases the estimate down; when rank 32 does not clear the
+    floor the confidence is halved and the evidence says so. Without noise (``delta = 0``)
+    all of this reduces to the plain estimators.
+
     If the k-NN graph is disconnected, the residual variance is computed on its largest
     component and the evidence says so; the local estimators use all distinct samples.
     """
     arr = _validate(X, n_neighbors, max_dim)
+    if not (isinstance(noise_std, str) and noise_std == "auto"):
+        try:
+            sigma = float(noise_std)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f'noise_std: must be a number or "auto", got {noise_std!r}') from exc
+        if not (np.isfinite(sigma) and sigma >= 0):
+            raise InputError(f"noise_std: must be finite and >= 0, got {noise_std}")
+    else:
+        sigma = estimate_noise_std(arr) if arr.ndim > 2 and min(arr.shape[1:3]) >= 3 else 0.0
+    feats: NDArray[np.floating]
     if arr.ndim == 2:
         feats = arr.astype(np.float64)
+        delta = math.sqrt(2.0 * arr.shape[1]) * sigma
     else:
         feats = preprocess_images(arr, blur, downsample=downsample, mask=mask)
+        unit = 1.0 / 255.0 if arr.dtype == np.uint8 else 1.0  # as preprocess_images scales
+        delta = _noise_floor(arr.shape, sigma * unit, blur, downsample, mask)
     notes: list[str] = []
     try:
         rv = _isomap(feats, n_neighbors, max_dim)[0]
@@ -562,8 +818,34 @@ def estimate_dof(
         notes.append(f"{n_dup} samples duplicate another; the local estimators see each once")
     if len(distinct) < n_neighbors + 2:
         raise InputError(f"X: only {len(distinct)} distinct samples for n_neighbors={n_neighbors}")
-    idx, dist = _knn(distinct, n_neighbors)
-    raw = _local_estimates(distinct, idx, dist)
+    k = int(n_neighbors)
+    n1, cleared = 1, True
+    if delta > 0.0:
+        # enough neighbours for GRIDE up to r_64 / r_32 and the censored MLE beyond it
+        big_k = min(len(distinct) - 1, max(k, 2 * MAX_NOISE_RANK, MAX_NOISE_RANK + k - 1))
+        idx, dist = _knn(distinct, big_k)
+        med = np.median(dist, axis=0)
+        max_rank = 1
+        while 2 * max_rank <= min(MAX_NOISE_RANK, big_k // 2, big_k - k + 1):
+            max_rank *= 2
+        n1 = _noise_rank(med, delta, max_rank)
+        cleared = bool(med[n1 - 1] >= NOISE_MARGIN * delta)
+        notes.append(
+            f"sensor noise sigma {sigma:.3g} -> distance floor {delta:.3g} (median r1 "
+            f"{med[0] / delta:.2f} floor); estimators on sqrt(r^2 - floor^2), TwoNN as GRIDE "
+            f"r{2 * n1}/r{n1} and the MLE censored below rank {n1}"
+            if n1 > 1
+            else f"sensor noise sigma {sigma:.3g} -> distance floor {delta:.3g} (median r1 "
+            f"{med[0] / delta:.2f} floor); estimators on sqrt(r^2 - floor^2)"
+        )
+        if not cleared:
+            notes.append(
+                f"noise floor not cleared: median r{n1} is {med[n1 - 1] / delta:.2f} floor "
+                f"< {NOISE_MARGIN}; estimates unreliable, confidence halved"
+            )
+    else:
+        idx, dist = _knn(distinct, k)
+    raw = _local_estimates(distinct, idx, dist, k, delta, n1)
     seed = 0 if random_state is None else int(random_state)
     ref = _torus_reference(len(distinct), n_neighbors, max_dim + 1, seed)
     cal = {name: _calibrate(raw[name], ref[name]) for name in LOCAL_ESTIMATORS}
@@ -571,15 +853,25 @@ def estimate_dof(
     elbow = residual_variance_elbow(rv) if np.isfinite(rv).all() else None
 
     # Near a half-integer the lower dimension wins: what bias is left after calibration on
-    # images (curvature, saturation, rendering noise) pushes the local estimates up.
-    dof = int(np.floor(median + 0.5)) if median - np.floor(median) > 0.6 else int(median)
-    if abs(median - np.floor(median) - 0.5) <= 0.1:
-        notes.append(f"median {median:.2f} is near a half-integer; rounded down")
+    # images (curvature, saturation, rendering noise) pushes the local estimates up. Once the
+    # noise floor has moved TwoNN and the MLE to a coarser rank the bias left runs the other
+    # way (the nearest neighbours under noise are those whose noise happened to be small, so
+    # sqrt(r^2 - delta^2) comes out short and the ratios long; curvature grows with the
+    # scale): measured 0.05-0.25 below the noise-free values on every robot of the sweep, so
+    # there the upper dimension wins.
+    frac = median - np.floor(median)
+    up = n1 > 1
+    dof = int(np.floor(median)) + int(frac >= 0.4 if up else frac > 0.6)
+    if abs(frac - 0.5) <= 0.1:
+        way = "up (noise scale)" if up else "down"
+        notes.append(f"median {median:.2f} is near a half-integer; rounded {way}")
     dof = int(np.clip(dof, 1, max_dim))
 
     confidence = float(np.mean([max(0.0, 1.0 - abs(v - dof)) for v in cal.values()]))
     if elbow is not None and elbow != dof:
         confidence *= 0.8
+    if not cleared:
+        confidence *= 0.5
     votes = {name: int(np.clip(np.floor(v + 0.5), 1, max_dim)) for name, v in cal.items()}
     if elbow is not None:
         votes["residual_variance"] = elbow
@@ -588,6 +880,8 @@ def estimate_dof(
         f"{name} {raw[name]:.2f} -> {cal[name]:.2f} (votes {votes[name]})"
         for name in LOCAL_ESTIMATORS
     ]
+    if n1 > 1:
+        parts[0] = f"twonn (GRIDE r{2 * n1}/r{n1}) " + parts[0][len("twonn ") :]
     rv_text = " ".join(f"{v:.3f}" for v in rv)
     parts.append(f"residual-variance elbow {elbow} (RV {rv_text})")
     if dissent:
@@ -606,4 +900,7 @@ def estimate_dof(
         confidence=float(np.clip(confidence, 0.0, 1.0)),
         disagreement=bool(dissent),
         evidence="; ".join(parts + notes),
+        noise_std=float(sigma),
+        noise_floor=float(delta),
+        scale=int(n1),
     )

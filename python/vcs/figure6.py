@@ -166,9 +166,11 @@ def plot_figure6(
     units : mapping of str to str, optional
         Unit of q per robot, for the axis label.
     """
-    from vcs.plots import _save, plt
+    from vcs.plots import plt, save_figure
 
-    fig, axes = plt.subplots(1, len(results), figsize=(4.4 * len(results), 3.4), squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(results), figsize=(4.8 * len(results), 3.6), squeeze=False, layout="constrained"
+    )
     for ax, (name, r) in zip(axes[0], results.items(), strict=True):
         epochs = np.arange(1, len(r.image_curve) + 1)
         ax.semilogy(
@@ -184,4 +186,4 @@ def plot_figure6(
     fig.suptitle(
         f"MLP {list(next(iter(results.values())).hidden)} learning q (paper, fig. 6)", fontsize=9
     )
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -26,17 +26,17 @@ from __future__ import annotations
 import io
 import json
 import os
-import tempfile
 import zipfile
 import zlib
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from tqdm import tqdm
 
+from vcs._files import atomic_write
 from vcs.dimension import estimate_dof
 from vcs.errors import FileFormatError, InputError
 from vcs.manifold import Isomap, NeighbourhoodGraph
@@ -458,22 +458,15 @@ class IRepresentation:
         path = Path(path)
         header, arrays = self._members()
         blob = np.frombuffer(json.dumps(header).encode("utf-8"), dtype=np.uint8)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-                    for name, arr in [("header", blob), *arrays.items()]:
-                        buf = io.BytesIO()
-                        np.lib.format.write_array(buf, arr, allow_pickle=False)
-                        zf.writestr(f"{name}.npy", buf.getvalue())
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        _fsync_dir(path.parent)
-        return path
+
+        def write(fh: BinaryIO) -> None:
+            with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+                for name, arr in [("header", blob), *arrays.items()]:
+                    buf = io.BytesIO()
+                    np.lib.format.write_array(buf, arr, allow_pickle=False)
+                    zf.writestr(f"{name}.npy", buf.getvalue())
+
+        return atomic_write(path, write)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], *, device: str | None = "cpu") -> IRepresentation:
@@ -574,20 +567,6 @@ def _jsonable(obj: Any) -> Any:
     return str(obj)
 
 
-def _fsync_dir(folder: Path) -> None:
-    # Make the rename itself durable; not every platform lets a folder be opened for this.
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
 # --------------------------------------------------------------------------------------------
 # Reading a file without trusting it.
 
@@ -655,6 +634,15 @@ _DTYPE_OF = {
     "graph_weights": "<f8",
     "residual_variance": "<f8",
 }
+
+
+def _member_dtype(name: str) -> str:
+    """The dtype a member must have: fixed for the sightings' arrays; for a map's arrays
+    float64 standardisation and float32 layer weights (as trained)."""
+    if name in _DTYPE_OF:
+        return _DTYPE_OF[name]
+    part = name.split(".", 1)[-1]
+    return "<f8" if part in ("x_mean", "x_scale", "y_mean", "y_scale") else "<f4"
 
 
 def _read_npy_header(fh: Any) -> tuple[tuple[int, ...], bool, np.dtype[Any]]:
@@ -749,10 +737,7 @@ def _read_members(
     if members != {f"{k}.npy" for k in expected}:
         raise FileFormatError(f"{what}: archive members {sorted(members)} do not match the header")
     for name, (dtype, shape) in declared.items():
-        want_dtype = _DTYPE_OF.get(
-            name,
-            "<f8" if name.split(".")[1] in ("x_mean", "x_scale", "y_mean", "y_scale") else "<f4",
-        )
+        want_dtype = _member_dtype(name)
         if shape != expected[name] or dtype != want_dtype or min(shape, default=1) < 0:
             raise FileFormatError(
                 f"{what}: header declares {name} as {dtype} {shape}; "

@@ -12,18 +12,23 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from numpy.typing import ArrayLike  # noqa: E402
 
-__all__ = ["scree_plot", "vcs_scatter"]
+from vcs._files import atomic_write  # noqa: E402
+
+__all__ = ["save_figure", "scree_plot", "vcs_scatter"]
 
 
-def _save(fig: plt.Figure, path: str | Path) -> Path:
+def save_figure(fig: plt.Figure, path: str | Path) -> Path:
+    """Write ``fig`` to ``path`` (PNG unless the suffix says otherwise) atomically, creating
+    the folder, and close it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    # Write then rename, so that a crash never leaves a half-written figure behind.
-    tmp = path.with_name(f".{path.name}.tmp")
-    fig.savefig(tmp, dpi=120, bbox_inches="tight", format=path.suffix.lstrip(".") or "png")
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    fmt = path.suffix.lstrip(".") or "png"
+    try:
+        return atomic_write(
+            path, lambda fh: fig.savefig(fh, dpi=120, bbox_inches="tight", format=fmt)
+        )
+    finally:
+        plt.close(fig)
 
 
 def scree_plot(
@@ -58,7 +63,7 @@ def scree_plot(
     ax.set_xticks(dims)
     ax.set_title(title or "Residual variance (scree plot)")
     ax.grid(alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def vcs_scatter(
@@ -79,4 +84,4 @@ def vcs_scatter(
     ax.set_ylabel("$v_2$")
     ax.set_title(title)
     ax.set_aspect("equal", adjustable="datalim")
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -653,7 +653,7 @@ def plot_pairs(
     max_pairs : int, default=6
         Rows of the figure.
     """
-    from vcs.plots import _save, plt
+    from vcs.plots import plt, save_figure
 
     imgs = np.asarray(images)
     rows = max(1, min(int(max_pairs), len(report)))
@@ -682,4 +682,4 @@ def plot_pairs(
     if not len(report):
         axes[0, 0].set_title("no look-alike pairs", fontsize=8)
     fig.suptitle("Visually indistinguishable sightings", fontsize=9)
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import csv
 import os
-import tempfile
 import zipfile
 import zlib
 from collections.abc import Sequence
@@ -25,6 +24,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from vcs._files import atomic_write
 from vcs.errors import FileFormatError, InputError
 
 __all__ = ["Sightings", "read_q_csv", "FORMAT_NAME", "FORMAT_VERSION"]
@@ -139,27 +139,18 @@ class Sightings:
         -------
         pathlib.Path
         """
-        path = Path(path)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(
-                    fh,
-                    format=np.array(FORMAT_NAME),
-                    version=np.array(FORMAT_VERSION, dtype=np.int64),
-                    images=self.images,
-                    q=self.q,
-                    camera_names=np.array(self.camera_names, dtype=np.str_),
-                    joint_names=np.array(self.joint_names, dtype=np.str_),
-                )
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        _fsync_dir(path.parent)
-        return path
+        return atomic_write(
+            path,
+            lambda fh: np.savez_compressed(
+                fh,
+                format=np.array(FORMAT_NAME),
+                version=np.array(FORMAT_VERSION, dtype=np.int64),
+                images=self.images,
+                q=self.q,
+                camera_names=np.array(self.camera_names, dtype=np.str_),
+                joint_names=np.array(self.joint_names, dtype=np.str_),
+            ),
+        )
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Sightings:
@@ -346,17 +337,3 @@ def _read_archive(fh, path: Path) -> dict[str, NDArray]:
     except (zipfile.BadZipFile, EOFError, OSError, KeyError, ValueError, zlib.error) as e:
         raise FileFormatError(f"{path}: truncated or corrupt sightings file ({e})") from e
     return fields
-
-
-def _fsync_dir(folder: Path) -> None:
-    # Make the rename itself durable; not every platform lets a folder be opened for this.
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
