@@ -17,7 +17,7 @@ use crate::error::{Error, Result};
 
 /// Default rows per Gram block: big enough for an efficient matrix product, small enough that
 /// there are many blocks to share between threads.
-pub const DEFAULT_BLOCK: usize = 512;
+pub const DEFAULT_BLOCK: usize = 384;
 
 /// Spare candidates kept per row for the exact re-ranking.
 fn spare_candidates(k: usize) -> usize {
@@ -55,8 +55,21 @@ impl TopK {
         a.0 > b.0 || (a.0 == b.0 && a.1 > b.1)
     }
 
+    /// The distance a new candidate must not exceed to enter.
+    #[inline]
+    fn bound(&self) -> f32 {
+        if self.dist.len() < self.cap {
+            f32::INFINITY
+        } else {
+            self.dist[self.cap - 1]
+        }
+    }
+
     #[inline]
     fn push(&mut self, d: f32, i: u32) {
+        if !d.is_finite() {
+            return; // the excluded self-distance
+        }
         let len = self.dist.len();
         if len == self.cap {
             if !Self::worse((self.dist[len - 1], self.idx[len - 1]), (d, i)) {
@@ -125,24 +138,42 @@ pub fn knn(x: &[f32], n: usize, d: usize, k: usize, block: usize) -> Result<Neig
         let (mi, mj) = (i1 - i0, j1 - j0);
         gram.resize(mi * mj, 0.0);
         gram_block(&x[i0 * d..i1 * d], mi, &x[j0 * d..j1 * d], mj, d, gram, Par::Seq);
-        // Column-major: entry (r, c) is gram[c * mi + r].
-        let sq = |r: usize, c: usize| (norms[i0 + r] + norms[j0 + c] - 2.0 * gram[c * mi + r]).max(0.0);
+        // Column-major: entry (r, c) is gram[c * mi + r]. One vectorisable pass turns the Gram
+        // block into squared distances; a sample is no neighbour of itself.
+        for (c, col) in gram.chunks_exact_mut(mi).enumerate() {
+            let nc = norms[j0 + c];
+            for (g, &nr) in col.iter_mut().zip(&norms[i0..i1]) {
+                *g = (nr + nc - 2.0 * *g).max(0.0);
+            }
+        }
+        if bi == bj {
+            (0..mi).for_each(|r| gram[r * mi + r] = f32::INFINITY);
+        }
+        // Rows of I: a flat array of each row's current k-th distance rejects almost every
+        // entry with one contiguous read.
         let mut rows_i = vec![TopK::new(cap); mi];
-        for c in 0..mj {
-            for (r, top) in rows_i.iter_mut().enumerate() {
-                if bi == bj && r == c {
-                    continue;
+        let mut bound = vec![f32::INFINITY; mi];
+        for (c, col) in gram.chunks_exact(mi).enumerate() {
+            let idx = (j0 + c) as u32;
+            for r in 0..mi {
+                if col[r] <= bound[r] {
+                    rows_i[r].push(col[r], idx);
+                    bound[r] = rows_i[r].bound();
                 }
-                top.push(sq(r, c), (j0 + c) as u32);
             }
         }
         merge_into(&candidates[bi], &rows_i);
         if bi != bj {
-            let rows_j: Vec<TopK> = (0..mj)
-                .map(|c| {
+            let rows_j: Vec<TopK> = gram
+                .chunks_exact(mi)
+                .map(|col| {
                     let mut top = TopK::new(cap);
-                    for r in 0..mi {
-                        top.push(sq(r, c), (i0 + r) as u32);
+                    let mut bound = f32::INFINITY;
+                    for (r, &v) in col.iter().enumerate() {
+                        if v <= bound {
+                            top.push(v, (i0 + r) as u32);
+                            bound = top.bound();
+                        }
                     }
                     top
                 })

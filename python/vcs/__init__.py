@@ -14,6 +14,8 @@ step 5), :mod:`vcs.irep` (the i-representation: algorithm 1 end to end, saved an
 algorithm 2).
 """
 
+from typing import TYPE_CHECKING
+
 from vcs import sensing, world
 from vcs._core import __version__
 from vcs.dimension import DofEstimate, estimate_dof
@@ -27,10 +29,7 @@ from vcs.errors import (
     PlanningError,
     VcsError,
 )
-from vcs.figure6 import Figure6Result, figure6
-from vcs.irep import IRepresentation, discover
 from vcs.manifold import Isomap, NeighbourhoodGraph
-from vcs.maps import SensorimotorMap
 from vcs.query import DistinguishabilityReport, QueryBatch, QueryResult, VisualQuery
 from vcs.roadmap import RoadmapPath, VisualRoadmap
 from vcs.sensing import BackgroundSubtractor, pack_masks, segment, segment_obstacle
@@ -78,3 +77,32 @@ __all__ = [
     "NotFittedError",
     "PlanningError",
 ]
+
+if TYPE_CHECKING:  # what __getattr__ below provides, for type checkers and IDEs
+    from vcs.figure6 import Figure6Result, figure6
+    from vcs.irep import IRepresentation, discover
+    from vcs.maps import SensorimotorMap
+
+# The sensorimotor maps need torch, whose import alone costs about 1.3 s and 500 MB: those names
+# load on first use (PEP 562), so that `import vcs` stays light when only the VCS is wanted.
+_TORCH_BACKED = {
+    "discover": "vcs.irep",
+    "IRepresentation": "vcs.irep",
+    "SensorimotorMap": "vcs.maps",
+    "figure6": "vcs.figure6",
+    "Figure6Result": "vcs.figure6",
+}
+
+
+def __getattr__(name: str) -> object:
+    if name in _TORCH_BACKED:
+        import importlib
+
+        value = getattr(importlib.import_module(_TORCH_BACKED[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'vcs' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_TORCH_BACKED))

@@ -29,10 +29,10 @@ __all__ = [
 
 def pairwise_sq_distances(x: NDArray[np.float32]) -> NDArray[np.float32]: ...
 def knn(
-    x: NDArray[np.float32], n_neighbors: int, block: int = 512
+    x: NDArray[np.float32], n_neighbors: int, block: int = 384
 ) -> tuple[NDArray[np.int64], NDArray[np.float64]]: ...
 def knn_query(
-    queries: NDArray[np.float32], data: NDArray[np.float32], n_neighbors: int, block: int = 512
+    queries: NDArray[np.float32], data: NDArray[np.float32], n_neighbors: int, block: int = 384
 ) -> tuple[NDArray[np.int64], NDArray[np.float64]]: ...
 def graph_from_edges(
     n: int, rows: NDArray[np.int64], cols: NDArray[np.int64], weights: NDArray[np.float64]
@@ -41,7 +41,7 @@ def graph_components(
     indptr: NDArray[np.int64], indices: NDArray[np.int64], weights: NDArray[np.float64]
 ) -> NDArray[np.int64]: ...
 def closest_pairs_between_components(
-    x: NDArray[np.float32], labels: NDArray[np.int64], block: int = 512
+    x: NDArray[np.float32], labels: NDArray[np.int64], block: int = 384
 ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]: ...
 def shortest_paths(
     indptr: NDArray[np.int64],

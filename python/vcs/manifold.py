@@ -122,7 +122,7 @@ class Isomap(TransformerMixin, BaseEstimator):
         sighting set usually means too few sightings or too few neighbours, which a user
         should know); ``"connect"`` joins every pair of components by its closest pair of
         samples, as scikit-learn's Isomap does since 1.0.
-    block_size : int, default=512
+    block_size : int, default=384
         Rows per Gram block of the k-NN search; memory per thread is ``block_size**2``
         floats.
     random_state : int, default=0
@@ -173,7 +173,7 @@ class Isomap(TransformerMixin, BaseEstimator):
         n_neighbors: int = 10,
         n_components: int = 2,
         disconnected: Literal["raise", "connect"] = "raise",
-        block_size: int = 512,
+        block_size: int = 384,
         random_state: int = 0,
     ) -> None:
         self.n_neighbors = n_neighbors

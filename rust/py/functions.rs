@@ -40,7 +40,7 @@ fn pairwise_sq_distances_py<'py>(py: Python<'py>, x: PyReadonlyArray2<'py, f32>)
 
 /// Exact k nearest neighbours of every row (itself excluded): (indices int64, distances float64).
 #[pyfunction(name = "knn")]
-#[pyo3(signature = (x, n_neighbors, block = 512))]
+#[pyo3(signature = (x, n_neighbors, block = 384))]
 fn knn_py<'py>(
     py: Python<'py>,
     x: PyReadonlyArray2<'py, f32>,
@@ -54,7 +54,7 @@ fn knn_py<'py>(
 
 /// Exact k nearest rows of `data` for every row of `queries`.
 #[pyfunction(name = "knn_query")]
-#[pyo3(signature = (queries, data, n_neighbors, block = 512))]
+#[pyo3(signature = (queries, data, n_neighbors, block = 384))]
 fn knn_query_py<'py>(
     py: Python<'py>,
     queries: PyReadonlyArray2<'py, f32>,
@@ -113,7 +113,7 @@ fn graph_components_py<'py>(
 
 /// For each pair of components, the closest pair of rows between them: (rows, cols, distances).
 #[pyfunction(name = "closest_pairs_between_components")]
-#[pyo3(signature = (x, labels, block = 512))]
+#[pyo3(signature = (x, labels, block = 384))]
 fn closest_pairs_py<'py>(
     py: Python<'py>,
     x: PyReadonlyArray2<'py, f32>,
