@@ -351,24 +351,11 @@ def residual_variance(
     ndarray of shape (max_dim,)
         ``1 - corr(G_ij, ||y_i - y_j||)^2`` over all pairs ``i < j``.
     """
-    g = np.asarray(geodesic, dtype=np.float64)
+    g = np.ascontiguousarray(geodesic, dtype=np.float64)
     y = np.asarray(embedding, dtype=np.float64)
     m = y.shape[1] if max_dim is None else int(max_dim)
-    iu = np.triu_indices(len(g), k=1)
-    gv = g[iu]
-    gv = gv - gv.mean()
-    sq = np.zeros(gv.size)
-    out = np.empty(m)
-    for d in range(m):
-        # accumulate squared distances column by column: one pass per target dimension
-        diff = y[iu[0], d] - y[iu[1], d]
-        sq += diff * diff
-        e = np.sqrt(sq)
-        e = e - e.mean()
-        denom = np.sqrt(float(gv @ gv) * float(e @ e))
-        r = float(gv @ e) / denom if denom > 0 else 0.0
-        out[d] = 1.0 - r * r
-    return out
+    # The Rust kernel (one pass over the pairs for every d) is what Isomap itself uses.
+    return _core.residual_variance(g, np.ascontiguousarray(y[:, :m]))
 
 
 def residual_variance_elbow(

@@ -70,7 +70,6 @@ class _Obstacle:
 @dataclass
 class _Counters:
     observations: int = 0
-    edge_checks: int = 0
 
 
 class VisualRoadmap:
@@ -244,7 +243,6 @@ class VisualRoadmap:
     def _edge_free(self, i: int, j: int, counters: _Counters) -> bool:
         key = (min(i, j), max(i, j))
         if key not in self._edges_free:
-            counters.edge_checks += 1
             self._edges_free[key] = self.segment_free(self.q[i], self.q[j], counters)
         return self._edges_free[key]
 

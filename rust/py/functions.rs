@@ -15,6 +15,15 @@ use crate::{distance, geodesic, knn, mds, overlap, prepare, residual};
 type Py2<'py, T> = Bound<'py, PyArray2<T>>;
 type Py1<'py, T> = Bound<'py, PyArray1<T>>;
 
+/// The buffer of a square float64 matrix and its size.
+fn square<'a>(py: Python<'_>, name: &str, a: &'a PyReadonlyArray2<'_, f64>) -> PyResult<(&'a [f64], usize)> {
+    let (s, n, c) = slice2(py, name, a)?;
+    if n != c {
+        return Err(input_error(py, format!("{name} must be square, got {n} x {c}")));
+    }
+    Ok((s, n))
+}
+
 fn neighbours_out(py: Python<'_>, nb: Neighbours) -> PyResult<(Py2<'_, i64>, Py2<'_, f64>)> {
     let idx: Vec<i64> = nb.indices.iter().map(|&i| i as i64).collect();
     Ok((array2(py, idx, nb.n, nb.k)?, array2(py, nb.distances, nb.n, nb.k)?))
@@ -170,10 +179,7 @@ fn double_centre_py<'py>(
     py: Python<'py>,
     g: PyReadonlyArray2<'py, f64>,
 ) -> PyResult<(Py2<'py, f64>, Py1<'py, f64>, f64)> {
-    let (gs, n, c) = slice2(py, "geodesic distances", &g)?;
-    if n != c {
-        return Err(input_error(py, format!("geodesic distances must be square, got {n} x {c}")));
-    }
+    let (gs, n) = square(py, "geodesic distances", &g)?;
     let out = run(py, || mds::double_centre(gs, n))?;
     Ok((
         array2(py, out.b, n, n)?,
@@ -192,10 +198,7 @@ fn top_eigenpairs_py<'py>(
     n_components: usize,
     seed: u64,
 ) -> PyResult<(Py1<'py, f64>, Py2<'py, f64>)> {
-    let (bs, n, c) = slice2(py, "matrix", &b)?;
-    if n != c {
-        return Err(input_error(py, format!("matrix must be square, got {n} x {c}")));
-    }
+    let (bs, n) = square(py, "matrix", &b)?;
     let pairs = run(py, || mds::top_eigenpairs(bs, n, n_components, seed))?;
     Ok((Array1::from(pairs.values).into_pyarray(py), array2(py, pairs.vectors, n, n_components)?))
 }
@@ -211,10 +214,7 @@ fn classical_mds_py<'py>(
     n_components: usize,
     seed: u64,
 ) -> PyResult<(Py2<'py, f64>, Py1<'py, f64>, Py2<'py, f64>, Py1<'py, f64>, f64)> {
-    let (gs, n, c) = slice2(py, "geodesic distances", &g)?;
-    if n != c {
-        return Err(input_error(py, format!("geodesic distances must be square, got {n} x {c}")));
-    }
+    let (gs, n) = square(py, "geodesic distances", &g)?;
     let (emb, pairs, centred) = run(py, || mds::classical_mds(gs, n, n_components, seed))?;
     Ok((
         array2(py, emb, n, n_components)?,
