@@ -62,10 +62,8 @@ def _free_pairs(scene, rng, count):
     return pairs
 
 
-# Both free spaces fall apart, so only pairs on one side can be planned. The disk room's
-# passages beside the table are 2.5 px wide at 64 px, which the 1 px safety margin closes; the
-# arm's joints stop at +-135 degrees, so the box cuts its free configuration space in two (621
-# and 271 of the free nodes at this seed).
+# The arm's joints stop at +-135 degrees, so the box cuts its free configuration space in two:
+# only pairs on one side can be planned.
 @pytest.mark.parametrize(("which", "min_found"), [("disk", 3), ("arm2", 4)])
 def test_returned_paths_are_collision_free_along_the_route(which, min_found, request):
     roadmap, scene, _ = request.getfixturevalue(which)

@@ -125,14 +125,17 @@ def test_single_image_and_errors():
         BackgroundSubtractor(method="mean").fit(scene.background())
 
 
-def test_opening_removes_speckle():
+def test_speckle_is_dropped_and_thin_parts_are_kept():
     bg = np.full((20, 20, 3), 100, np.uint8)
     img = bg.copy()
     img[3, 3] = 250  # one hot pixel
+    img[3, 17:19] = 250  # two of them
     img[10:15, 10:15] = 250  # a real object
+    img[2:18, 7] = 250  # a link one pixel wide: an opening would erase it
     mask = segment(img[None], bg)[0]
-    assert not mask[3, 3] and mask[10:15, 10:15].all() and mask.sum() == 25
-    assert segment(img[None], bg, opening=1)[0].sum() == 26
+    assert not mask[3, 3] and not mask[3, 17:19].any()
+    assert mask[10:15, 10:15].all() and mask[2:18, 7].all() and mask.sum() == 25 + 16
+    assert segment(img[None], bg, min_area=1)[0].sum() == 25 + 16 + 3
 
 
 def _brute_pack(masks):

@@ -30,7 +30,7 @@ import zipfile
 import zlib
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import TYPE_CHECKING, Any, BinaryIO, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -50,6 +50,10 @@ from vcs.query import (
     plot_pairs,
 )
 from vcs.sensing import BackgroundSubtractor, pack_masks, unpack_masks
+
+if TYPE_CHECKING:
+    from vcs.roadmap import Observe
+    from vcs.visual_planning import PictureRoadmap
 
 __all__ = ["IRepresentation", "discover", "FORMAT_NAME", "FORMAT_VERSION"]
 
@@ -372,6 +376,54 @@ class IRepresentation:
         )
 
     # -- the visual-distinguishability check (figure 3) -----------------------------------
+
+    def roadmap(
+        self,
+        obstacle_images: ArrayLike | Sequence[ArrayLike] | None = None,
+        *,
+        observe: Observe,
+        views: Sequence[ArrayLike] = (),
+        backgrounds: Sequence[ArrayLike] | None = None,
+        resolution: float = 0.02,
+        margin: int = 1,
+        interpolate: Literal["q", "v"] = "q",
+    ) -> PictureRoadmap:
+        """The Visual Roadmap on these sightings (paper, algorithm 2).
+
+        Parameters
+        ----------
+        obstacle_images : array-like or sequence of array-like, optional
+            Pictures of the workspace with the obstacles: ``(H, W, 3)`` without the robot,
+            or ``(M, H, W, 3)`` with the robot moved between them; with extra ``views``, a
+            sequence of these, one per camera. More obstacles can be added later with
+            :meth:`~vcs.visual_planning.PictureRoadmap.add_obstacle_picture`.
+        observe : callable
+            ``q -> images``: the robot moved to ``q`` as each camera sees it now (the local
+            planner's eyes), ``(n_cameras, H, W, 3)`` or ``(H, W, 3)``.
+        views, backgrounds
+            The sightings seen from further cameras, and those cameras' empty workspace.
+        resolution, margin, interpolate
+            See :class:`~vcs.visual_planning.PictureRoadmap`.
+
+        Returns
+        -------
+        PictureRoadmap
+            ``roadmap.plan(start, goal)`` takes commands or pictures of the robot.
+        """
+        from vcs.visual_planning import PictureRoadmap
+
+        roadmap = PictureRoadmap(
+            self,
+            observe=observe,
+            views=views,
+            backgrounds=backgrounds,
+            resolution=resolution,
+            margin=margin,
+            interpolate=interpolate,
+        )
+        if obstacle_images is not None:
+            roadmap.add_obstacle_picture(obstacle_images)
+        return roadmap
 
     def check_distinguishability(
         self, *, threshold: float = 0.2, plot: str | Path | None = None, max_pairs: int = 6
@@ -858,7 +910,7 @@ def discover(
     steps = tqdm(total=5, desc="discover", disable=not progress, leave=False)
 
     steps.set_postfix_str("silhouettes")
-    segmentation = {"threshold": 40.0, "opening": 3}
+    segmentation = {"threshold": 40.0, "min_area": 4}
     sub = BackgroundSubtractor(**segmentation).fit(imgs if background is None else background)
     if sub.background_.shape != imgs.shape[1:]:
         raise InputError(f"background is {sub.background_.shape}, the images {imgs.shape[1:]}")

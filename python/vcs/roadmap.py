@@ -9,7 +9,10 @@ robot to interpolated commands, looks, and tests the silhouettes, subdividing un
 of neighbouring checks differ by less than a resolution. Planning runs Dijkstra on what remains;
 in lazy mode (as OMPL's LazyPRM) only the edges of candidate shortest paths are checked.
 
-Nothing here knows the robot's geometry or kinematics: it sees masks and commands only.
+Nothing here knows the robot's geometry or kinematics: it sees masks and commands only. Edges
+are straight in q by default; given the sensorimotor maps they follow the straight line in the
+VCS instead, mapped back through ``f^-1``, which keeps a closed chain (the two-arm carrier)
+closed along the way.
 """
 
 from __future__ import annotations
@@ -28,13 +31,18 @@ from vcs import _core
 from vcs.errors import InputError, PlanningError
 from vcs.manifold import NeighbourhoodGraph
 
-__all__ = ["VisualRoadmap", "RoadmapPath"]
+__all__ = ["VisualRoadmap", "RoadmapPath", "Reach"]
 
 #: Observes the robot at a command: what each camera sees, ``(n_cameras, H, W, 3)`` or
 #: ``(H, W, 3)`` for one camera.
 Observe = Callable[[NDArray[np.float64]], NDArray[np.uint8]]
 #: Turns the cameras' images of the robot into its silhouettes, ``(n_cameras, H, W)`` bool.
 Segment = Callable[[NDArray[np.uint8]], NDArray[np.bool_]]
+#: A sensorimotor map applied to rows: ``(m, n_dof) -> (m, dof)`` or back.
+Map = Callable[[NDArray[np.float64]], NDArray[np.float64]]
+#: Where a picture of the robot puts it: ``image -> (q, v)``; raises PlanningError when the
+#: picture is unlike any sighting.
+Locate = Callable[[NDArray[np.uint8]], tuple[NDArray[np.float64], NDArray[np.float64]]]
 
 
 @dataclass(frozen=True)
@@ -59,6 +67,32 @@ class RoadmapPath:
     q: NDArray[np.float64]
     length: float
     observations: int
+
+
+@dataclass(frozen=True)
+class Reach:
+    """Poses that touch a target, and a plan to the nearest of them along the roadmap.
+
+    Attributes
+    ----------
+    touching : ndarray of int64
+        Free roadmap nodes whose silhouette (or chosen part) touches the target in every view.
+    node : int
+        The one the path ends at.
+    path : RoadmapPath
+    """
+
+    touching: NDArray[np.int64]
+    node: int
+    path: RoadmapPath
+
+
+@dataclass(frozen=True)
+class _End:
+    """A start or goal: its command and, when the maps are known, its VCS coordinates."""
+
+    q: NDArray[np.float64]
+    v: NDArray[np.float64] | None
 
 
 @dataclass
@@ -95,6 +129,14 @@ class VisualRoadmap:
     margin : int, default=1
         Pixels by which obstacle silhouettes are dilated before any test: absorbs the
         quantisation of both silhouettes.
+    v : array-like of shape (n_nodes, dof), optional
+        VCS coordinates of the nodes. With ``maps`` it makes edges straight in the VCS.
+    maps : (forward, inverse), optional
+        ``f: q -> v`` and ``f^-1: v -> q`` on rows. Edges then follow ``f^-1`` of the straight
+        line in the VCS, corrected to meet both ends' commands exactly.
+    locate : callable, optional
+        ``image -> (q, v)``: lets :meth:`plan` and :meth:`reach` take pictures of the robot
+        as start and goal (visual querying).
     """
 
     def __init__(
@@ -107,6 +149,9 @@ class VisualRoadmap:
         segment: Segment,
         resolution: float = 0.02,
         margin: int = 1,
+        v: ArrayLike | None = None,
+        maps: tuple[Map, Map] | None = None,
+        locate: Locate | None = None,
     ) -> None:
         self.q = np.ascontiguousarray(q, dtype=np.float64)
         if self.q.ndim != 2 or not np.isfinite(self.q).all():
@@ -125,10 +170,7 @@ class VisualRoadmap:
             raise InputError(f"resolution must lie in (0, 1), got {resolution}")
         self.n_cameras = masks.shape[1]
         self.mask_shape = masks.shape[2:]
-        flat = np.ascontiguousarray(masks.reshape(len(masks) * self.n_cameras, *self.mask_shape))
-        self._node_bits = _core.pack_masks(flat.view(np.uint8)).reshape(
-            len(masks), self.n_cameras, -1
-        )
+        self._node_bits = self._pack_nodes(masks, "robot_masks")
         self.graph = graph
         self.observe = observe
         self.segment = segment
@@ -138,6 +180,35 @@ class VisualRoadmap:
         self._obstacles: dict[int, _Obstacle] = {}
         self._next_id = 0
         self._edges_free: dict[tuple[int, int], bool] = {}
+        if (v is None) != (maps is None):
+            raise InputError("v and maps go together: give both or neither")
+        self.v: NDArray[np.float64] | None = None
+        self._maps = maps
+        if v is not None:
+            self.v = np.ascontiguousarray(v, dtype=np.float64)
+            if self.v.ndim != 2 or len(self.v) != len(self.q) or not np.isfinite(self.v).all():
+                raise InputError(
+                    f"v must be a finite (n_nodes, dof) array with n_nodes = {len(self.q)}, "
+                    f"got shape {self.v.shape}"
+                )
+        self.locate = locate
+
+    @property
+    def n_nodes(self) -> int:
+        """Roadmap nodes (sightings)."""
+        return len(self.q)
+
+    def _pack_nodes(self, masks: ArrayLike, name: str) -> NDArray[np.uint64]:
+        m = np.asarray(masks, dtype=bool)
+        if m.ndim == 3:
+            m = m[:, None]
+        if m.shape != (len(self.q), self.n_cameras, *self.mask_shape):
+            raise InputError(
+                f"{name} must be ({len(self.q)}, {self.n_cameras}, {self.mask_shape[0]}, "
+                f"{self.mask_shape[1]}) (node, camera, H, W), got {np.shape(masks)}"
+            )
+        flat = np.ascontiguousarray(m.reshape(-1, *self.mask_shape))
+        return _core.pack_masks(flat.view(np.uint8)).reshape(len(m), self.n_cameras, -1)
 
     # -- obstacles -------------------------------------------------------------------------
 
@@ -212,38 +283,63 @@ class VisualRoadmap:
         return self._masks_free(masks)
 
     def _masks_free(self, masks: NDArray[np.bool_]) -> bool:
+        return self._masks_free_in(masks, range(self.n_cameras))
+
+    def _masks_free_in(self, masks: NDArray[np.bool_], cameras: Sequence[int] | range) -> bool:
+        """Whether silhouettes ``masks[c]`` miss every obstacle in one of ``cameras``."""
         if not self._obstacles:
             return True
         bits = _core.pack_masks(np.ascontiguousarray(masks).view(np.uint8))
-        for c in range(self.n_cameras):
+        for c in cameras:
+            if not masks[c].any():
+                # Not seen at all (hidden under a table, say): no evidence of freedom.
+                continue
             obstacles = np.stack([o.bits[c] for o in self._obstacles.values()])
             if not _core.overlap_any(bits[c : c + 1], obstacles).any():
                 return True  # free in this view: free (Visual Collision Theorem)
         return False
 
     def _subdivision(self, qa: NDArray[np.float64], qb: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Interior points of the segment qa-qb in the order the planner tests them: the
+        """Fractions along the segment qa-qb in the order the planner tests them: the
         midpoint, then the quarter points, and so on (a collision near the middle of an edge
-        is found after few pictures)."""
+        is found after few pictures). Neighbouring points differ by less than the resolution
+        in every joint."""
         levels = int(np.ceil(np.log2(max(np.max(np.abs(qb - qa) / self._step), 1.0))))
         n = 2**levels
         order = []
         for level in range(1, levels + 1):
             stride = n >> level
             order.extend(range(stride, n, 2 * stride))
-        t = np.asarray(order, dtype=np.float64) / n
-        return qa + t[:, None] * (qb - qa)
+        return np.asarray(order, dtype=np.float64) / n
+
+    def _between(self, a: _End, b: _End, t: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Commands at fractions ``t`` of the motion a -> b."""
+        straight = a.q + t[:, None] * (b.q - a.q)
+        if self._maps is None or a.v is None or b.v is None or t.size == 0:
+            return straight
+        inverse = self._maps[1]
+        ends = inverse(np.stack([a.v, b.v]))
+        on_map = inverse(a.v + t[:, None] * (b.v - a.v))
+        # f^-1 is accurate to a percent or so; adding back its error at either end, blended
+        # along the way, makes the motion start and finish at the exact commands.
+        return on_map + (1 - t)[:, None] * (a.q - ends[0]) + t[:, None] * (b.q - ends[1])
+
+    def _motion_free(self, a: _End, b: _End, counters: _Counters | None) -> bool:
+        points = self._between(a, b, self._subdivision(a.q, b.q))
+        return all(self.pose_free(p, counters) for p in points)
 
     def segment_free(self, qa: ArrayLike, qb: ArrayLike, counters: _Counters | None = None) -> bool:
-        """Local planner: whether the straight motion qa -> qb in q is free, testing
-        interpolated poses by subdivision (paper, section V-B)."""
-        a, b = np.asarray(qa, dtype=np.float64), np.asarray(qb, dtype=np.float64)
-        return all(self.pose_free(p, counters) for p in self._subdivision(a, b))
+        """Local planner: whether the motion qa -> qb is free, testing interpolated poses by
+        subdivision (paper, section V-B). Straight in q (or in the VCS, given the maps)."""
+        return self._motion_free(self._end(qa, "qa"), self._end(qb, "qb"), counters)
+
+    def _node(self, i: int) -> _End:
+        return _End(self.q[i], None if self.v is None else self.v[i])
 
     def _edge_free(self, i: int, j: int, counters: _Counters) -> bool:
         key = (min(i, j), max(i, j))
         if key not in self._edges_free:
-            self._edges_free[key] = self.segment_free(self.q[i], self.q[j], counters)
+            self._edges_free[key] = self._motion_free(self._node(i), self._node(j), counters)
         return self._edges_free[key]
 
     def check_edges(self) -> int:
@@ -277,15 +373,13 @@ class VisualRoadmap:
         weights = np.maximum(weights, 1e-12)
         return sp.csr_matrix((weights, (rows[keep], cols[keep])), shape=(n, n))
 
-    def _connect(self, q: NDArray[np.float64], side: str, counters: _Counters, k: int) -> list[int]:
-        """Free nodes that ``q`` reaches through the local planner, nearest first in q."""
-        if not self.pose_free(q, counters):
-            raise PlanningError(f"the {side} pose overlaps an obstacle in every view")
+    def _connect(self, end: _End, side: str, counters: _Counters, k: int) -> list[int]:
+        """Free nodes that ``end`` reaches through the local planner, nearest first in q."""
         free = np.flatnonzero(self.node_free)
         if free.size == 0:
             raise PlanningError("every roadmap node overlaps an obstacle: the roadmap is empty")
-        order = free[np.argsort(np.linalg.norm(self.q[free] - q, axis=1))[:k]]
-        reached = [int(i) for i in order if self.segment_free(q, self.q[i], counters)]
+        order = free[np.argsort(np.linalg.norm(self.q[free] - end.q, axis=1))[:k]]
+        reached = [int(i) for i in order if self._motion_free(end, self._node(int(i)), counters)]
         if not reached:
             raise PlanningError(
                 f"the {side} pose is cut off: none of its {len(order)} nearest free nodes can be "
@@ -293,50 +387,28 @@ class VisualRoadmap:
             )
         return reached
 
-    def plan(
+    def _shortest(
         self,
-        start: ArrayLike,
-        goal: ArrayLike,
-        *,
-        mode: Literal["lazy", "eager"] = "lazy",
-        n_connect: int = 10,
-    ) -> RoadmapPath:
-        """Plan from command ``start`` to command ``goal`` (algorithm 2, steps 4-6).
-
-        Start and goal are each joined to free nodes near them by the local planner; Dijkstra
-        runs on the free graph; in ``"lazy"`` mode only the edges of a candidate path are
-        checked, blocked ones are deleted and the search repeats.
-
-        Raises
-        ------
-        PlanningError
-            Start or goal overlaps the obstacles, cannot reach any free node, or the two are
-            cut off from each other (the message says which).
-        InputError
-            Start or goal of the wrong length or non-finite, or start equal to goal.
-        """
-        qs, qg = (self._command(x, name) for x, name in ((start, "start"), (goal, "goal")))
-        if np.array_equal(qs, qg):
-            raise InputError("start equals goal: there is nothing to plan")
-        if mode not in ("lazy", "eager"):
-            raise InputError(f"mode must be 'lazy' or 'eager', got {mode!r}")
-        counters = _Counters()
-        lazy = mode == "lazy"
+        starts: list[int],
+        goals: list[int],
+        to_goal: NDArray[np.float64],
+        lazy: bool,
+        counters: _Counters,
+    ) -> list[int]:
+        """Nodes of the shortest free route from any start node to any goal node, where
+        ``to_goal[i]`` is the remaining cost from goal node ``i``. Lazy mode checks the
+        edges of each candidate, deletes the blocked ones and searches again."""
         if not lazy:
             self.check_edges()
-        if self.segment_free(qs, qg, counters) and self.pose_free(qg, counters):
-            return self._path([], qs, qg, counters)
-        starts = self._connect(qs, "start", counters, n_connect)
-        goals = self._connect(qg, "goal", counters, n_connect)
         while True:
             graph = self._free_graph()
             dist, pred, source = dijkstra(
                 graph, directed=False, indices=starts, return_predecessors=True, min_only=True
             )
-            reachable = [g for g in goals if np.isfinite(dist[g])]
-            if not reachable:
+            total = dist[goals] + to_goal
+            if not np.isfinite(total).any():
                 raise PlanningError(self._cut_off_reason(graph, starts, goals))
-            end = min(reachable, key=lambda g: dist[g] + np.linalg.norm(self.q[g] - qg))
+            end = goals[int(np.argmin(total))]
             nodes = [end]
             while nodes[-1] != source[end]:
                 nodes.append(int(pred[nodes[-1]]))
@@ -347,7 +419,105 @@ class VisualRoadmap:
                 if not self._edge_free(a, b, counters)
             ]
             if not blocked:
-                return self._path(nodes, qs, qg, counters)
+                return nodes
+
+    def _check_free(self, end: _End, side: str, counters: _Counters) -> None:
+        if not self.pose_free(end.q, counters):
+            raise PlanningError(
+                f"the {side} pose overlaps an obstacle (or is hidden by one) in every view"
+            )
+
+    def _check_mode(self, mode: str) -> bool:
+        if mode not in ("lazy", "eager"):
+            raise InputError(f"mode must be 'lazy' or 'eager', got {mode!r}")
+        return mode == "lazy"
+
+    def plan(
+        self,
+        start: ArrayLike,
+        goal: ArrayLike,
+        *,
+        mode: Literal["lazy", "eager"] = "lazy",
+        n_connect: int = 10,
+    ) -> RoadmapPath:
+        """Plan from ``start`` to ``goal`` (algorithm 2, steps 4-6).
+
+        Start and goal are commands, or pictures of the robot (``(H, W, 3)`` uint8, or one
+        per camera) when the roadmap was given ``locate``: they are then found in the VCS by
+        visual querying. Each is joined to free nodes near it by the local planner; Dijkstra
+        runs on the free graph; in ``"lazy"`` mode only the edges of a candidate path are
+        checked, blocked ones are deleted and the search repeats.
+
+        Raises
+        ------
+        PlanningError
+            Start or goal overlaps the obstacles, cannot reach any free node, lies outside the
+            sighted space, or the two are cut off from each other (the message says which).
+        InputError
+            Start or goal of the wrong length or non-finite, or start equal to goal.
+        """
+        lazy = self._check_mode(mode)
+        s, g = self._end(start, "start"), self._end(goal, "goal")
+        if np.array_equal(s.q, g.q):
+            raise InputError("start equals goal: there is nothing to plan")
+        counters = _Counters()
+        self._check_free(s, "start", counters)
+        self._check_free(g, "goal", counters)
+        if self._motion_free(s, g, counters):
+            return self._path([], s, g, counters)
+        starts = self._connect(s, "start", counters, n_connect)
+        goals = self._connect(g, "goal", counters, n_connect)
+        to_goal = np.linalg.norm(self.q[goals] - g.q, axis=1)
+        nodes = self._shortest(starts, goals, to_goal, lazy, counters)
+        return self._path(nodes, s, g, counters)
+
+    def touching(
+        self, target_masks: ArrayLike, part_masks: ArrayLike | None = None
+    ) -> NDArray[np.int64]:
+        """Free nodes whose robot silhouette, or ``part_masks`` (the same nodes' masks of one
+        part, such as the end effector), overlaps the target's silhouette in every view.
+
+        ``target_masks`` is ``(n_cameras, H, W)`` or ``(H, W)`` bool; it is dilated by the
+        margin, so that a part beside the target touches it."""
+        target = self._obstacle_bits(target_masks)
+        bits = self._node_bits if part_masks is None else self._pack_nodes(part_masks, "part_masks")
+        hits = np.stack(
+            [
+                _core.overlap_any(np.ascontiguousarray(bits[:, c]), target[c : c + 1])[:, 0]
+                for c in range(self.n_cameras)
+            ],
+            axis=1,
+        ).all(axis=1)
+        return np.flatnonzero(hits & self.node_free).astype(np.int64)
+
+    def reach(
+        self,
+        start: ArrayLike,
+        target_masks: ArrayLike,
+        *,
+        part_masks: ArrayLike | None = None,
+        mode: Literal["lazy", "eager"] = "lazy",
+        n_connect: int = 10,
+    ) -> Reach:
+        """Plan from ``start`` (a command, or a picture given ``locate``) to the pose nearest
+        along the roadmap among those that touch a target (see :meth:`touching`).
+
+        Raises
+        ------
+        PlanningError
+            No free pose touches the target, or none can be reached from the start.
+        """
+        lazy = self._check_mode(mode)
+        s = self._end(start, "start")
+        targets = self.touching(target_masks, part_masks)
+        if targets.size == 0:
+            raise PlanningError("no free sighted pose touches the target")
+        counters = _Counters()
+        self._check_free(s, "start", counters)
+        starts = self._connect(s, "start", counters, n_connect)
+        nodes = self._shortest(starts, list(targets), np.zeros(targets.size), lazy, counters)
+        end = nodes[-1]
+        return Reach(targets, end, self._path(nodes[:-1], s, self._node(end), counters))
 
     def _cut_off_reason(self, graph: sp.csr_matrix, starts: list[int], goals: list[int]) -> str:
         from scipy.sparse.csgraph import connected_components
@@ -360,6 +530,22 @@ class VisualRoadmap:
             f"{int(size[labels[goals[0]]])}, and no free edge joins them"
         )
 
+    def _end(self, x: ArrayLike, name: str) -> _End:
+        """A start or goal given as a command, or as a picture when ``locate`` is set."""
+        arr = np.asarray(x)
+        if arr.dtype == np.uint8 and arr.ndim >= 3:
+            if self.locate is None:
+                raise InputError(
+                    f"{name} is an image, but this roadmap has no visual query (build it with "
+                    "IRepresentation.roadmap, or pass locate=)"
+                )
+            q, v = self.locate(arr)
+            qq = self._command(q, name)
+            return _End(qq, np.asarray(v, dtype=np.float64))
+        qq = self._command(x, name)
+        v = None if self._maps is None else self._maps[0](qq[None])[0]
+        return _End(qq, v)
+
     def _command(self, q: ArrayLike, name: str) -> NDArray[np.float64]:
         qq = np.asarray(q, dtype=np.float64).ravel()
         if qq.shape != (self.q.shape[1],) or not np.isfinite(qq).all():
@@ -368,14 +554,13 @@ class VisualRoadmap:
             )
         return qq
 
-    def _path(self, nodes: Sequence[int], qs: NDArray, qg: NDArray, c: _Counters) -> RoadmapPath:
-        waypoints = [qs, *(self.q[i] for i in nodes), qg]
-        points = [qs]
-        for a, b in zip(waypoints, waypoints[1:], strict=False):
-            inner = self._subdivision(a, b)
-            t = np.argsort(np.linalg.norm(inner - a, axis=1))
-            points.extend(inner[t])
-            points.append(b)
+    def _path(self, nodes: Sequence[int], s: _End, g: _End, c: _Counters) -> RoadmapPath:
+        ends = [s, *(self._node(i) for i in nodes), g]
+        points = [s.q]
+        for a, b in zip(ends, ends[1:], strict=False):
+            t = np.sort(self._subdivision(a.q, b.q))
+            points.extend(self._between(a, b, t))
+            points.append(b.q)
         q = np.asarray(points)
         length = float(np.sum(np.linalg.norm(np.diff(q, axis=0), axis=1)))
         return RoadmapPath(np.asarray(nodes, dtype=np.int64), q, length, c.observations)

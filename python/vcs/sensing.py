@@ -23,6 +23,8 @@ __all__ = [
     "median_background",
     "segment",
     "segment_obstacle",
+    "scene_background",
+    "paint_out",
     "pack_masks",
     "unpack_masks",
 ]
@@ -54,13 +56,21 @@ def median_background(images: ArrayLike) -> NDArray[np.uint8]:
     return np.rint(np.median(arr, axis=0)).astype(np.uint8)
 
 
-def _open(masks: NDArray[np.bool_], size: int) -> NDArray[np.bool_]:
-    if size <= 1:
+def _drop_speckle(masks: NDArray[np.bool_], min_area: int) -> NDArray[np.bool_]:
+    """Drop the 8-connected foreground regions of fewer than ``min_area`` pixels.
+
+    Not a morphological opening: an opening erases every structure thinner than its element,
+    and a link or a pillar one or two pixels wide is exactly what a collision test must not
+    lose. Isolated noise pixels are small regions; thin parts are long ones.
+    """
+    if min_area <= 1:
         return masks
-    kernel = np.ones((size, size), np.uint8)
     out = np.empty_like(masks)
     for i, m in enumerate(masks.view(np.uint8)):
-        out[i] = cv2.morphologyEx(m, cv2.MORPH_OPEN, kernel).astype(bool)
+        _, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+        keep = stats[:, cv2.CC_STAT_AREA] >= min_area
+        keep[0] = False  # label 0 is the background
+        out[i] = keep[labels]
     return out
 
 
@@ -77,9 +87,9 @@ class BackgroundSubtractor:
         and is then applied without further learning.
     threshold : float
         Grey levels of difference above which a pixel is foreground (``"median"`` only).
-    opening : int
-        Side of the square structuring element of the morphological opening that removes
-        speckle (1 turns it off).
+    min_area : int
+        Foreground regions of fewer pixels are speckle and dropped (1 keeps everything).
+        Thin parts survive, unlike under a morphological opening.
     var_threshold : float
         MOG2's squared Mahalanobis distance threshold (``"mog2"`` only).
 
@@ -94,12 +104,12 @@ class BackgroundSubtractor:
         *,
         method: Method = "median",
         threshold: float = 40.0,
-        opening: int = 3,
+        min_area: int = 4,
         var_threshold: float = 25.0,
     ) -> None:
         self.method = method
         self.threshold = threshold
-        self.opening = opening
+        self.min_area = min_area
         self.var_threshold = var_threshold
 
     def fit(self, images: ArrayLike) -> BackgroundSubtractor:
@@ -107,9 +117,9 @@ class BackgroundSubtractor:
         pictures of the empty workspace or, lacking them, the sightings themselves."""
         if self.method not in ("median", "mog2"):
             raise InputError(f"method must be 'median' or 'mog2', got {self.method!r}")
-        if not self.threshold >= 0 or int(self.opening) < 1:
+        if not self.threshold >= 0 or int(self.min_area) < 1:
             raise InputError(
-                f"need threshold >= 0 and opening >= 1, got {self.threshold}, {self.opening}"
+                f"need threshold >= 0 and min_area >= 1, got {self.threshold}, {self.min_area}"
             )
         arr, _ = _images(images)
         if self.method == "median":
@@ -151,7 +161,7 @@ class BackgroundSubtractor:
             fg = diff > self.threshold
         else:
             fg = np.stack([self._mog.apply(img, learningRate=0) > 0 for img in arr])
-        fg = _open(np.ascontiguousarray(fg), int(self.opening))
+        fg = _drop_speckle(np.ascontiguousarray(fg), int(self.min_area))
         return fg[0] if single else fg
 
     def fit_transform(self, images: ArrayLike) -> NDArray[np.bool_]:
@@ -165,7 +175,7 @@ def segment(
     *,
     method: Method = "median",
     threshold: float = 40.0,
-    opening: int = 3,
+    min_area: int = 4,
 ) -> NDArray[np.bool_]:
     """Robot silhouettes of sightings by background subtraction (paper, algorithm 2, step 1).
 
@@ -175,49 +185,105 @@ def segment(
         The sightings of one camera.
     background : array_like of shape (M, H, W, 3) or (H, W, 3), uint8, optional
         Pictures of the empty workspace; default: the sightings themselves.
-    method, threshold, opening
+    method, threshold, min_area
         See :class:`BackgroundSubtractor`.
 
     Returns
     -------
     ndarray of shape (N, H, W), bool
     """
-    sub = BackgroundSubtractor(method=method, threshold=threshold, opening=opening)
+    sub = BackgroundSubtractor(method=method, threshold=threshold, min_area=min_area)
     sub.fit(images if background is None else background)
     return sub.transform(images)
 
 
 def segment_obstacle(
-    obstacle_image: ArrayLike,
+    obstacle_images: ArrayLike,
     background: ArrayLike | BackgroundSubtractor,
     *,
     threshold: float = 40.0,
-    opening: int = 3,
+    min_area: int = 4,
 ) -> NDArray[np.bool_]:
-    """Obstacle silhouette from a picture of the workspace with the obstacle and no robot.
+    """Obstacle silhouette from pictures of the workspace with the obstacle (paper's ``I_o``).
+
+    A robot that cannot be taken out of the scene may stand in the pictures: give several,
+    with the robot moved between them, and the obstacle is what is foreground in every one.
+    (The robot's fixed base is background already when the background is the sightings'
+    median, and a moving link covers a pixel in one picture but not in all.)
 
     Parameters
     ----------
-    obstacle_image : array_like of shape (H, W, 3), uint8
-        The paper's ``I_o``.
+    obstacle_images : array_like of shape (H, W, 3) or (M, H, W, 3), uint8
+        One picture with the obstacle and without the robot, or ``M`` pictures with the robot
+        in different poses.
     background : array_like or BackgroundSubtractor
         The same background the robot was segmented against: a fitted subtractor, or pictures
         of the empty workspace (``(M, H, W, 3)`` or ``(H, W, 3)``).
-    threshold, opening
+    threshold, min_area
         Used only when ``background`` is images; see :class:`BackgroundSubtractor`.
 
     Returns
     -------
     ndarray of shape (H, W), bool
     """
-    img = np.asarray(obstacle_image)
-    if img.ndim != 3:
-        raise InputError(f"obstacle_image must have shape (H, W, 3), got {img.shape}")
+    imgs, _ = _images(obstacle_images, "obstacle_images")
     if isinstance(background, BackgroundSubtractor):
         sub = background
     else:
-        sub = BackgroundSubtractor(threshold=threshold, opening=opening).fit(background)
-    return sub.transform(img)
+        sub = BackgroundSubtractor(threshold=threshold, min_area=min_area).fit(background)
+    return sub.transform(imgs).all(axis=0)
+
+
+def scene_background(
+    background: ArrayLike, obstacle_images: ArrayLike, obstacle_mask: ArrayLike
+) -> NDArray[np.uint8]:
+    """What the camera sees of the workspace with the obstacle but without the robot.
+
+    While planning, the robot is what differs from this picture: where it passes over an
+    obstacle the pixels change, so the overlap test still sees it. The picture is composed
+    from the empty ``background`` with the obstacle's pixels taken from ``obstacle_images``
+    (their median when several), so a robot standing in those pictures leaves no trace.
+
+    Parameters
+    ----------
+    background : array_like of shape (H, W, 3), uint8
+        The empty workspace.
+    obstacle_images : array_like of shape (H, W, 3) or (M, H, W, 3), uint8
+        The pictures the obstacle was segmented from.
+    obstacle_mask : array_like of shape (H, W), bool
+        Their obstacle silhouette (:func:`segment_obstacle`).
+
+    Returns
+    -------
+    ndarray of shape (H, W, 3), uint8
+    """
+    bg, _ = _images(background, "background")
+    imgs, _ = _images(obstacle_images, "obstacle_images")
+    mask = np.asarray(obstacle_mask, dtype=bool)
+    if imgs.shape[1:] != bg.shape[1:] or mask.shape != bg.shape[1:3]:
+        raise InputError(
+            f"background {bg.shape[1:]}, obstacle images {imgs.shape[1:]} and obstacle mask "
+            f"{mask.shape} must share one image size"
+        )
+    out = bg[0].copy()
+    out[mask] = median_background(imgs)[mask]
+    return out
+
+
+def paint_out(image: ArrayLike, mask: ArrayLike, background: ArrayLike) -> NDArray[np.uint8]:
+    """``image`` with the pixels of ``mask`` replaced by ``background``'s: removes an obstacle
+    from a picture of the robot before it is located among sightings taken without it."""
+    img, single = _images(image, "image")
+    bg, _ = _images(background, "background")
+    m = np.asarray(mask, dtype=bool)
+    if img.shape[1:] != bg.shape[1:] or m.shape != img.shape[1:3]:
+        raise InputError(
+            f"image {img.shape[1:]}, mask {m.shape} and background {bg.shape[1:]} must share "
+            "one image size"
+        )
+    out = img.copy()
+    out[:, m] = bg[0][m]
+    return out[0] if single else out
 
 
 def _masks(masks: ArrayLike) -> NDArray[np.bool_]:

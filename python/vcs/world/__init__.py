@@ -13,7 +13,7 @@ from vcs.world.obstacles import Box, Obstacle, Table, WallWithHole
 from vcs.world.parts import Part
 from vcs.world.planar import DiskRobot, PlanarArm, TrajectoryArm, two_link_ik
 from vcs.world.robot import Robot
-from vcs.world.sampling import sample
+from vcs.world.sampling import obstacle_pictures, sample
 from vcs.world.scara import Scara
 from vcs.world.scene import Scene
 from vcs.world.sightings import Sightings, read_q_csv
@@ -36,6 +36,7 @@ __all__ = [
     "WallWithHole",
     "Scene",
     "sample",
+    "obstacle_pictures",
     "Sightings",
     "read_q_csv",
     "DEMOS",

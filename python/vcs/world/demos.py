@@ -41,7 +41,7 @@ def demo_scene(
     """
     if name == "disk":
         robot = DiskRobot()
-        obs = [Table(center=(0.5, 0.55), size=(0.6, 0.12))]
+        obs = [Table(center=(0.5, 0.55), size=(0.5, 0.12))]
     elif name in ("arm2", "arm3"):
         robot = PlanarArm(int(name[-1]))
         obs = [Box(center=(0.55, 0.45), size=(0.25, 0.2), angle=0.3, colour=(90, 60, 30))]

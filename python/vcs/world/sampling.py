@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 from tqdm import tqdm
 
 from vcs.errors import InputError
 from vcs.world.scene import Scene, What
 from vcs.world.sightings import Sightings
 
-__all__ = ["sample"]
+__all__ = ["sample", "obstacle_pictures"]
 
 
 def sample(
@@ -48,3 +49,35 @@ def sample(
     for i in tqdm(range(n), desc="sightings", disable=not progress, leave=False):
         images[i] = scene.observe(q[i], what, noise_rng)
     return Sightings(images, q, scene.camera_names, scene.robot.joint_names)
+
+
+def obstacle_pictures(scene: Scene, n: int = 6, seed: int = 0) -> list[NDArray[np.uint8]]:
+    """Pictures of the workspace with its obstacles and the robot in ``n`` free poses far apart.
+
+    How a user photographs the obstacles of a robot that cannot leave the scene (a fixed
+    base): the robot moves between pictures, and :func:`vcs.segment_obstacle` keeps what stays
+    in all of them. Poses far apart (greedy max-min over random free poses, in joint ranges)
+    leave few pixels that the robot covers in every picture; such a pixel would be taken for
+    an obstacle.
+
+    Returns
+    -------
+    list of ndarray of shape (n, H, W, 3)
+        One stack per camera, in the scene's camera order.
+    """
+    rng = np.random.default_rng(seed)
+    candidates = scene.robot.sample_q(rng, 40 * n)
+    candidates = candidates[[not scene.collides(q) for q in candidates]]
+    if len(candidates) < n:
+        raise InputError(f"found {len(candidates)} free poses to picture, need {n}")
+    span = np.ptp(candidates, axis=0)
+    scaled = candidates / np.where(span > 0, span, 1.0)
+    chosen = [0]
+    gap = np.linalg.norm(scaled - scaled[0], axis=1)
+    while len(chosen) < n:
+        chosen.append(int(np.argmax(gap)))
+        gap = np.minimum(gap, np.linalg.norm(scaled - scaled[chosen[-1]], axis=1))
+    views = np.stack([scene.observe(candidates[i], "both", rng) for i in chosen])
+    if views.ndim == 4:
+        views = views[:, None]
+    return [np.ascontiguousarray(views[:, c]) for c in range(views.shape[1])]

@@ -1,0 +1,166 @@
+"""Algorithm 2 from pictures: obstacles, start and goal as images, reaching, several cameras,
+judged by the simulator's ground truth (pymunk collisions, exact footprints)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import vcs
+from vcs.sensing import BackgroundSubtractor, segment_obstacle
+from vcs.world import Box, Scene, demo_scene, obstacle_pictures, sample
+
+
+@pytest.fixture(scope="module")
+def disk():
+    """The disk robot's i-representation, sighted in the empty room, and the room with its
+    table."""
+    sightings = sample(demo_scene("disk", obstacles=False), 1000, seed=0, progress=False)
+    irep = vcs.discover(sightings.images, sightings.q, progress=False, max_epochs=300)
+    return irep, demo_scene("disk")
+
+
+@pytest.fixture()
+def roadmap(disk):
+    irep, scene = disk
+    return irep.roadmap(
+        scene.observe(None, "obstacles"), observe=lambda q: scene.observe(q, "both")
+    )
+
+
+def _free_poses(scene, rng, count):
+    out = []
+    while len(out) < count:
+        q = scene.robot.sample_q(rng, 1)[0]
+        if not scene.collides(q):
+            out.append(q)
+    return out
+
+
+def test_plans_from_pictures_are_collision_free(disk, roadmap):
+    irep, scene = disk
+    truth = np.array([scene.collides(q) for q in irep.q])
+    assert not (roadmap.node_free & truth).any()
+    poses = _free_poses(scene, np.random.default_rng(1), 16)
+    planned = 0
+    for a, b in zip(poses[::2], poses[1::2], strict=True):
+        try:
+            path = roadmap.plan(scene.observe(a, "both"), scene.observe(b, "both"))
+        except vcs.PlanningError as e:
+            # Only a pose within the one-pixel safety margin of the table may be refused.
+            assert "overlaps an obstacle" in str(e)
+            continue
+        planned += 1
+        # Visual querying put the ends where the robot was (2% of the room's free span).
+        span = np.ptp(irep.q, axis=0)
+        assert np.all(np.abs(path.q[0] - a) / span < 0.02)
+        assert np.all(np.abs(path.q[-1] - b) / span < 0.02)
+        assert not any(scene.collides(q) for q in path.q)
+    assert planned >= 6
+
+
+def test_a_pose_on_the_table_is_refused_and_the_roadmap_stays_usable(disk, roadmap):
+    _, scene = disk
+    on_table = np.array([0.5, 0.55])
+    assert scene.collides(on_table)
+    a, b = _free_poses(scene, np.random.default_rng(2), 2)
+    # The table hides most of the disk under it; what shows overlaps it.
+    with pytest.raises(vcs.PlanningError, match="overlaps an obstacle"):
+        roadmap.plan(scene.observe(on_table, "both"), b)
+    with pytest.raises(vcs.PlanningError, match="overlaps an obstacle"):
+        roadmap.plan(a, on_table)
+    # Something the sightings never showed, clear of the table: a big square, not the disk.
+    stranger = scene.observe(None, "obstacles")
+    stranger[2:22, 2:22] = (230, 40, 200)
+    with pytest.raises(vcs.PlanningError, match="outside the sighted space"):
+        roadmap.plan(a, stranger)
+    with pytest.raises(vcs.InputError, match="start or goal picture must be"):
+        roadmap.plan(a, stranger[:32])
+    roadmap.plan(a, scene.observe(a + [0.02, 0.0] if a[0] < 0.8 else a - [0.02, 0.0], "both"))
+
+
+def test_obstacle_pictures_may_show_the_robot(disk):
+    """A robot that cannot leave the scene: the obstacle is what stays in every picture."""
+    irep, scene = disk
+    empty = BackgroundSubtractor().fit(irep.background)
+    alone = segment_obstacle(scene.observe(None, "obstacles"), empty)
+    poses = [[0.15, 0.15], [0.85, 0.85], [0.15, 0.85]]
+    with_robot = np.stack([scene.observe(np.asarray(q), "both") for q in poses])
+    assert (segment_obstacle(with_robot[0], empty) & ~alone).sum() > 50  # one is not enough
+    together = segment_obstacle(with_robot, empty)
+    np.testing.assert_array_equal(together, alone)
+    # And the roadmap built from them plans as the one built from the empty room.
+    roadmap = irep.roadmap(with_robot, observe=lambda q: scene.observe(q, "both"))
+    np.testing.assert_array_equal(
+        roadmap.node_free,
+        irep.roadmap(
+            scene.observe(None, "obstacles"), observe=lambda q: scene.observe(q, "both")
+        ).node_free,
+    )
+
+
+def test_obstacles_from_pictures_come_and_go(disk, roadmap):
+    irep, scene = disk
+    box = Box(center=(0.2, 0.2), size=(0.15, 0.15), colour=(200, 40, 40))
+    crowded = Scene(scene.robot, (*scene.obstacles, box))
+    roadmap.observe = lambda q: crowded.observe(q, "both")
+    before = roadmap.node_free.copy()
+    oid = roadmap.add_obstacle_picture(Scene(scene.robot, (box,)).observe(None, "obstacles"))
+    truth = np.array([crowded.collides(q) for q in irep.q])
+    assert not (roadmap.node_free & truth).any()
+    assert roadmap.node_free.sum() < before.sum()
+    # The planner now sees the robot against the room with both obstacles.
+    inside_box = np.array([0.2, 0.2])
+    assert not roadmap.pose_free(inside_box)
+    roadmap.remove_obstacle(oid)
+    roadmap.observe = lambda q: scene.observe(q, "both")
+    np.testing.assert_array_equal(roadmap.node_free, before)
+    assert roadmap.pose_free(inside_box)
+
+
+def test_reaching_a_target_touches_it(disk, roadmap):
+    irep, scene = disk
+    target = Scene(scene.robot, (Box(center=(0.85, 0.15), size=(0.06, 0.06)),))
+    target_mask = segment_obstacle(
+        target.observe(None, "obstacles"), BackgroundSubtractor().fit(irep.background)
+    )
+    start = _free_poses(scene, np.random.default_rng(4), 1)[0]
+    reach = roadmap.reach(start, target_mask)
+    assert reach.touching.size > 0 and reach.node in reach.touching
+    # Ground truth: every touching node's disk comes within the one-pixel margin of the
+    # target, plus up to half a pixel of quantisation on each silhouette's edge.
+    pixel = 1.0 / 64
+    gaps = [
+        np.hypot(*np.maximum(np.abs(irep.q[i] - [0.85, 0.15]) - 0.03, 0.0)) - scene.robot.radius
+        for i in reach.touching
+    ]
+    assert max(gaps) <= 2 * pixel
+    np.testing.assert_array_equal(reach.path.q[-1], irep.q[reach.node])
+    assert not any(scene.collides(q) for q in reach.path.q)
+    with pytest.raises(vcs.PlanningError, match="no free sighted pose touches"):
+        roadmap.reach(start, np.zeros((64, 64), bool))
+
+
+def test_a_second_camera_frees_poses_the_first_cannot_tell():
+    """SCARA under a low box: the ceiling camera sees the arm over the box whether or not the
+    quill is lowered; a side camera sees the gap."""
+    scene = demo_scene("scara")
+    robot = scene.robot
+    ceiling = robot.ceiling_camera()
+    side = robot.side_camera()
+    both = Scene(robot, scene.obstacles, [ceiling, side])
+    empty = Scene(robot, (), [ceiling, side])
+    s = sample(empty, 1500, seed=0, progress=False)
+    irep = vcs.discover(s.view(0), s.q, progress=False, dof=4, max_epochs=100)
+    # The SCARA's column cannot leave the scene: the obstacles are pictured with the robot.
+    single = irep.roadmap(obstacle_pictures(scene), observe=lambda q: scene.observe(q, "both"))
+    double = irep.roadmap(
+        obstacle_pictures(both), observe=lambda q: both.observe(q, "both"), views=[s.view(1)]
+    )
+    truth = np.array([scene.collides(q) for q in s.q])
+    for roadmap in (single, double):
+        assert not (roadmap.node_free & truth).any()
+    # Measured at this seed: 641 and 996 of the 1353 truly free nodes.
+    assert double.node_free.sum() > 1.3 * single.node_free.sum()
+    assert single.node_free.sum() > 0.3 * (~truth).sum()
+    assert (double.node_free | ~single.node_free).all()  # a second view only frees nodes
