@@ -29,16 +29,19 @@ from vcs.errors import (
     PlanningError,
     VcsError,
 )
+from vcs.landmark import LandmarkIsomap
 from vcs.manifold import Isomap, NeighbourhoodGraph
 from vcs.query import DistinguishabilityReport, QueryBatch, QueryResult, VisualQuery
-from vcs.roadmap import RoadmapPath, VisualRoadmap
+from vcs.roadmap import Reach, RoadmapPath, VisualRoadmap
 from vcs.sensing import BackgroundSubtractor, pack_masks, segment, segment_obstacle
+from vcs.visual_planning import PictureRoadmap
 from vcs.world import Scene, Sightings, demo_scene, sample
 
 __all__ = [
     "__version__",
     # the VCS
     "Isomap",
+    "LandmarkIsomap",
     "NeighbourhoodGraph",
     "estimate_dof",
     "DofEstimate",
@@ -54,7 +57,9 @@ __all__ = [
     "Figure6Result",
     # the Visual Roadmap
     "VisualRoadmap",
+    "PictureRoadmap",
     "RoadmapPath",
+    "Reach",
     # the world and the camera
     "world",
     "Scene",

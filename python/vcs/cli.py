@@ -1,30 +1,225 @@
 """The ``vcs`` command line (also ``python -m vcs``).
 
-    vcs dof [--robot arm2] [--n 2000] [--out vcs-report]
+    vcs demo [disk|arm2|arm3|trajectory|scara|carrier|all] [--out vcs-report]
+    vcs discover --images DIR|VIDEO --q FILE.csv --out irep.vcs
+    vcs plan irep.vcs --obstacle IMG [--obstacle IMG ...] --start IMG|--start-q ...
+             --goal IMG|--goal-q ...
+    vcs dof [--robot arm2]
 
-babbles the built-in robot, estimates its degrees of freedom from the pictures alone
-(paper, algorithm 1, steps 1-3), and writes the scree plot and the VCS scatter.
+``demo`` runs the whole paper on a built-in simulated robot and writes a report folder with an
+``index.html``; ``discover`` turns your own robot's pictures and commands into an
+i-representation file; ``plan`` plans on one, around obstacles given as pictures, and prints
+the joint via-points as CSV.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from vcs.errors import VcsError
+from vcs.errors import PlanningError, VcsError
 
-__all__ = ["main"]
+__all__ = ["main", "build_parser", "EXIT_BAD_INPUT", "EXIT_NO_PATH"]
+
+#: Exit status for missing files, unreadable or ill-shaped input (argparse also uses 2).
+EXIT_BAD_INPUT = 2
+#: Exit status when the planner finds no path (or start/goal is blocked).
+EXIT_NO_PATH = 3
+
+_TABLE_DIMS = 6
+
+
+# -- vcs demo --------------------------------------------------------------------------------
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from vcs.demo import DEMO_SETTINGS, run_demo
+    from vcs.report import write_index, write_summary
+
+    names = list(DEMO_SETTINGS) if args.robot == "all" else [args.robot]
+    out = Path(args.out)
+    summaries = []
+    t0 = time.perf_counter()
+    for name in names:
+        folder = out / name if len(names) > 1 else out
+        summaries.append(
+            run_demo(
+                name,
+                folder,
+                n_sightings=args.n,
+                seed=args.seed,
+                progress=not args.quiet,
+            )
+        )
+    if len(names) > 1:
+        header = ["robot", "true DOF", "estimated DOF"]
+        header += [f"RV d={d}" for d in range(1, _TABLE_DIMS + 1)]
+        header += ["planned", "collision-free", "fig. 6 ratio", "seconds"]
+        rows = [_table_row(s) for s in summaries]
+        print(_format_table(header, rows))
+        write_summary(out, {"cases": summaries, "seconds": round(time.perf_counter() - t0, 1)})
+        write_index(
+            out,
+            title="vcs demo: the paper's case studies",
+            summary={"cases": len(summaries), "seconds": round(time.perf_counter() - t0, 1)},
+            figures=[
+                (f"{s['robot']}: {caption}", out / s["robot"] / file)
+                for s in summaries
+                for caption, file in (("the Visual Roadmap", "vcs.png"),)
+                if (out / s["robot"] / file).exists()
+            ],
+            tables=[("Case studies", header, rows)],
+        )
+        print(f"report: {out / 'index.html'}")
+    return 0
+
+
+def _table_row(s: dict) -> list[str]:
+    rv = list(np.asarray(s["residual_variance"], dtype=float))[:_TABLE_DIMS]
+    rv += [float("nan")] * (_TABLE_DIMS - len(rv))
+    t = s["trials"]
+    return [
+        s["robot"],
+        str(s["true_dof"]),
+        str(s["estimated_dof"]),
+        *(f"{v:.4f}" for v in rv),
+        f"{t['found']}/{t['pairs']}",
+        f"{100 * t['collision_free_share']:.0f}%",
+        f"{s['figure6']['ratio']:.1f}",
+        f"{s['seconds_total']:.0f}",
+    ]
+
+
+def _format_table(header: list[str], rows: list[list[str]]) -> str:
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
+    lines = ["  ".join(h.rjust(w) for h, w in zip(header, widths, strict=True))]
+    lines += ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    return "\n".join(lines)
+
+
+# -- vcs discover ----------------------------------------------------------------------------
+
+
+def _discover(args: argparse.Namespace) -> int:
+    from vcs.errors import InputError
+    from vcs.irep import discover
+    from vcs.plots import scree_plot
+    from vcs.world import Sightings
+
+    source = Path(args.images)
+    if not source.exists():
+        raise InputError(f"{source} does not exist")
+    if not Path(args.q).is_file():
+        raise InputError(f"{args.q} is not a file")
+    if source.is_dir():
+        sightings = Sightings.from_folder(source, args.q)
+    else:
+        sightings = Sightings.from_video(source, args.q)
+    irep = discover(
+        sightings.images,
+        sightings.q,
+        n_neighbors=args.n_neighbors,
+        dof=args.dof,
+        random_state=args.seed,
+        progress=not args.quiet,
+        joint_names=sightings.joint_names,
+    )
+    out = irep.save(args.out)
+    scree = scree_plot(
+        irep.residual_variance,
+        irep.dof,
+        out.with_name(out.stem + "-scree.png"),
+        title=f"{source.name}: residual variance",
+    )
+    print(f"{len(sightings)} sightings from {source}: DOF {irep.dof} ({irep.dof_evidence})")
+    print(f"i-representation: {out}; scree plot: {scree}")
+    return 0
+
+
+# -- vcs plan --------------------------------------------------------------------------------
+
+
+def _read_image(path: str) -> np.ndarray:
+    import cv2
+
+    from vcs.errors import InputError
+
+    img = cv2.imread(path, cv2.IMREAD_COLOR)
+    if img is None:
+        raise InputError(f"cannot read image {path}")
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+def _end(image: str | None, q: list[float] | None, side: str) -> np.ndarray:
+    from vcs.errors import InputError
+
+    if (image is None) == (q is None):
+        raise InputError(f"give the {side} either as --{side} IMAGE or as --{side}-q VALUES")
+    return _read_image(image) if image is not None else np.asarray(q, dtype=np.float64)
+
+
+def _plan(args: argparse.Namespace) -> int:
+    from vcs.errors import InputError
+    from vcs.irep import IRepresentation
+    from vcs.report import filmstrip, vcs_path_figure
+
+    if not args.obstacle:
+        raise InputError("give at least one --obstacle picture")
+    irep = IRepresentation.load(args.irep)
+    start = _end(args.start, args.start_q, "start")
+    goal = _end(args.goal, args.goal_q, "goal")
+    # No robot to move from the command line: the local planner checks poses against the
+    # nearest sightings' silhouettes (PictureRoadmap, observe=None).
+    roadmap = irep.roadmap(observe=None, interpolate=args.interpolate)
+    for spec in args.obstacle:
+        pictures = np.stack([_read_image(p) for p in spec.split(",")])
+        roadmap.add_obstacle_picture(pictures if len(pictures) > 1 else pictures[0])
+    path = roadmap.plan(start, goal, mode=args.mode)
+    out = sys.stdout if args.csv is None else open(args.csv, "w")
+    try:
+        out.write(",".join(irep.joint_names) + "\n")
+        np.savetxt(out, path.q, delimiter=",", fmt="%.6f")
+    finally:
+        if out is not sys.stdout:
+            out.close()
+    if args.report:
+        folder = Path(args.report)
+        route_v = irep.forward(path.q)
+        vcs_path_figure(
+            irep.v,
+            irep.q,
+            folder / "vcs.png",
+            joint_names=irep.joint_names,
+            node_free=roadmap.node_free,
+            route_v=route_v,
+            start_v=route_v[0],
+            goal_v=route_v[-1],
+        )
+        span = np.ptp(irep.q, axis=0)
+        scale = 1.0 / np.where(span > 0, span, 1.0)
+        nearest = [int(np.argmin(np.sum(((irep.q - q) * scale) ** 2, axis=1))) for q in path.q]
+        filmstrip(irep.images[nearest], folder / "filmstrip.png")
+        print(f"figures: {folder / 'vcs.png'}, {folder / 'filmstrip.png'}", file=sys.stderr)
+    print(
+        f"planned: {len(path.nodes)} roadmap nodes, {len(path.q)} via-points, length "
+        f"{path.length:.4g} in q",
+        file=sys.stderr,
+    )
+    return 0
+
+
+# -- vcs dof ---------------------------------------------------------------------------------
 
 
 def _dof(args: argparse.Namespace) -> int:
     from vcs.dimension import estimate_dof
     from vcs.manifold import Isomap
     from vcs.plots import scree_plot, vcs_scatter
+    from vcs.report import write_summary
     from vcs.world import demo_scene, sample
 
     out = Path(args.out)
@@ -44,18 +239,20 @@ def _dof(args: argparse.Namespace) -> int:
     scatter = vcs_scatter(
         iso.embedding_, sightings.q[:, 0], out / "vcs.png", label=sightings.joint_names[0]
     )
-    summary = {
-        "robot": args.robot,
-        "n_sightings": args.n,
-        "joints": len(sightings.joint_names),
-        "estimated_dof": estimate.dof,
-        "confidence": round(estimate.confidence, 3),
-        "estimates": {k: round(v, 3) for k, v in estimate.estimates.items()},
-        "residual_variance": np.round(estimate.residual_variance, 5).tolist(),
-        "seconds": {"sighting": round(t_sample, 2), "dof": round(t_dof, 2)},
-        "figures": [str(scree), str(scatter)],
-    }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_summary(
+        out,
+        {
+            "robot": args.robot,
+            "n_sightings": args.n,
+            "joints": len(sightings.joint_names),
+            "estimated_dof": estimate.dof,
+            "confidence": estimate.confidence,
+            "estimates": estimate.estimates,
+            "residual_variance": estimate.residual_variance,
+            "seconds": {"sighting": t_sample, "dof": t_dof},
+            "figures": [str(scree), str(scatter)],
+        },
+    )
     rv = " ".join(f"{v:.4f}" for v in estimate.residual_variance)
     print(
         f"{args.robot}: {args.n} sightings in {t_sample:.1f} s; "
@@ -67,6 +264,9 @@ def _dof(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- the parser ------------------------------------------------------------------------------
+
+
 def build_parser() -> argparse.ArgumentParser:
     from vcs.world import DEMOS
 
@@ -74,6 +274,57 @@ def build_parser() -> argparse.ArgumentParser:
         prog="vcs", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     sub = parser.add_subparsers(dest="command", required=True)
+
+    demo = sub.add_parser(
+        "demo",
+        help="the whole paper on a built-in simulated robot, with a report",
+        description="Sighting, DOF estimate, VCS, maps, obstacle, roadmap, a planned path and "
+        "its execution checked against ground truth; a report folder with index.html.",
+    )
+    demo.add_argument("robot", nargs="?", default="disk", choices=[*DEMOS, "all"])
+    demo.add_argument("--out", default="vcs-report", help="report folder (default vcs-report)")
+    demo.add_argument("--n", type=int, default=None, help="sightings (default per robot)")
+    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument(
+        "--quiet", action="store_true", help="no progress bars (the summary still prints)"
+    )
+    demo.set_defaults(run=_demo)
+
+    disc = sub.add_parser(
+        "discover",
+        help="your robot's pictures and commands in, its i-representation out",
+        description="Run algorithm 1 on a folder of images (sorted by name) or a video, with "
+        "a CSV of the commands q of each image (optional header row of joint names).",
+    )
+    disc.add_argument("--images", required=True, help="folder of images, or a video file")
+    disc.add_argument("--q", required=True, help="CSV with one row of q per image")
+    disc.add_argument("--out", required=True, help="i-representation file to write")
+    disc.add_argument("--dof", type=int, default=None, help="skip the DOF estimate")
+    disc.add_argument("--n-neighbors", type=int, default=10)
+    disc.add_argument("--seed", type=int, default=0)
+    disc.add_argument("--quiet", action="store_true")
+    disc.set_defaults(run=_discover)
+
+    plan = sub.add_parser(
+        "plan",
+        help="plan around obstacles given as pictures; q via-points as CSV",
+        description="Plan on an i-representation. Each --obstacle is a picture of the "
+        "workspace with obstacles, or comma-separated pictures with the robot moved between "
+        "them. Start and goal are pictures of the robot or joint values. Offline: poses are "
+        "checked against the nearest sightings' silhouettes, no robot is moved.",
+    )
+    plan.add_argument("irep", help="i-representation file (vcs discover)")
+    plan.add_argument("--obstacle", action="append", default=[], metavar="IMG[,IMG...]")
+    plan.add_argument("--start", help="picture of the robot at the start")
+    plan.add_argument("--start-q", type=float, nargs="+", help="start joint values")
+    plan.add_argument("--goal", help="picture of the robot at the goal")
+    plan.add_argument("--goal-q", type=float, nargs="+", help="goal joint values")
+    plan.add_argument("--mode", choices=["lazy", "eager"], default="lazy")
+    plan.add_argument("--interpolate", choices=["q", "v"], default="q")
+    plan.add_argument("--csv", help="write the via-points here instead of stdout")
+    plan.add_argument("--report", help="folder for the VCS figure and the filmstrip")
+    plan.set_defaults(run=_plan)
+
     dof = sub.add_parser("dof", help="estimate the degrees of freedom of a built-in robot")
     dof.add_argument("--robot", choices=DEMOS, default="arm2")
     dof.add_argument("--n", type=int, default=2000, help="number of sightings")
@@ -89,9 +340,12 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.run(args))
-    except VcsError as exc:
+    except PlanningError as exc:
+        print(f"vcs: no plan: {exc}", file=sys.stderr)
+        return EXIT_NO_PATH
+    except (VcsError, OSError) as exc:
         print(f"vcs: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
 
 
 if __name__ == "__main__":

@@ -381,7 +381,7 @@ class IRepresentation:
         self,
         obstacle_images: ArrayLike | Sequence[ArrayLike] | None = None,
         *,
-        observe: Observe,
+        observe: Observe | None,
         views: Sequence[ArrayLike] = (),
         backgrounds: Sequence[ArrayLike] | None = None,
         resolution: float = 0.02,
@@ -397,9 +397,10 @@ class IRepresentation:
             or ``(M, H, W, 3)`` with the robot moved between them; with extra ``views``, a
             sequence of these, one per camera. More obstacles can be added later with
             :meth:`~vcs.visual_planning.PictureRoadmap.add_obstacle_picture`.
-        observe : callable
+        observe : callable or None
             ``q -> images``: the robot moved to ``q`` as each camera sees it now (the local
-            planner's eyes), ``(n_cameras, H, W, 3)`` or ``(H, W, 3)``.
+            planner's eyes), ``(n_cameras, H, W, 3)`` or ``(H, W, 3)``. ``None`` plans
+            offline from the sightings alone (see :class:`~vcs.visual_planning.PictureRoadmap`).
         views, backgrounds
             The sightings seen from further cameras, and those cameras' empty workspace.
         resolution, margin, interpolate

@@ -21,11 +21,10 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from sklearn.base import BaseEstimator, TransformerMixin
 
 from vcs import _core
-from vcs.errors import DisconnectedGraphError, InputError, NotFittedError
-from vcs.manifold import Isomap, NeighbourhoodGraph, _centre_varying
+from vcs.errors import InputError
+from vcs.manifold import GraphEmbedding, NeighbourhoodGraph
 
 __all__ = ["LandmarkIsomap"]
 
@@ -36,46 +35,6 @@ _N_BOOTSTRAP = 200
 # Samples triangulated at once: bounds the (n_landmarks, chunk, n_neighbors) temporary of
 # ``transform`` and the (n_landmarks, chunk) one of ``fit`` to a few tens of MB.
 _CHUNK = 1024
-
-
-def _neighbourhood_graph(
-    centred: NDArray[np.float32], n_neighbors: int, disconnected: str, block_size: int
-) -> tuple[NeighbourhoodGraph, NDArray[np.int64], NDArray[np.float64], int, NDArray[np.float64]]:
-    """The symmetric k-NN graph of :meth:`vcs.Isomap.fit`, bridged as it bridges it.
-
-    ``Isomap.fit`` builds its graph inline, so its steps are called here one by one, with
-    the same kernels, arguments and error message; a helper extracted from ``Isomap.fit``
-    should replace this function (the two must build the same graph for ``n_landmarks =
-    n_samples`` to be exact Isomap, which the tests check).
-
-    Returns the graph, the k-NN indices and distances ``(n, k)``, the number of connected
-    components before bridging, and the bridges ``(n_bridges, 3)``.
-    """
-    n, k = centred.shape[0], n_neighbors
-    idx, dist = _core.knn(centred, k, block_size)
-    rows = np.repeat(np.arange(n, dtype=np.int64), k)
-    graph = NeighbourhoodGraph.from_edges(n, rows, idx.ravel(), dist.ravel())
-    labels = graph.components()
-    n_comp = int(labels.max()) + 1
-    bridges = np.empty((0, 3))
-    if n_comp > 1:
-        sizes = sorted(np.bincount(labels).tolist(), reverse=True)
-        if disconnected == "raise":
-            raise DisconnectedGraphError(
-                f"the k-NN graph of {n} samples with n_neighbors = {k} has {n_comp} "
-                f"connected components of sizes {sizes[:10]}{'...' if n_comp > 10 else ''}; "
-                "raise n_neighbors, add sightings, or pass disconnected='connect'",
-                sizes,
-            )
-        bi, bj, bd = _core.closest_pairs_between_components(centred, labels, block_size)
-        bridges = np.column_stack([bi, bj, bd]).astype(np.float64)
-        graph = NeighbourhoodGraph.from_edges(
-            n,
-            np.concatenate([rows, bi]),
-            np.concatenate([idx.ravel(), bj]),
-            np.concatenate([dist.ravel(), bd]),
-        )
-    return graph, idx, dist, n_comp, bridges
 
 
 def _maxmin_landmarks(
@@ -217,7 +176,7 @@ def _residual_variance_sample(
     return estimate, np.std(replicates, axis=0, ddof=1)
 
 
-class LandmarkIsomap(TransformerMixin, BaseEstimator):
+class LandmarkIsomap(GraphEmbedding):
     """Landmark Isomap embedding of images or vectors (de Silva and Tenenbaum, 2003).
 
     The approximation of :class:`vcs.Isomap` for large sighting sets: geodesics are computed
@@ -320,28 +279,16 @@ class LandmarkIsomap(TransformerMixin, BaseEstimator):
         self.n_pairs = n_pairs
         self.block_size = block_size
 
-    # -- scikit-learn protocol -------------------------------------------------------------
-
-    def __sklearn_tags__(self):  # type: ignore[no-untyped-def]
-        tags = super().__sklearn_tags__()
-        tags.input_tags.allow_nan = False
-        return tags
-
     def _check_params(self) -> None:
-        for name in ("n_neighbors", "n_components", "n_landmarks", "n_pairs", "block_size"):
-            value = getattr(self, name)
-            if not isinstance(value, int | np.integer) or isinstance(value, bool) or value < 1:
-                raise InputError(f"{name} must be a positive integer, got {value!r}")
+        self._check_positive_ints(
+            "n_neighbors", "n_components", "n_landmarks", "n_pairs", "block_size"
+        )
         seed = self.random_state
         if not isinstance(seed, int | np.integer) or isinstance(seed, bool) or seed < 0:
             raise InputError(f"random_state must be a non-negative integer, got {seed!r}")
         if self.landmark_selection not in ("maxmin", "random"):
             raise InputError(
                 f"landmark_selection must be 'maxmin' or 'random', got {self.landmark_selection!r}"
-            )
-        if self.disconnected not in ("raise", "connect"):
-            raise InputError(
-                f"disconnected must be 'raise' or 'connect', got {self.disconnected!r}"
             )
         if self.n_landmarks < self.n_components + 1:
             # n_components + 1 points in general position span n_components dimensions; with
@@ -375,23 +322,14 @@ class LandmarkIsomap(TransformerMixin, BaseEstimator):
             The k-NN graph is disconnected and ``disconnected="raise"``.
         """
         self._check_params()
-        k, m, n_land = int(self.n_neighbors), int(self.n_components), int(self.n_landmarks)
-        data, sample_shape = self._validate(X, reset=True)
-        n = data.shape[0]
-        if n < k + 1:
-            raise InputError(
-                f"Found array with {n} sample(s) (n_samples = {n}); LandmarkIsomap with "
-                f"n_neighbors = {k} needs at least n_neighbors + 1 = {k + 1} samples"
-            )
+        m, n_land = int(self.n_components), int(self.n_landmarks)
+        knn, n = self._fit_graph(X)
         if n_land > n:
             raise InputError(
                 f"n_landmarks = {n_land} exceeds n_samples = {n}; pass at most n_samples "
                 "landmarks (n_landmarks = n_samples is exact Isomap)"
             )
-        centred, mean, columns = _centre_varying(data)
-        graph, idx, dist, n_comp, bridges = _neighbourhood_graph(
-            centred, k, str(self.disconnected), int(self.block_size)
-        )
+        graph = knn.graph
         rng = np.random.default_rng(int(self.random_state))
         if self.landmark_selection == "maxmin":
             landmarks, geodesics = _maxmin_landmarks(graph, n_land, int(rng.integers(n)))
@@ -428,53 +366,13 @@ class LandmarkIsomap(TransformerMixin, BaseEstimator):
         self.coverage_radius_ = coverage
         self.residual_variance_ = rv
         self.residual_variance_std_ = rv_std
-        self.graph_ = graph
-        self.knn_indices_ = idx
-        self.knn_distances_ = dist
-        self.n_connected_components_ = n_comp
-        self.bridges_ = bridges
-        self.n_features_in_ = data.shape[1]
-        self.sample_shape_ = sample_shape
-        self._fit_data = centred
-        self._mean = mean
-        self._columns = columns
         return self
-
-    def fit_transform(self, X: ArrayLike, y: object = None) -> NDArray[np.float64]:
-        """Fit and return ``embedding_``."""
-        return self.fit(X).embedding_
 
     def _triangulate(self, geodesics: NDArray[np.float64]) -> NDArray[np.float64]:
         """Distance-based triangulation of samples from their landmark geodesics
         ``(n_landmarks, n)``: ``y = -1/2 L_k^# (delta - delta_mu)``, shape (n, n_components)."""
         delta = geodesics * geodesics - self._landmark_sq_mean[:, None]
         return -0.5 * (self._pinv @ delta).T
-
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "embedding_"):
-            raise NotFittedError(
-                "this LandmarkIsomap instance is not fitted yet; call fit before using it"
-            )
-
-    # Validation and the neighbour search of new samples are Isomap's own, run on this
-    # estimator. They read only n_neighbors, block_size and the training frame (_fit_data,
-    # _mean, _columns), which fit sets under the same names; sharing them keeps the two
-    # estimators' inputs, messages and float32 arithmetic identical, which transform's
-    # consistency relies on. mypy accepts the calls only because scikit-learn is untyped
-    # (estimators derive from Any); a shared private base in vcs.manifold would be honest.
-
-    def _validate(self, X: ArrayLike, *, reset: bool) -> tuple[NDArray, tuple[int, ...]]:
-        return Isomap._validate(self, X, reset=reset)
-
-    def _as_new_samples(self, X: ArrayLike) -> tuple[NDArray[np.float32], NDArray[np.float64]]:
-        return Isomap._as_new_samples(self, X)
-
-    def kneighbors(
-        self, X: ArrayLike, n_neighbors: int | None = None
-    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-        """Nearest training samples of new samples: ``(distances, indices)``, nearest first,
-        as :meth:`vcs.Isomap.kneighbors`."""
-        return Isomap.kneighbors(self, X, n_neighbors)
 
     def landmark_geodesics_to(self, X: ArrayLike) -> NDArray[np.float64]:
         """Geodesic distances from new samples to every landmark, through their

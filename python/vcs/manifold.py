@@ -8,6 +8,7 @@ residual-variance curve for every target dimension from one decomposition.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -20,7 +21,7 @@ from vcs import _core
 from vcs._validation import flatten_samples
 from vcs.errors import DisconnectedGraphError, InputError, InputTypeError, NotFittedError
 
-__all__ = ["Isomap", "NeighbourhoodGraph"]
+__all__ = ["Isomap", "NeighbourhoodGraph", "KnnGraph", "knn_graph", "GraphEmbedding"]
 
 # Rows of new samples whose geodesics are assembled at once in ``transform``: bounds the
 # temporary (rows x k x n_fit) array to a few hundred MB.
@@ -103,7 +104,191 @@ class NeighbourhoodGraph:
         return sp.csr_matrix((self.weights, self.indices, self.indptr), shape=(n, n))
 
 
-class Isomap(TransformerMixin, BaseEstimator):
+@dataclass(frozen=True)
+class KnnGraph:
+    """The neighbourhood graph of step 1 and what built it.
+
+    Attributes
+    ----------
+    graph : NeighbourhoodGraph
+        Symmetric k-NN graph, bridges included.
+    indices, distances : ndarray of shape (n, k)
+        Each sample's nearest neighbours (itself excluded), nearest first, and distances.
+    n_components : int
+        Connected components before bridging.
+    bridges : ndarray of shape (n_bridges, 3)
+        ``(i, j, distance)`` edges added to connect the components.
+    """
+
+    graph: NeighbourhoodGraph
+    indices: NDArray[np.int64]
+    distances: NDArray[np.float64]
+    n_components: int
+    bridges: NDArray[np.float64]
+
+
+def knn_graph(
+    centred: NDArray[np.float32],
+    n_neighbors: int,
+    disconnected: Literal["raise", "connect"] = "raise",
+    block_size: int = 384,
+) -> KnnGraph:
+    """Exact symmetric k-NN graph of centred samples (Rust), connected or refused.
+
+    Raises
+    ------
+    DisconnectedGraphError
+        The graph falls apart and ``disconnected="raise"``; it carries the component sizes.
+    """
+    n, k = centred.shape[0], int(n_neighbors)
+    idx, dist = _core.knn(centred, k, int(block_size))
+    rows = np.repeat(np.arange(n, dtype=np.int64), k)
+    graph = NeighbourhoodGraph.from_edges(n, rows, idx.ravel(), dist.ravel())
+    labels = graph.components()
+    n_comp = int(labels.max()) + 1
+    bridges = np.empty((0, 3))
+    if n_comp > 1:
+        sizes = sorted(np.bincount(labels).tolist(), reverse=True)
+        if disconnected == "raise":
+            raise DisconnectedGraphError(
+                f"the k-NN graph of {n} samples with n_neighbors = {k} has {n_comp} "
+                f"connected components of sizes {sizes[:10]}{'...' if n_comp > 10 else ''}; "
+                "raise n_neighbors, add sightings, or pass disconnected='connect'",
+                sizes,
+            )
+        bi, bj, bd = _core.closest_pairs_between_components(centred, labels, int(block_size))
+        bridges = np.column_stack([bi, bj, bd]).astype(np.float64)
+        graph = NeighbourhoodGraph.from_edges(
+            n,
+            np.concatenate([rows, bi]),
+            np.concatenate([idx.ravel(), bj]),
+            np.concatenate([dist.ravel(), bd]),
+        )
+    return KnnGraph(graph, idx, dist, n_comp, bridges)
+
+
+class GraphEmbedding(TransformerMixin, BaseEstimator):
+    """What Isomap and its landmark variant share: input validation, the training frame
+    (centred varying columns), the neighbourhood graph and the neighbour search of new
+    samples. Sharing them keeps the estimators' inputs, messages and float32 arithmetic
+    identical, on which ``transform``'s consistency with ``fit`` relies.
+
+    Subclasses set ``n_neighbors``, ``block_size`` and ``disconnected`` in ``__init__``.
+    """
+
+    n_neighbors: int
+    block_size: int
+    disconnected: Literal["raise", "connect"]
+
+    def __sklearn_tags__(self):  # type: ignore[no-untyped-def]
+        tags = super().__sklearn_tags__()
+        tags.input_tags.allow_nan = False
+        return tags
+
+    def _check_positive_ints(self, *names: str) -> None:
+        for name in names:
+            value = getattr(self, name)
+            if not isinstance(value, int | np.integer) or isinstance(value, bool) or value < 1:
+                raise InputError(f"{name} must be a positive integer, got {value!r}")
+        if self.disconnected not in ("raise", "connect"):
+            raise InputError(
+                f"disconnected must be 'raise' or 'connect', got {self.disconnected!r}"
+            )
+
+    def _fit_graph(self, X: ArrayLike) -> tuple[KnnGraph, int]:
+        """Validate the training samples, set the training frame, build the graph; returns
+        it and the number of samples."""
+        k = int(self.n_neighbors)
+        data, sample_shape = self._validate(X, reset=True)
+        n = data.shape[0]
+        if n < k + 1:
+            raise InputError(
+                f"Found array with {n} sample(s) (n_samples = {n}); {type(self).__name__} "
+                f"with n_neighbors = {k} needs at least n_neighbors + 1 = {k + 1} samples"
+            )
+        centred, mean, columns = _centre_varying(data)
+        knn = knn_graph(centred, k, self.disconnected, int(self.block_size))
+        self.graph_ = knn.graph
+        self.knn_indices_ = knn.indices
+        self.knn_distances_ = knn.distances
+        self.n_connected_components_ = knn.n_components
+        self.bridges_ = knn.bridges
+        self.n_features_in_ = data.shape[1]
+        self.sample_shape_ = sample_shape
+        self._fit_data = centred
+        self._mean = mean
+        self._columns = columns
+        return knn, n
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "embedding_"):
+            raise NotFittedError(
+                f"this {type(self).__name__} instance is not fitted yet; call fit before using it"
+            )
+
+    def fit_transform(self, X: ArrayLike, y: object = None) -> NDArray[np.float64]:
+        """Fit and return ``embedding_``."""
+        return self.fit(X).embedding_
+
+    def _validate(self, X: ArrayLike, *, reset: bool) -> tuple[NDArray, tuple[int, ...]]:
+        """Samples as a C-contiguous numeric (n, D) array, and the shape of one sample.
+
+        Image stacks are flattened first; scikit-learn's ``validate_data`` then gives the
+        messages (and feature-count bookkeeping) that its users and its estimator checks
+        expect, re-raised as :class:`~vcs.errors.InputError`.
+        """
+        sample_shape: tuple[int, ...] = ()
+        if not sp.issparse(X):
+            X = np.asarray(X)
+            if X.ndim == 1:
+                raise InputError(
+                    f"X must be 2-D (n_samples, n_features) or an image stack (n, H, W[, C]), "
+                    f"got shape {X.shape}. Reshape your data with X.reshape(-1, 1) for one "
+                    "feature or X.reshape(1, -1) for one sample."
+                )
+            sample_shape = tuple(int(v) for v in X.shape[1:])
+            if X.ndim > 2:
+                X, _ = flatten_samples(X, "X")
+        try:
+            # dtype="numeric" keeps uint8 images as they are: the core reads them directly.
+            data = validate_data(self, X, reset=reset, dtype="numeric", order="C")
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, InputError):
+                raise
+            kind = InputTypeError if isinstance(exc, TypeError) else InputError
+            raise kind(str(exc)) from exc
+        return data, sample_shape
+
+    def _as_new_samples(self, X: ArrayLike) -> tuple[NDArray[np.float32], NDArray[np.float64]]:
+        """New samples in the training frame: centred varying columns, and the squared
+        distance each has on the columns that never varied in training (the same to every
+        training sample, so it changes distances but not which neighbours are nearest)."""
+        data, _ = self._validate(X, reset=False)
+        # The same arithmetic as the core's centring (float64, then float32), so that a
+        # training sample queried again lands exactly on itself.
+        centred = (data.astype(np.float64) - self._mean).astype(np.float32)
+        if self._columns is None:
+            return centred, np.zeros(len(centred))
+        varying = np.ascontiguousarray(centred[:, self._columns])
+        rest = np.einsum("ij,ij->i", centred, centred, dtype=np.float64)
+        rest -= np.einsum("ij,ij->i", varying, varying, dtype=np.float64)
+        return varying, np.maximum(rest, 0.0)
+
+    def kneighbors(
+        self, X: ArrayLike, n_neighbors: int | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """Nearest training samples of new samples: ``(distances, indices)``, nearest first,
+        in the order of scikit-learn's ``kneighbors``."""
+        self._check_fitted()
+        k = self.n_neighbors if n_neighbors is None else n_neighbors
+        queries, constant_sq = self._as_new_samples(X)
+        idx, dist = _core.knn_query(queries, self._fit_data, int(k), int(self.block_size))
+        if constant_sq.any():
+            dist = np.sqrt(dist**2 + constant_sq[:, None])
+        return dist, idx
+
+
+class Isomap(GraphEmbedding):
     """Isomap embedding of images or vectors, computed by the Rust core.
 
     Equal to :class:`sklearn.manifold.Isomap` on the same data and neighbourhood graph (up to
@@ -182,22 +367,8 @@ class Isomap(TransformerMixin, BaseEstimator):
         self.block_size = block_size
         self.random_state = random_state
 
-    # -- scikit-learn protocol -------------------------------------------------------------
-
-    def __sklearn_tags__(self):  # type: ignore[no-untyped-def]
-        tags = super().__sklearn_tags__()
-        tags.input_tags.allow_nan = False
-        return tags
-
     def _check_params(self) -> None:
-        for name in ("n_neighbors", "n_components", "block_size"):
-            value = getattr(self, name)
-            if not isinstance(value, int | np.integer) or isinstance(value, bool) or value < 1:
-                raise InputError(f"{name} must be a positive integer, got {value!r}")
-        if self.disconnected not in ("raise", "connect"):
-            raise InputError(
-                f"disconnected must be 'raise' or 'connect', got {self.disconnected!r}"
-            )
+        self._check_positive_ints("n_neighbors", "n_components", "block_size")
 
     def fit(self, X: ArrayLike, y: object = None) -> Isomap:
         """Compute the embedding of ``X``.
@@ -221,42 +392,11 @@ class Isomap(TransformerMixin, BaseEstimator):
             The k-NN graph is disconnected and ``disconnected="raise"``.
         """
         self._check_params()
-        k, m = int(self.n_neighbors), int(self.n_components)
-        data, sample_shape = self._validate(X, reset=True)
-        n = data.shape[0]
-        if n < k + 1:
-            raise InputError(
-                f"Found array with {n} sample(s) (n_samples = {n}); Isomap with "
-                f"n_neighbors = {k} needs at least n_neighbors + 1 = {k + 1} samples"
-            )
+        m = int(self.n_components)
+        knn, n = self._fit_graph(X)
         if m > n:
             raise InputError(f"n_components = {m} exceeds n_samples = {n}")
-        centred, mean, columns = _centre_varying(data)
-        idx, dist = _core.knn(centred, k, int(self.block_size))
-        rows = np.repeat(np.arange(n, dtype=np.int64), k)
-        graph = NeighbourhoodGraph.from_edges(n, rows, idx.ravel(), dist.ravel())
-        labels = graph.components()
-        n_comp = int(labels.max()) + 1
-        bridges = np.empty((0, 3))
-        if n_comp > 1:
-            sizes = sorted(np.bincount(labels).tolist(), reverse=True)
-            if self.disconnected == "raise":
-                raise DisconnectedGraphError(
-                    f"the k-NN graph of {n} samples with n_neighbors = {k} has {n_comp} "
-                    f"connected components of sizes {sizes[:10]}{'...' if n_comp > 10 else ''}; "
-                    "raise n_neighbors, add sightings, or pass disconnected='connect'",
-                    sizes,
-                )
-            bi, bj, bd = _core.closest_pairs_between_components(
-                centred, labels, int(self.block_size)
-            )
-            bridges = np.column_stack([bi, bj, bd]).astype(np.float64)
-            graph = NeighbourhoodGraph.from_edges(
-                n,
-                np.concatenate([rows, bi]),
-                np.concatenate([idx.ravel(), bj]),
-                np.concatenate([dist.ravel(), bd]),
-            )
+        graph = knn.graph
         geodesic = graph.shortest_paths()
         emb, evals, evecs, col_means, grand_mean = _core.classical_mds(
             geodesic, m, int(self.random_state)
@@ -266,84 +406,9 @@ class Isomap(TransformerMixin, BaseEstimator):
         self.eigenvalues_ = evals
         self.eigenvectors_ = evecs
         self.dist_matrix_ = geodesic
-        self.graph_ = graph
-        self.knn_indices_ = idx
-        self.knn_distances_ = dist
-        self.n_connected_components_ = n_comp
-        self.bridges_ = bridges
-        self.n_features_in_ = data.shape[1]
-        self.sample_shape_ = sample_shape
-        self._fit_data = centred
-        self._mean = mean
-        self._columns = columns
         self._kernel_col_means = col_means
         self._kernel_grand_mean = grand_mean
         return self
-
-    def fit_transform(self, X: ArrayLike, y: object = None) -> NDArray[np.float64]:
-        """Fit and return ``embedding_``."""
-        return self.fit(X).embedding_
-
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "embedding_"):
-            raise NotFittedError("this Isomap instance is not fitted yet; call fit before using it")
-
-    def _validate(self, X: ArrayLike, *, reset: bool) -> tuple[NDArray, tuple[int, ...]]:
-        """Samples as a C-contiguous numeric (n, D) array, and the shape of one sample.
-
-        Image stacks are flattened first; scikit-learn's ``validate_data`` then gives the
-        messages (and feature-count bookkeeping) that its users and its estimator checks
-        expect, re-raised as :class:`~vcs.errors.InputError`.
-        """
-        sample_shape: tuple[int, ...] = ()
-        if not sp.issparse(X):
-            X = np.asarray(X)
-            if X.ndim == 1:
-                raise InputError(
-                    f"X must be 2-D (n_samples, n_features) or an image stack (n, H, W[, C]), "
-                    f"got shape {X.shape}. Reshape your data with X.reshape(-1, 1) for one "
-                    "feature or X.reshape(1, -1) for one sample."
-                )
-            sample_shape = tuple(int(v) for v in X.shape[1:])
-            if X.ndim > 2:
-                X, _ = flatten_samples(X, "X")
-        try:
-            # dtype="numeric" keeps uint8 images as they are: the core reads them directly.
-            data = validate_data(self, X, reset=reset, dtype="numeric", order="C")
-        except (TypeError, ValueError) as exc:
-            if isinstance(exc, InputError):
-                raise
-            kind = InputTypeError if isinstance(exc, TypeError) else InputError
-            raise kind(str(exc)) from exc
-        return data, sample_shape
-
-    def _as_new_samples(self, X: ArrayLike) -> tuple[NDArray[np.float32], NDArray[np.float64]]:
-        """New samples in the training frame: centred varying columns, and the squared
-        distance each has on the columns that never varied in training (the same to every
-        training sample, so it changes distances but not which neighbours are nearest)."""
-        data, _ = self._validate(X, reset=False)
-        # The same arithmetic as the core's centring (float64, then float32), so that a
-        # training sample queried again lands exactly on itself.
-        centred = (data.astype(np.float64) - self._mean).astype(np.float32)
-        if self._columns is None:
-            return centred, np.zeros(len(centred))
-        varying = np.ascontiguousarray(centred[:, self._columns])
-        rest = np.einsum("ij,ij->i", centred, centred, dtype=np.float64)
-        rest -= np.einsum("ij,ij->i", varying, varying, dtype=np.float64)
-        return varying, np.maximum(rest, 0.0)
-
-    def kneighbors(
-        self, X: ArrayLike, n_neighbors: int | None = None
-    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-        """Nearest training samples of new samples: ``(distances, indices)``, nearest first,
-        in the order of scikit-learn's ``kneighbors``."""
-        self._check_fitted()
-        k = self.n_neighbors if n_neighbors is None else n_neighbors
-        queries, constant_sq = self._as_new_samples(X)
-        idx, dist = _core.knn_query(queries, self._fit_data, int(k), int(self.block_size))
-        if constant_sq.any():
-            dist = np.sqrt(dist**2 + constant_sq[:, None])
-        return dist, idx
 
     def geodesics_to(self, X: ArrayLike) -> NDArray[np.float64]:
         """Geodesic distances from new samples to every training sample, through their

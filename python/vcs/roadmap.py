@@ -271,16 +271,19 @@ class VisualRoadmap:
 
     def pose_free(self, q: ArrayLike, counters: _Counters | None = None) -> bool:
         """Move the robot to ``q``, look, and test its silhouettes against the obstacles."""
-        qq = np.asarray(q, dtype=np.float64)
-        images = np.asarray(self.observe(qq))
-        if self.n_cameras == 1 and images.ndim == 3:
-            images = images[None]
-        masks = np.asarray(self.segment(images), dtype=bool).reshape(
-            self.n_cameras, *self.mask_shape
-        )
+        masks = self._look(np.asarray(q, dtype=np.float64))
         if counters is not None:
             counters.observations += 1
         return self._masks_free(masks)
+
+    def _look(self, q: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """The robot's silhouettes at ``q``, ``(n_cameras, H, W)``: observe, then segment."""
+        images = np.asarray(self.observe(q))
+        if self.n_cameras == 1 and images.ndim == 3:
+            images = images[None]
+        return np.asarray(self.segment(images), dtype=bool).reshape(
+            self.n_cameras, *self.mask_shape
+        )
 
     def _masks_free(self, masks: NDArray[np.bool_]) -> bool:
         return self._masks_free_in(masks, range(self.n_cameras))

@@ -49,9 +49,13 @@ class PictureRoadmap(VisualRoadmap):
     ----------
     irep : IRepresentation
         Its sightings are the nodes, its graph the edges, its querying locates pictures.
-    observe : callable
+    observe : callable or None
         ``q -> images``: moves the robot and returns what each camera sees now, with the
-        obstacles, ``(n_cameras, H, W, 3)`` or ``(H, W, 3)`` for one camera.
+        obstacles, ``(n_cameras, H, W, 3)`` or ``(H, W, 3)`` for one camera. ``None`` plans
+        offline, with no robot to move: the local planner then takes the silhouettes of the
+        sighting nearest in ``q`` (joint ranges scaled alike), grown by a pixel, for the
+        robot's at each checked pose. That is an approximation the paper's planner does not
+        make; execute such a plan with care, or re-check it with the robot.
     views : sequence of array-like, optional
         For each camera beyond the i-representation's: the same sightings seen from it,
         ``(N, H, W, 3)`` uint8 in the sightings' order.
@@ -68,7 +72,7 @@ class PictureRoadmap(VisualRoadmap):
         self,
         irep: IRepresentation,
         *,
-        observe: Observe,
+        observe: Observe | None,
         views: Sequence[ArrayLike] = (),
         backgrounds: Sequence[ArrayLike] | None = None,
         resolution: float = 0.02,
@@ -99,7 +103,7 @@ class PictureRoadmap(VisualRoadmap):
             irep.q,
             np.stack(masks, axis=1),
             irep.graph,
-            observe=observe,
+            observe=observe if observe is not None else self._no_camera,
             segment=self._segment_robot,
             resolution=resolution,
             margin=margin,
@@ -110,6 +114,25 @@ class PictureRoadmap(VisualRoadmap):
         self._pictures: dict[int, list[NDArray[np.uint8]]] = {}
         self._obstacle_masks: dict[int, NDArray[np.bool_]] = {}
         self._scene: list[BackgroundSubtractor] = list(self._empty)
+        self.offline = observe is None
+        if self.offline:
+            span = np.ptp(irep.q, axis=0)
+            self._q_scale = 1.0 / np.where(span > 0, span, 1.0)
+            grow = np.ones((3, 3), np.uint8)
+            stacked = np.stack(masks, axis=1)
+            self._grown = np.stack(
+                [[cv2.dilate(m.view(np.uint8), grow) > 0 for m in node] for node in stacked]
+            )
+
+    @staticmethod
+    def _no_camera(q: NDArray[np.float64]) -> NDArray[np.uint8]:
+        raise PlanningError("this roadmap plans offline: it has no camera to observe with")
+
+    def _look(self, q: NDArray[np.float64]) -> NDArray[np.bool_]:
+        if not self.offline:
+            return super()._look(q)
+        nearest = np.argmin(np.sum(((self.q - q) * self._q_scale) ** 2, axis=1))
+        return self._grown[nearest]
 
     @staticmethod
     def _view(images: ArrayLike, irep: IRepresentation, camera: int) -> NDArray[np.uint8]:

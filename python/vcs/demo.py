@@ -1,0 +1,299 @@
+"""The whole paper on a built-in robot, end to end: the ``vcs demo`` command.
+
+One run babbles the simulated robot in its empty workspace, estimates its degrees of freedom
+from the pictures alone, discovers the VCS and the sensorimotor maps (algorithm 1), repeats
+the figure-6 experiment, photographs the obstacles, builds the Visual Roadmap, plans between
+two pictures of the robot (algorithm 2), and executes the plan in the simulator, where the
+ground truth (``Scene.collides``) judges it. A batch of random start/goal pairs measures the
+planner's success and the collision-free share of its routes. Everything lands in a report
+folder: figures, an animation, ``summary.json`` and an ``index.html`` that opens without a
+server.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from tqdm import tqdm
+
+from vcs.errors import InputError, PlanningError
+from vcs.world import DEMOS, Scene, demo_scene, obstacle_pictures, sample
+
+__all__ = ["DemoSettings", "DEMO_SETTINGS", "run_demo"]
+
+
+@dataclass(frozen=True)
+class DemoSettings:
+    """How one case study is run.
+
+    Attributes
+    ----------
+    n_sightings : int
+        Pictures babbled in the empty workspace.
+    interpolate : {"q", "v"}
+        How the local planner moves along an edge (``"v"`` for the closed-chain carrier).
+    paper : str
+        What the paper shows for this case, for the report.
+    """
+
+    n_sightings: int
+    interpolate: str = "q"
+    paper: str = ""
+
+
+DEMO_SETTINGS = {
+    "disk": DemoSettings(1500, paper="figure 1: a disk robot moving around a table"),
+    "arm2": DemoSettings(2000, paper="figure 2: a planar 2-link arm"),
+    "arm3": DemoSettings(3000, paper="figure 2: a 3-DOF arm (the PUMA's first joints)"),
+    "trajectory": DemoSettings(1000, paper="figure 2: Nao's 1-DOF arm trajectory"),
+    "scara": DemoSettings(3000, paper="figure 7: a 4-DOF SCARA seen from the ceiling"),
+    "carrier": DemoSettings(
+        2000, "v", paper="figure 8: two arms carry a box upright through a hole"
+    ),
+}
+
+#: Random start/goal pairs planned to measure success and safety.
+N_TRIALS = 20
+
+
+def _free_poses(scene: Scene, rng: np.random.Generator, count: int) -> list[NDArray[np.float64]]:
+    out: list[NDArray[np.float64]] = []
+    while len(out) < count:
+        q = scene.robot.sample_q(rng, 1)[0]
+        if not scene.collides(q):
+            out.append(q)
+    return out
+
+
+def _route_free(scene: Scene, route: NDArray[np.float64]) -> bool:
+    """Ground truth along the whole route: every via-point and the midpoint of each step."""
+    mids = 0.5 * (route[1:] + route[:-1])
+    return not any(scene.collides(q) for q in np.vstack([route, mids]))
+
+
+def run_demo(
+    name: str,
+    out: str | Path = "vcs-report",
+    *,
+    n_sightings: int | None = None,
+    seed: int = 0,
+    progress: bool = True,
+    figure6_epochs: int = 150,
+    log: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """Run the paper end to end on the built-in robot ``name``; write its report to ``out``.
+
+    Parameters
+    ----------
+    name : {"disk", "arm2", "arm3", "trajectory", "scara", "carrier"}
+    out : path-like
+        Report folder (created).
+    n_sightings : int, optional
+        Default per robot (:data:`DEMO_SETTINGS`).
+    seed : int
+        Seeds the sightings, the training, and the start/goal choices.
+    progress : bool
+        Progress bars for the long stages.
+    figure6_epochs : int
+        Training budget of both figure-6 learners.
+    log : callable
+        Where the short progress lines go.
+
+    Returns
+    -------
+    dict
+        The summary written to ``summary.json``.
+    """
+    import torch
+
+    from vcs.figure6 import figure6, plot_figure6
+    from vcs.irep import discover
+    from vcs.plots import scree_plot
+    from vcs.report import animation, filmstrip, vcs_path_figure, write_index, write_summary
+
+    if name not in DEMO_SETTINGS:
+        raise InputError(f"unknown demo {name!r}; choose one of {DEMOS}")
+    settings = DEMO_SETTINGS[name]
+    n = int(n_sightings or settings.n_sightings)
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(seed)
+    seconds: dict[str, float] = {}
+    clock = time.perf_counter()
+
+    def lap(stage: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        seconds[stage] = round(now - clock, 2)
+        clock = now
+
+    empty, scene = demo_scene(name, obstacles=False), demo_scene(name)
+    robot = scene.robot
+    true_dof = int(getattr(robot, "manifold_dim", robot.n_dof))
+
+    # Algorithm 1: sightings, DOF, VCS, maps.
+    sightings = sample(empty, n, seed=seed, progress=progress)
+    lap("sighting")
+    irep = discover(
+        sightings.images,
+        sightings.q,
+        random_state=seed,
+        progress=progress,
+        joint_names=sightings.joint_names,
+    )
+    lap("discover")
+    log(f"{name}: {n} sightings; estimated DOF {irep.dof} (true {true_dof}); {irep!r}")
+    figures: list[tuple[str, Path]] = []
+    figures.append(
+        (
+            "Residual variance against dimension; the chosen DOF marked (paper, figs. 1c, 2)",
+            scree_plot(
+                irep.residual_variance,
+                irep.dof,
+                folder / "scree.png",
+                title=f"{name}: residual variance",
+            ),
+        )
+    )
+
+    f6 = figure6(sightings.images, sightings.q, irep.v, epochs=figure6_epochs, random_state=seed)
+    figures.append(
+        (
+            "Learning q from the images vs from the VCS (paper, fig. 6)",
+            plot_figure6({name: f6}, folder / "figure6.png"),
+        )
+    )
+    lap("figure6")
+
+    # Algorithm 2: obstacle, roadmap, a plan between two pictures, its execution.
+    observe = lambda q: scene.observe(q, "both")  # noqa: E731
+    roadmap = irep.roadmap(
+        obstacle_pictures(scene, seed=seed),
+        observe=observe,
+        interpolate=settings.interpolate,  # type: ignore[arg-type]
+    )
+    truth_nodes = np.array([scene.collides(q) for q in irep.q])
+    rng = np.random.default_rng(seed + 1)
+    demo_path, demo_pair = None, None
+    for _ in range(30):
+        a, b = _free_poses(scene, rng, 2)
+        if roadmap.segment_free(a, b):
+            continue  # a straight move shows nothing: look for a pair the obstacle separates
+        try:
+            demo_path = roadmap.plan(observe(a), observe(b))
+        except PlanningError:
+            continue
+        demo_pair = (a, b)
+        break
+    lap("roadmap and plan")
+
+    trials = []
+    for a, b in tqdm(
+        [tuple(_free_poses(scene, rng, 2)) for _ in range(N_TRIALS)],
+        desc="planning trials",
+        disable=not progress,
+        leave=False,
+    ):
+        try:
+            p = roadmap.plan(a, b)
+            trials.append({"found": True, "safe": _route_free(scene, p.q), "length": p.length})
+        except PlanningError as e:
+            trials.append({"found": False, "reason": str(e)})
+    found = [t for t in trials if t["found"]]
+    lap("planning trials")
+
+    summary: dict[str, Any] = {
+        "robot": name,
+        "paper": settings.paper,
+        "n_sightings": n,
+        "joints": list(irep.joint_names),
+        "true_dof": true_dof,
+        "estimated_dof": irep.dof,
+        "residual_variance": irep.residual_variance,
+        "dof_evidence": irep.dof_evidence,
+        "inverse_map_rmse": irep.inverse_map.validation_rmse_,
+        "figure6": {
+            "image_rmse": f6.image_rmse,
+            "vcs_rmse": f6.vcs_rmse,
+            "ratio": f6.ratio,
+            "epochs": figure6_epochs,
+        },
+        "roadmap": {
+            "nodes": int(len(truth_nodes)),
+            "kept": int(roadmap.node_free.sum()),
+            "truly_free": int((~truth_nodes).sum()),
+            "colliding_kept": int((roadmap.node_free & truth_nodes).sum()),
+        },
+        "trials": {
+            "pairs": len(trials),
+            "found": len(found),
+            "success_rate": len(found) / len(trials),
+            "collision_free_share": (
+                float(np.mean([t["safe"] for t in found])) if found else float("nan")
+            ),
+        },
+    }
+    if demo_path is not None and demo_pair is not None:
+        frames = np.stack([observe(q) for q in demo_path.q])
+        executed_free = _route_free(scene, demo_path.q)
+        summary["plan"] = {
+            "start_q": demo_pair[0],
+            "goal_q": demo_pair[1],
+            "located_start_q": demo_path.q[0],
+            "located_goal_q": demo_path.q[-1],
+            "via_points": len(demo_path.q),
+            "nodes": len(demo_path.nodes),
+            "length": demo_path.length,
+            "observations": demo_path.observations,
+            "execution_collision_free": executed_free,
+        }
+        route_v = irep.forward(demo_path.q)
+        figures.append(
+            (
+                "The VCS coloured by each joint; nodes deleted by the obstacle in black; "
+                "the planned path in red (paper, figs. 1, 7, 8)",
+                vcs_path_figure(
+                    irep.v,
+                    irep.q,
+                    folder / "vcs.png",
+                    joint_names=irep.joint_names,
+                    node_free=roadmap.node_free,
+                    route_v=route_v,
+                    start_v=route_v[0],
+                    goal_v=route_v[-1],
+                    title=f"{name}: the Visual Roadmap",
+                ),
+            )
+        )
+        figures.append(("The robot along the path", filmstrip(frames, folder / "filmstrip.png")))
+        figures.append(
+            ("The plan executed in the simulator", animation(frames, folder / "execution.gif"))
+        )
+        with open(folder / "path.csv", "w") as fh:
+            fh.write(",".join(irep.joint_names) + "\n")
+            np.savetxt(fh, demo_path.q, delimiter=",", fmt="%.6f")
+        log(
+            f"{name}: planned {len(demo_path.nodes)} nodes, {len(demo_path.q)} via-points, "
+            f"{demo_path.observations} pictures; execution collision-free: {executed_free}"
+        )
+    else:
+        summary["plan"] = None
+        log(f"{name}: no start/goal pair separated by the obstacle could be planned")
+    lap("report")
+    summary["seconds"] = seconds
+    summary["seconds_total"] = round(sum(seconds.values()), 2)
+    write_summary(folder, summary)
+    write_index(folder, title=f"vcs demo: {name}", summary=summary, figures=figures)
+    rate, safe = summary["trials"]["success_rate"], summary["trials"]["collision_free_share"]
+    log(
+        f"{name}: {len(found)}/{len(trials)} random pairs planned ({100 * rate:.0f}%), "
+        f"{100 * safe:.0f}% collision-free; figure 6: {f6.ratio:.1f}x lower error from v; "
+        f"{summary['seconds_total']:.0f} s; report {folder / 'index.html'}"
+    )
+    return summary

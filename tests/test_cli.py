@@ -1,0 +1,160 @@
+"""The ``vcs`` command: real runs in a subprocess-free way (``main(argv)``), real files."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+from vcs.cli import EXIT_BAD_INPUT, EXIT_NO_PATH, main
+from vcs.world import demo_scene, obstacle_pictures, sample
+
+
+def _write_png(path, rgb):
+    assert cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    return str(path)
+
+
+@pytest.mark.parametrize("command", [[], ["demo"], ["discover"], ["plan"], ["dof"]])
+def test_every_command_has_help(command, capsys):
+    with pytest.raises(SystemExit) as e:
+        main([*command, "--help"])
+    assert e.value.code == 0
+    assert "usage: vcs" in capsys.readouterr().out
+
+
+def test_python_dash_m_runs_the_same_command():
+    out = subprocess.run(
+        [sys.executable, "-m", "vcs", "--help"], capture_output=True, text=True, check=True
+    )
+    assert "demo" in out.stdout and "discover" in out.stdout and "plan" in out.stdout
+
+
+@pytest.fixture(scope="module")
+def robot_data(tmp_path_factory):
+    """A user's robot as files: a folder of sightings and their commands."""
+    folder = tmp_path_factory.mktemp("robot")
+    images = folder / "images"
+    images.mkdir()
+    s = sample(demo_scene("disk", obstacles=False), 700, seed=0, progress=False)
+    for i, img in enumerate(s.images):
+        _write_png(images / f"{i:05d}.png", img)
+    q_csv = folder / "q.csv"
+    q_csv.write_text("x,y\n" + "\n".join(f"{a:.8f},{b:.8f}" for a, b in s.q) + "\n")
+    return folder, images, q_csv
+
+
+@pytest.fixture(scope="module")
+def irep_file(robot_data):
+    folder, images, q_csv = robot_data
+    out = folder / "disk.vcs"
+    code = main(["discover", "--images", str(images), "--q", str(q_csv), "--out", str(out)])
+    assert code == 0
+    return out
+
+
+def test_discover_writes_the_i_representation_and_its_scree_plot(irep_file, capsys):
+    import vcs
+
+    irep = vcs.IRepresentation.load(irep_file)
+    assert irep.dof == 2 and irep.joint_names == ("x", "y") and irep.n_sightings == 700
+    scree = irep_file.with_name("disk-scree.png")
+    assert cv2.imread(str(scree)) is not None
+
+
+def test_plan_prints_collision_free_via_points(irep_file, tmp_path, capsys):
+    scene = demo_scene("disk")
+    obstacle = _write_png(tmp_path / "table.png", scene.observe(None, "obstacles"))
+    start, goal = np.array([0.2, 0.2]), np.array([0.75, 0.85])
+    capsys.readouterr()
+    code = main(
+        [
+            "plan",
+            str(irep_file),
+            "--obstacle",
+            obstacle,
+            "--start",
+            _write_png(tmp_path / "start.png", scene.observe(start, "both")),
+            "--goal-q",
+            *map(str, goal),
+            "--report",
+            str(tmp_path / "report"),
+        ]
+    )
+    assert code == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0] == "x,y"
+    route = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
+    np.testing.assert_allclose(route[-1], goal, atol=1e-6)
+    assert np.linalg.norm(route[0] - start) < 0.03  # located from the picture
+    assert not any(scene.collides(q) for q in route)  # the table lies between them
+    assert cv2.imread(str(tmp_path / "report" / "vcs.png")) is not None
+
+
+def test_plan_with_obstacle_pictures_that_show_the_robot(irep_file, tmp_path, capsys):
+    scene = demo_scene("disk")
+    pictures = obstacle_pictures(scene, n=4)[0]
+    paths = [_write_png(tmp_path / f"o{i}.png", p) for i, p in enumerate(pictures)]
+    code = main(
+        [
+            "plan",
+            str(irep_file),
+            "--obstacle",
+            ",".join(paths),
+            "--start-q",
+            "0.2",
+            "0.2",
+            "--goal-q",
+            "0.8",
+            "0.8",
+            "--csv",
+            str(tmp_path / "route.csv"),
+        ]
+    )
+    assert code == 0
+    route = np.loadtxt(tmp_path / "route.csv", delimiter=",", skiprows=1)
+    assert not any(scene.collides(q) for q in route)
+
+
+def test_failures_exit_non_zero_with_a_message(irep_file, tmp_path, capsys):
+    scene = demo_scene("disk")
+    obstacle = _write_png(tmp_path / "table.png", scene.observe(None, "obstacles"))
+    base = ["plan", str(irep_file), "--obstacle", obstacle]
+    on_table = ["--start-q", "0.5", "0.55", "--goal-q", "0.2", "0.2"]
+    assert main(base + on_table) == EXIT_NO_PATH
+    assert "overlaps an obstacle" in capsys.readouterr().err
+    assert main(["plan", str(tmp_path / "missing.vcs"), "--obstacle", obstacle]) == (
+        EXIT_BAD_INPUT
+    )
+    assert "missing.vcs" in capsys.readouterr().err
+    small = _write_png(tmp_path / "small.png", np.zeros((32, 32, 3), np.uint8))
+    ends = ["--start-q", "0.2", "0.2", "--goal-q", "0.8", "0.8"]
+    code = main(["plan", str(irep_file), "--obstacle", small, *ends])
+    assert code == EXIT_BAD_INPUT
+    assert "obstacle picture" in capsys.readouterr().err
+    code = main(["plan", str(irep_file), "--obstacle", obstacle, "--start-q", "0.2", "0.2"])
+    assert code == EXIT_BAD_INPUT
+    assert "goal" in capsys.readouterr().err
+    code = main(["discover", "--images", str(tmp_path / "nope"), "--q", "q.csv", "--out", "x"])
+    assert code == EXIT_BAD_INPUT
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_demo_runs_the_paper_end_to_end(tmp_path, capsys):
+    out = tmp_path / "report"
+    assert main(["demo", "disk", "--n", "700", "--out", str(out), "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["estimated_dof"] == 2
+    assert summary["roadmap"]["colliding_kept"] == 0
+    assert summary["plan"]["execution_collision_free"] is True
+    assert summary["trials"]["collision_free_share"] == 1.0
+    assert summary["figure6"]["ratio"] > 3
+    html = (out / "index.html").read_text()
+    for name in ("scree.png", "figure6.png", "vcs.png", "filmstrip.png", "execution.gif"):
+        assert (out / name).is_file() and name in html
+    route = np.loadtxt(out / "path.csv", delimiter=",", skiprows=1)
+    assert route.shape[1] == 2
