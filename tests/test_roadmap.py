@@ -169,3 +169,39 @@ def test_bad_input_is_refused_and_the_roadmap_stays_usable():
     assert roadmap.plan([1.0], [3.0]).length == pytest.approx(2.0)
     with pytest.raises(vcs.InputError, match="no obstacle 7"):
         roadmap.remove_obstacle(7)
+
+
+def test_an_empty_roadmap_is_reported_and_recovers():
+    roadmap = _toy(1)
+    oid = roadmap.add_obstacle(np.ones((4, 8), bool))
+    assert not roadmap.node_free.any()
+    with pytest.raises(vcs.PlanningError, match="overlaps an obstacle"):
+        roadmap.plan([0.0], [3.0])
+    # Start and goal seen free (a pixel the obstacle leaves), the way between them blocked,
+    # and no free node to go round by.
+    roadmap.remove_obstacle(oid)
+    almost = np.ones((4, 8), bool)
+    almost[0, 7] = False
+    oid = roadmap.add_obstacle(almost)
+
+    def segment(images):
+        out = np.zeros((1, 4, 8), bool)
+        x = images[0, 0, 0, 0] / 10
+        out[0, 0, 7] = not 1 <= x <= 2
+        out[0, 1, 1] = 1 <= x <= 2
+        return out
+
+    roadmap.segment = segment
+    with pytest.raises(vcs.PlanningError, match="roadmap is empty"):
+        roadmap.plan([0.4], [2.6])
+    roadmap.remove_obstacle(oid)
+    assert roadmap.plan([0.0], [3.0]).length == pytest.approx(3.0)
+
+
+def test_reach_finds_the_touching_node_on_a_line():
+    roadmap = _toy(1)
+    target = np.zeros((4, 8), bool)
+    target[2, 4:6] = True  # node 2's pixels
+    reach = roadmap.reach([0.0], target)
+    np.testing.assert_array_equal(reach.touching, [2])
+    assert reach.node == 2 and reach.path.length == pytest.approx(2.0)

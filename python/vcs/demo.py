@@ -40,11 +40,16 @@ class DemoSettings:
         How the local planner moves along an edge (``"v"`` for the closed-chain carrier).
     paper : str
         What the paper shows for this case, for the report.
+    side_camera : bool
+        Add a side camera for the roadmap (the VCS still comes from the first camera): a
+        pose is free when it is free in either view, which gives back the poses the first
+        view alone must delete.
     """
 
     n_sightings: int
     interpolate: str = "q"
     paper: str = ""
+    side_camera: bool = False
 
 
 DEMO_SETTINGS = {
@@ -52,7 +57,9 @@ DEMO_SETTINGS = {
     "arm2": DemoSettings(2000, paper="figure 2: a planar 2-link arm"),
     "arm3": DemoSettings(3000, paper="figure 2: a 3-DOF arm (the PUMA's first joints)"),
     "trajectory": DemoSettings(1000, paper="figure 2: Nao's 1-DOF arm trajectory"),
-    "scara": DemoSettings(3000, paper="figure 7: a 4-DOF SCARA seen from the ceiling"),
+    "scara": DemoSettings(
+        3000, paper="figure 7: a 4-DOF SCARA seen from the ceiling", side_camera=True
+    ),
     "carrier": DemoSettings(
         2000, "v", paper="figure 8: two arms carry a box upright through a hole"
     ),
@@ -134,6 +141,10 @@ def run_demo(
         clock = now
 
     empty, scene = demo_scene(name, obstacles=False), demo_scene(name)
+    if settings.side_camera:
+        cameras = [scene.cameras[0], scene.robot.side_camera()]  # type: ignore[attr-defined]
+        empty = Scene(empty.robot, (), cameras)
+        scene = Scene(scene.robot, scene.obstacles, cameras)
     robot = scene.robot
     true_dof = int(getattr(robot, "manifold_dim", robot.n_dof))
 
@@ -141,7 +152,7 @@ def run_demo(
     sightings = sample(empty, n, seed=seed, progress=progress)
     lap("sighting")
     irep = discover(
-        sightings.images,
+        sightings.view(0),
         sightings.q,
         random_state=seed,
         progress=progress,
@@ -176,21 +187,25 @@ def run_demo(
     roadmap = irep.roadmap(
         obstacle_pictures(scene, seed=seed),
         observe=observe,
+        views=[sightings.view(c) for c in range(1, sightings.n_cameras)],
         interpolate=settings.interpolate,  # type: ignore[arg-type]
     )
     truth_nodes = np.array([scene.collides(q) for q in irep.q])
     rng = np.random.default_rng(seed + 1)
-    demo_path, demo_pair = None, None
-    for _ in range(30):
+    # The pair to show: among random free pairs that plan, the one the obstacle makes go
+    # furthest round (path length over straight distance). Each is planned from pictures.
+    demo_path, demo_pair, detour = None, None, 0.0
+    for _ in range(40):
         a, b = _free_poses(scene, rng, 2)
-        if roadmap.segment_free(a, b):
-            continue  # a straight move shows nothing: look for a pair the obstacle separates
         try:
-            demo_path = roadmap.plan(observe(a), observe(b))
+            p = roadmap.plan(observe(a), observe(b))
         except PlanningError:
             continue
-        demo_pair = (a, b)
-        break
+        ratio = p.length / max(float(np.linalg.norm(p.q[-1] - p.q[0])), 1e-12)
+        if ratio > detour:
+            demo_path, demo_pair, detour = p, (a, b), ratio
+        if detour > 1.3:
+            break
     lap("roadmap and plan")
 
     trials = []
@@ -204,14 +219,19 @@ def run_demo(
             p = roadmap.plan(a, b)
             trials.append({"found": True, "safe": _route_free(scene, p.q), "length": p.length})
         except PlanningError as e:
-            trials.append({"found": False, "reason": str(e)})
+            trials.append({"found": False, "reason": str(e).split(":")[0]})
     found = [t for t in trials if t["found"]]
+    reasons: dict[str, int] = {}
+    for t in trials:
+        if not t["found"]:
+            reasons[t["reason"]] = reasons.get(t["reason"], 0) + 1
     lap("planning trials")
 
     summary: dict[str, Any] = {
         "robot": name,
         "paper": settings.paper,
         "n_sightings": n,
+        "cameras": list(scene.camera_names),
         "joints": list(irep.joint_names),
         "true_dof": true_dof,
         "estimated_dof": irep.dof,
@@ -237,6 +257,7 @@ def run_demo(
             "collision_free_share": (
                 float(np.mean([t["safe"] for t in found])) if found else float("nan")
             ),
+            "failures": reasons,
         },
     }
     if demo_path is not None and demo_pair is not None:
@@ -251,6 +272,7 @@ def run_demo(
             "nodes": len(demo_path.nodes),
             "length": demo_path.length,
             "observations": demo_path.observations,
+            "detour": detour,
             "execution_collision_free": executed_free,
         }
         route_v = irep.forward(demo_path.q)

@@ -257,6 +257,7 @@ class IRepresentation:
             known=residual <= self.querier.threshold_,
             neighbours=idx,
             weights=w,
+            q_local=np.einsum("nk,nkj->nj", w, self.q[idx]),
         )
 
     def query(self, image: ArrayLike) -> QueryResult:
@@ -348,7 +349,7 @@ class IRepresentation:
         )
         # The median of the one stored background image is that image: the same subtraction
         # as the fitted sightings had.
-        sub = BackgroundSubtractor(**self.settings.get("segmentation", {})).fit(self.background)
+        sub = BackgroundSubtractor(**self.segmentation()).fit(self.background)
         self.images = np.concatenate([self.images, imgs])
         self.masks = np.concatenate([self.masks, sub.transform(imgs)])
         self.q = np.concatenate([self.q, qa])
@@ -359,7 +360,15 @@ class IRepresentation:
             known=res_new <= self.querier.threshold_,
             neighbours=nbrs,
             weights=weights,
+            q_local=np.einsum("nk,nkj->nj", weights, self.q[nbrs]),
         )
+
+    def segmentation(self) -> dict[str, float]:
+        """The background-subtraction settings the silhouettes were made with (threshold,
+        min_area), for segmenting new pictures alike. Keys of older files that the
+        subtractor no longer takes are dropped."""
+        stored = self.settings.get("segmentation", {})
+        return {k: stored[k] for k in ("threshold", "min_area") if k in stored}
 
     def refit(self, **overrides: Any) -> IRepresentation:
         """Run :func:`discover` again on all sightings (fitted and added), with the same

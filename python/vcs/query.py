@@ -147,6 +147,11 @@ class QueryResult:
         Indices of the sightings used, nearest first.
     weights : ndarray of shape (k,)
         Their reconstruction weights (summing to one).
+    q_local : ndarray of shape (n_joints,)
+        The same weights applied to the neighbours' commands, ``sum_j w_j q^(j)``. It needs
+        neither the VCS nor ``f^-1``, so it stays right where the embedding folds a joint
+        away (the 3-link arm's last joint, measured in ``docs/paper-reproduction.md``); the
+        planner starts from it.
     """
 
     v: NDArray[np.float64]
@@ -155,6 +160,7 @@ class QueryResult:
     known: bool
     neighbours: NDArray[np.int64]
     weights: NDArray[np.float64]
+    q_local: NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -167,6 +173,7 @@ class QueryBatch:
     known: NDArray[np.bool_]
     neighbours: NDArray[np.int64]
     weights: NDArray[np.float64]
+    q_local: NDArray[np.float64]
 
     def __len__(self) -> int:
         return len(self.v)
@@ -179,6 +186,7 @@ class QueryBatch:
             known=bool(self.known[i]),
             neighbours=self.neighbours[i],
             weights=self.weights[i],
+            q_local=self.q_local[i],
         )
 
 

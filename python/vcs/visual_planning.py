@@ -82,8 +82,7 @@ class PictureRoadmap(VisualRoadmap):
         if interpolate not in ("q", "v"):
             raise InputError(f"interpolate must be 'q' or 'v', got {interpolate!r}")
         self.irep = irep
-        settings = irep.settings.get("segmentation", {})
-        self._segmentation = {k: settings[k] for k in ("threshold", "min_area") if k in settings}
+        self._segmentation = irep.segmentation()
         view_images = [irep.images, *(self._view(v, irep, c + 1) for c, v in enumerate(views))]
         if backgrounds is None:
             empties = [irep.background, *(median_background(v) for v in view_images[1:])]
@@ -282,4 +281,6 @@ class PictureRoadmap(VisualRoadmap):
                 f"the pictured pose is outside the sighted space: its query residual is "
                 f"{found.residual:.2f}, above the threshold {self.irep.querier.threshold_:.2f}"
             )
-        return found.q, found.v
+        # The neighbours' commands under the query weights, not f^-1(v): as accurate where
+        # the VCS is good, and still right where the embedding folds a joint away.
+        return found.q_local, found.v

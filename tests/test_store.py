@@ -1,0 +1,352 @@
+"""The chunked, memory-mapped sighting store: round trips, babbling into it exactly as
+vcs.world.sample does, resuming after an interruption, and refusing damaged folders."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import psutil
+import pytest
+
+from vcs.approx_knn import approximate_knn
+from vcs.errors import FileFormatError, InputError
+from vcs.sensing import BackgroundSubtractor
+from vcs.store import STORE_VERSION, SightingStore, sample_to_store
+from vcs.world import Scene, Sightings, demo_scene, sample
+
+
+@pytest.fixture(scope="module")
+def scene():
+    # Sensor noise on, so that reproducing sample() needs the noise generator's exact state.
+    return demo_scene("arm3", noise_std=3.0)
+
+
+@pytest.fixture(scope="module")
+def reference(scene):
+    return sample(scene, 50, seed=1, progress=False)
+
+
+def _small(folder, n=10, masks=False):
+    return SightingStore.create(
+        folder, n, (8, 6, 3), 2, joint_names=("a", "b"), camera_names=("cam",), masks=masks
+    )
+
+
+def _chunk(rng, b, shape=(8, 6, 3)):
+    return rng.integers(0, 256, (b, *shape), dtype=np.uint8), rng.standard_normal((b, 2))
+
+
+def test_round_trip(tmp_path):
+    rng = np.random.default_rng(0)
+    store = _small(tmp_path / "s")
+    assert len(store) == 10 and store.complete == 0 and store.mode == "r+"
+    imgs, q = _chunk(rng, 10)
+    store.write(0, imgs[:6], q[:6])
+    assert store.complete == 6
+    store.write(6, imgs[6:], q[6:])
+    store.close()
+    back = SightingStore.open(tmp_path / "s")
+    assert isinstance(back.images, np.memmap) and isinstance(back.q, np.memmap)
+    assert back.mode == "r" and not back.images.flags.writeable
+    assert len(back) == 10 and back.complete == 10 and back.masks is None
+    assert back.image_shape == (8, 6, 3) and back.n_dof == 2
+    assert back.joint_names == ("a", "b") and back.camera_names == ("cam",)
+    np.testing.assert_array_equal(back.images, imgs)
+    np.testing.assert_array_equal(back.q, q)
+    part = back.to_sightings(slice(2, 5))
+    assert isinstance(part, Sightings) and len(part) == 3
+    assert type(part.images) is np.ndarray and part.images.flags.writeable  # a copy
+    np.testing.assert_array_equal(part.images, imgs[2:5])
+    np.testing.assert_array_equal(back.to_sightings([7, 1]).q, q[[7, 1]])
+    np.testing.assert_array_equal(back.to_sightings().images, imgs)
+    # No temporary files left from the atomic meta.json updates.
+    assert sorted(p.name for p in (tmp_path / "s").iterdir()) == [
+        "images.npy",
+        "meta.json",
+        "q.npy",
+    ]
+
+
+def test_write_rules(tmp_path):
+    rng = np.random.default_rng(1)
+    store = _small(tmp_path / "s", masks=True)
+    imgs, q = _chunk(rng, 10)
+    masks = rng.random((10, 8, 6)) > 0.5
+    with pytest.raises(InputError, match="without gaps"):
+        store.write(3, imgs[:2], q[:2], masks[:2])
+    with pytest.raises(InputError, match="keeps masks"):
+        store.write(0, imgs[:2], q[:2])
+    with pytest.raises(InputError, match="uint8"):
+        store.write(0, imgs[:2].astype(np.float32), q[:2], masks[:2])
+    with pytest.raises(InputError, match="q must have shape"):
+        store.write(0, imgs[:2], q[:3], masks[:2])
+    with pytest.raises(InputError, match="finite"):
+        store.write(0, imgs[:1], [[np.nan, 0.0]], masks[:1])
+    store.write(0, imgs[:4], q[:4], masks[:4])
+    # Packed masks are taken as they are.
+    from vcs.sensing import pack_masks
+
+    store.write(4, imgs[4:10], q[4:10], pack_masks(masks[4:10]))
+    with pytest.raises(InputError, match="past"):
+        store.write(8, imgs[:4], q[:4], masks[:4])
+    # Rewriting complete rows is allowed and does not shrink complete.
+    store.write(0, imgs[:1][::-1], q[:1], masks[:1])
+    assert store.complete == 10
+    np.testing.assert_array_equal(store.silhouettes(), masks)
+    np.testing.assert_array_equal(store.silhouettes([3]), masks[3:4])
+    ro = SightingStore.open(tmp_path / "s")
+    with pytest.raises(InputError, match="read-only"):
+        ro.write(0, imgs[:1], q[:1], masks[:1])
+    plain = _small(tmp_path / "p")
+    with pytest.raises(InputError, match="no masks"):
+        plain.write(0, imgs[:1], q[:1], masks[:1])
+    plain.write(0, imgs[:3], q[:3])
+    with pytest.raises(InputError, match="complete rows"):
+        plain.to_sightings([2, 3])
+    with pytest.raises(InputError, match="complete rows"):
+        plain.to_sightings(slice(0, 5))
+    with pytest.raises(InputError, match="no masks"):
+        plain.silhouettes()
+
+
+def test_create_refuses_bad_arguments_and_existing_stores(tmp_path):
+    _small(tmp_path / "s")
+    with pytest.raises(FileExistsError):
+        _small(tmp_path / "s")
+    with pytest.raises(InputError, match="n must"):
+        SightingStore.create(tmp_path / "x", 0, (8, 8, 3), 2)
+    with pytest.raises(InputError, match="image_shape"):
+        SightingStore.create(tmp_path / "x", 5, (8, 8), 2)
+    with pytest.raises(InputError, match="joint_names"):
+        SightingStore.create(tmp_path / "x", 5, (8, 8, 3), 2, joint_names=("a",))
+    with pytest.raises(InputError, match="cameras"):
+        SightingStore.create(tmp_path / "x", 5, (3, 8, 8, 3), 2, camera_names=("a", "b"))
+    with pytest.raises(FileNotFoundError):
+        SightingStore.open(tmp_path / "x")
+
+
+def test_sample_to_store_equals_sample(tmp_path, scene, reference):
+    store = sample_to_store(scene, 50, tmp_path / "s", seed=1, chunk=16, progress=False)
+    assert store.complete == 50 and store.mode == "r"
+    np.testing.assert_array_equal(store.images, reference.images)
+    np.testing.assert_array_equal(store.q, reference.q)
+    assert store.to_sightings().joint_names == reference.joint_names
+    assert store.camera_names == reference.camera_names
+    # The approximate k-NN reads the store's memmap as it would the in-memory images.
+    a = approximate_knn(store.images, 5)
+    b = approximate_knn(reference.images, 5)
+    np.testing.assert_array_equal(a[0], b[0])
+    np.testing.assert_array_equal(a[1], b[1])
+    # Called again on a finished store: nothing to do, same content.
+    again = sample_to_store(scene, 50, tmp_path / "s", seed=1, chunk=16, progress=False)
+    np.testing.assert_array_equal(again.images, reference.images)
+
+
+def test_masks_are_discovers_segmentation(tmp_path, scene, reference):
+    store = sample_to_store(scene, 50, tmp_path / "m", seed=1, chunk=32, progress=False, masks=True)
+    sub = BackgroundSubtractor(threshold=40.0, min_area=4).fit(scene.background())
+    want = sub.transform(reference.images)
+    assert store.masks is not None and store.masks.shape == (50, 64)
+    np.testing.assert_array_equal(store.silhouettes(), want)
+    assert want.any(axis=(1, 2)).all()  # every sighting shows the arm
+
+
+def test_several_cameras(tmp_path):
+    robot = demo_scene("scara").robot
+    scene = Scene(robot, cameras=[robot.ceiling_camera(), robot.side_camera()], noise_std=2.0)
+    ref = sample(scene, 6, seed=3, progress=False)
+    store = sample_to_store(scene, 6, tmp_path / "s", seed=3, chunk=4, progress=False, masks=True)
+    assert store.image_shape == ref.images.shape[1:] and store.camera_names == ("ceiling", "side")
+    np.testing.assert_array_equal(store.images, ref.images)
+    np.testing.assert_array_equal(store.to_sightings().view("side"), ref.view("side"))
+    assert store.masks.shape[:2] == (6, 2)
+    sil = store.silhouettes()
+    assert sil.shape == (6, 2, *ref.images.shape[2:4])
+    side = BackgroundSubtractor(threshold=40.0, min_area=4).fit(scene.background()[1])
+    np.testing.assert_array_equal(sil[:, 1], side.transform(ref.images[:, 1]))
+
+
+class _Stop(Exception):
+    pass
+
+
+def test_resume_after_an_interrupted_chunk_callback(tmp_path, scene, reference):
+    seen = []
+
+    def stop_after_two(store):
+        seen.append(store.complete)
+        if len(seen) == 2:
+            raise _Stop
+
+    with pytest.raises(_Stop):
+        sample_to_store(
+            scene, 50, tmp_path / "s", seed=1, chunk=16, progress=False, on_chunk=stop_after_two
+        )
+    assert seen == [16, 32]
+    assert SightingStore.open(tmp_path / "s").complete == 32
+    store = sample_to_store(
+        scene,
+        50,
+        tmp_path / "s",
+        seed=1,
+        chunk=16,
+        progress=False,
+        on_chunk=lambda s: seen.append(s.complete),
+    )
+    assert seen[2:] == [48, 50]
+    np.testing.assert_array_equal(store.images, reference.images)
+    np.testing.assert_array_equal(store.q, reference.q)
+
+
+def test_resume_after_a_crash_inside_a_chunk(tmp_path, scene, reference, monkeypatch):
+    calls = {"n": 0}
+    observe = Scene.observe
+
+    def crashing(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 41:  # row 40, inside the third chunk of 16
+            raise _Stop
+        return observe(self, *args, **kwargs)
+
+    monkeypatch.setattr(Scene, "observe", crashing)
+    with pytest.raises(_Stop):
+        sample_to_store(scene, 50, tmp_path / "s", seed=1, chunk=16, progress=False)
+    monkeypatch.setattr(Scene, "observe", observe)
+    # The meta claims only the committed chunks, not the rows rendered before the crash.
+    half = SightingStore.open(tmp_path / "s")
+    assert half.complete == 32
+    np.testing.assert_array_equal(half.images[:32], reference.images[:32])
+    store = sample_to_store(scene, 50, tmp_path / "s", seed=1, chunk=16, progress=False)
+    np.testing.assert_array_equal(store.images, reference.images)
+    # A different chunk size on resume changes nothing either.
+    with pytest.raises(_Stop):
+        monkeypatch.setattr(Scene, "observe", crashing)
+        calls["n"] = 0
+        sample_to_store(scene, 50, tmp_path / "t", seed=1, chunk=16, progress=False)
+    monkeypatch.setattr(Scene, "observe", observe)
+    store = sample_to_store(scene, 50, tmp_path / "t", seed=1, chunk=7, progress=False)
+    np.testing.assert_array_equal(store.images, reference.images)
+
+
+def test_resume_refuses_other_sightings(tmp_path, scene):
+    folder = tmp_path / "s"
+    with pytest.raises(_Stop):
+        sample_to_store(
+            scene, 20, folder, seed=1, chunk=8, progress=False, on_chunk=lambda s: _raise()
+        )
+    with pytest.raises(InputError, match="other sightings"):
+        sample_to_store(scene, 20, folder, seed=2, chunk=8, progress=False)
+    with pytest.raises(InputError, match="other sightings"):
+        sample_to_store(scene, 30, folder, seed=1, chunk=8, progress=False)
+    with pytest.raises(InputError, match="other sightings"):
+        sample_to_store(demo_scene("arm2"), 20, folder, seed=1, chunk=8, progress=False)
+    _small(tmp_path / "hand")
+    with pytest.raises(InputError, match="other sightings"):
+        sample_to_store(scene, 10, tmp_path / "hand", progress=False)
+    with pytest.raises(InputError, match="chunk"):
+        sample_to_store(scene, 10, tmp_path / "z", chunk=0, progress=False)
+
+
+def test_an_empty_store_of_the_same_layout_is_filled(tmp_path, scene, reference):
+    # What a crash between creating the files and recording the recipe leaves behind.
+    SightingStore.create(
+        tmp_path / "s",
+        50,
+        scene.image_shape,
+        scene.robot.n_dof,
+        joint_names=scene.robot.joint_names,
+        camera_names=scene.camera_names,
+    )
+    store = sample_to_store(scene, 50, tmp_path / "s", seed=1, chunk=16, progress=False)
+    np.testing.assert_array_equal(store.images, reference.images)
+    assert store.sampling["seed"] == 1
+
+
+def _raise():
+    raise _Stop
+
+
+def _edit_meta(folder, **changes):
+    path = folder / "meta.json"
+    meta = json.loads(path.read_text())
+    meta.update(changes)
+    path.write_text(json.dumps(meta))
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"format": "something-else"}, "not a vcs sighting store"),
+        ({"version": STORE_VERSION + 1}, "version"),
+        ({"complete": 11}, "complete"),
+        ({"n": 12}, "images.npy: holds"),
+        ({"image_shape": [6, 8, 3]}, "images.npy: holds"),
+        ({"n_dof": 3, "joint_names": ["a", "b", "c"]}, "q.npy: holds"),
+        ({"joint_names": ["a"]}, "joint_names"),
+        ({"mask_words": 1}, "masks.npy is missing"),
+        ({"mask_words": 7}, "mask_words"),
+        ({"camera_names": ["a", "a"]}, "camera_names"),
+    ],
+)
+def test_inconsistent_meta_is_refused(tmp_path, changes, match):
+    _small(tmp_path / "s")
+    _edit_meta(tmp_path / "s", **changes)
+    with pytest.raises(FileFormatError, match=match):
+        SightingStore.open(tmp_path / "s")
+
+
+def test_damaged_files_are_refused(tmp_path):
+    folder = tmp_path / "s"
+    _small(folder)
+    meta = folder / "meta.json"
+    good = meta.read_text()
+    meta.write_text(good[: len(good) // 2])
+    with pytest.raises(FileFormatError, match="JSON"):
+        SightingStore.open(folder)
+    meta.write_text(json.dumps({k: v for k, v in json.loads(good).items() if k != "n_dof"}))
+    with pytest.raises(FileFormatError, match="lacks"):
+        SightingStore.open(folder)
+    meta.write_text(good)
+    # A q.npy of the wrong shape, and one of the wrong dtype.
+    np.save(folder / "q.npy", np.zeros((10, 3)))
+    with pytest.raises(FileFormatError, match="q.npy: holds"):
+        SightingStore.open(folder)
+    np.save(folder / "q.npy", np.zeros((10, 2), np.float32))
+    with pytest.raises(FileFormatError, match="float32"):
+        SightingStore.open(folder)
+    np.save(folder / "q.npy", np.asfortranarray(np.zeros((10, 2))))
+    with pytest.raises(FileFormatError, match="Fortran"):
+        SightingStore.open(folder)
+    np.save(folder / "q.npy", np.zeros((10, 2)))
+    SightingStore.open(folder)
+    # A truncated images.npy, and one that is not a .npy at all.
+    images = folder / "images.npy"
+    data = images.read_bytes()
+    images.write_bytes(data[: len(data) - 100])
+    with pytest.raises(FileFormatError, match="truncated"):
+        SightingStore.open(folder)
+    images.write_bytes(b"not an npy file at all" * 10)
+    with pytest.raises(FileFormatError, match="not a readable .npy"):
+        SightingStore.open(folder)
+    (folder / "images.npy").unlink()
+    with pytest.raises(FileFormatError, match="missing"):
+        SightingStore.open(folder)
+
+
+def test_opening_a_large_store_reads_nothing(tmp_path):
+    n = 20000
+    store = SightingStore.create(tmp_path / "big", n, (64, 64, 3), 2)
+    rng = np.random.default_rng(2)
+    first = rng.integers(0, 256, (100, 64, 64, 3), dtype=np.uint8)
+    store.write(0, first, np.zeros((100, 2)))
+    store.close()
+    del store
+    proc = psutil.Process()
+    before = proc.memory_info().rss
+    big = SightingStore.open(tmp_path / "big")
+    assert isinstance(big.images, np.memmap) and isinstance(big.q, np.memmap)
+    assert big.images.shape == (n, 64, 64, 3)  # 245 MB of pixels...
+    assert proc.memory_info().rss - before < 32 << 20  # ...not read by opening
+    np.testing.assert_array_equal(big.images[:100], first)
+    assert big.complete == 100
