@@ -168,3 +168,13 @@ def test_kernel_errors_are_typed_python_exceptions(rng):
         _core.top_eigenpairs(np.eye(3), 4)
     # Every kernel error belongs to the vcs family and to ValueError.
     assert issubclass(vcs.InputError, ValueError) and issubclass(vcs.InputError, vcs.VcsError)
+
+
+def test_a_misaligned_buffer_is_refused_with_a_clear_message():
+    # Contiguous but one byte off its float32 alignment, as an array from a socket or an
+    # odd memmap offset can be.
+    raw = np.zeros(4 * 60 + 1, dtype=np.uint8)
+    x = raw[1:].view(np.float32).reshape(12, 5)
+    assert x.flags.c_contiguous and not x.flags.aligned
+    with pytest.raises(vcs.InputError, match="aligned"):
+        _core.knn(x, 3)

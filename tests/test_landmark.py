@@ -355,3 +355,15 @@ def test_sklearn_estimator_checks(estimator, check):
     # disconnected="connect" as for vcs.Isomap: the checks fit clustered toy data; 5 landmarks
     # fit the smallest data sets they use.
     check(estimator)
+
+
+def test_fit_graph_equals_fit_on_the_same_graph():
+    from vcs.errors import NotFittedError
+
+    X, _ = make_swiss_roll(800, random_state=0)
+    fitted = LandmarkIsomap(n_landmarks=100, random_state=3).fit(X)
+    again = LandmarkIsomap(n_landmarks=100, random_state=3).fit_graph(fitted.graph_)
+    np.testing.assert_allclose(again.embedding_, fitted.embedding_, rtol=0, atol=1e-10)
+    np.testing.assert_array_equal(again.landmarks_, fitted.landmarks_)
+    with pytest.raises(NotFittedError, match="fitted on a graph"):
+        again.transform(X[:3])

@@ -205,3 +205,51 @@ def test_reach_finds_the_touching_node_on_a_line():
     reach = roadmap.reach([0.0], target)
     np.testing.assert_array_equal(reach.touching, [2])
     assert reach.node == 2 and reach.path.length == pytest.approx(2.0)
+
+
+def test_packed_node_masks_give_the_same_roadmap():
+    from vcs.sensing import pack_masks
+
+    plain = _toy(1)
+    masks = np.zeros((4, 4, 8), bool)
+    for i in range(4):
+        masks[i, i, 2 * i : 2 * i + 2] = True
+    packed = VisualRoadmap(
+        plain.q,
+        pack_masks(masks),
+        plain.graph,
+        observe=plain.observe,
+        segment=plain.segment,
+        margin=0,
+        mask_shape=(4, 8),
+    )
+    block = np.zeros((4, 8), bool)
+    block[2, 4:6] = True
+    for r in (plain, packed):
+        r.add_obstacle(block)
+    np.testing.assert_array_equal(packed.node_free, plain.node_free)
+    with pytest.raises(vcs.InputError, match="packed robot_masks"):
+        VisualRoadmap(
+            plain.q,
+            pack_masks(masks),
+            plain.graph,
+            observe=plain.observe,
+            segment=plain.segment,
+            mask_shape=(16, 8),
+        )
+
+
+def test_shortcutting_shortens_and_stays_free(disk):
+    roadmap, scene, _ = disk
+    shorter = 0
+    for a, b in _free_pairs(scene, np.random.default_rng(11), 8):
+        try:
+            raw = roadmap.plan(a, b, shortcut=False)
+        except vcs.PlanningError:
+            continue
+        cut = roadmap.plan(a, b)
+        assert cut.length <= raw.length + 1e-9
+        assert set(cut.nodes.tolist()) <= set(raw.nodes.tolist())
+        assert not any(scene.collides(q) for q in cut.q)
+        shorter += cut.length < 0.95 * raw.length
+    assert shorter >= 2

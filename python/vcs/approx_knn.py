@@ -28,8 +28,8 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from vcs import _core
-from vcs.errors import DisconnectedGraphError, InputError, InputTypeError
-from vcs.manifold import KnnGraph, NeighbourhoodGraph
+from vcs.errors import InputError, InputTypeError
+from vcs.manifold import KnnGraph, graph_from_neighbours
 
 __all__ = ["approximate_knn", "approximate_knn_graph", "knn_recall"]
 
@@ -604,31 +604,20 @@ def approximate_knn_graph(
         n_trees,
         leaf_size,
     )
-    n, k = idx.shape
-    rows = np.repeat(np.arange(n, dtype=np.int64), k)
-    graph = NeighbourhoodGraph.from_edges(n, rows, idx.ravel(), dist.ravel())
-    labels = graph.components()
-    n_comp = int(labels.max()) + 1
-    bridges = np.empty((0, 3))
-    if n_comp > 1:
-        sizes = sorted(np.bincount(labels).tolist(), reverse=True)
-        if disconnected == "raise":
-            raise DisconnectedGraphError(
-                f"the approximate k-NN graph of {n} samples with n_neighbors = {k} has {n_comp} "
-                f"connected components of sizes {sizes[:10]}{'...' if n_comp > 10 else ''}; "
-                "raise n_neighbors or candidates, add sightings, or pass disconnected='connect'",
-                sizes,
-            )
+
+    def bridge(labels: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray]:
+        # Closest pairs in the projection, weighted by their exact image distance.
         bi, bj, _ = _core.closest_pairs_between_components(projected, labels, params.block)
-        bd = np.sqrt(_sq_distances(prep, bi, bj[:, None])[:, 0])
-        bridges = np.column_stack([bi, bj, bd]).astype(np.float64)
-        graph = NeighbourhoodGraph.from_edges(
-            n,
-            np.concatenate([rows, bi]),
-            np.concatenate([idx.ravel(), bj]),
-            np.concatenate([dist.ravel(), bd]),
-        )
-    return KnnGraph(graph, idx, dist, n_comp, bridges)
+        return bi, bj, np.sqrt(_sq_distances(prep, bi, bj[:, None])[:, 0])
+
+    return graph_from_neighbours(
+        idx,
+        dist,
+        disconnected,
+        bridge,
+        what="approximate k-NN graph",
+        advice="raise n_neighbors or candidates, add sightings, or pass disconnected='connect'",
+    )
 
 
 def knn_recall(approx_idx: ArrayLike, exact_idx: ArrayLike) -> float:

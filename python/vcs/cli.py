@@ -165,7 +165,7 @@ def _end(image: str | None, q: list[float] | None, side: str) -> np.ndarray:
 def _plan(args: argparse.Namespace) -> int:
     from vcs.errors import InputError
     from vcs.irep import IRepresentation
-    from vcs.report import filmstrip, vcs_path_figure
+    from vcs.report import filmstrip, roadmap_figure
 
     if not args.obstacle:
         raise InputError("give at least one --obstacle picture")
@@ -188,17 +188,7 @@ def _plan(args: argparse.Namespace) -> int:
             out.close()
     if args.report:
         folder = Path(args.report)
-        route_v = irep.forward(path.q)
-        vcs_path_figure(
-            irep.v,
-            irep.q,
-            folder / "vcs.png",
-            joint_names=irep.joint_names,
-            node_free=roadmap.node_free,
-            route_v=route_v,
-            start_v=route_v[0],
-            goal_v=route_v[-1],
-        )
+        roadmap_figure(irep, roadmap, path.q, folder / "vcs.png")
         span = np.ptp(irep.q, axis=0)
         scale = 1.0 / np.where(span > 0, span, 1.0)
         nearest = [int(np.argmin(np.sum(((irep.q - q) * scale) ** 2, axis=1))) for q in path.q]

@@ -122,7 +122,7 @@ def run_demo(
     from vcs.figure6 import figure6, plot_figure6
     from vcs.irep import discover
     from vcs.plots import scree_plot
-    from vcs.report import animation, filmstrip, vcs_path_figure, write_index, write_summary
+    from vcs.report import animation, filmstrip, roadmap_figure, write_index, write_summary
 
     if name not in DEMO_SETTINGS:
         raise InputError(f"unknown demo {name!r}; choose one of {DEMOS}")
@@ -275,20 +275,15 @@ def run_demo(
             "detour": detour,
             "execution_collision_free": executed_free,
         }
-        route_v = irep.forward(demo_path.q)
         figures.append(
             (
                 "The VCS coloured by each joint; nodes deleted by the obstacle in black; "
                 "the planned path in red (paper, figs. 1, 7, 8)",
-                vcs_path_figure(
-                    irep.v,
-                    irep.q,
+                roadmap_figure(
+                    irep,
+                    roadmap,
+                    demo_path.q,
                     folder / "vcs.png",
-                    joint_names=irep.joint_names,
-                    node_free=roadmap.node_free,
-                    route_v=route_v,
-                    start_v=route_v[0],
-                    goal_v=route_v[-1],
                     title=f"{name}: the Visual Roadmap",
                 ),
             )

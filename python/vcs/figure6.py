@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from tqdm import tqdm
 
 from vcs.errors import InputError
 from vcs.maps import SensorimotorMap
@@ -70,6 +71,7 @@ def figure6(
     test_fraction: float = 0.2,
     random_state: int = 0,
     device: str | None = None,
+    progress: bool = False,
 ) -> Figure6Result:
     """Train an MLP on images and one on ``v`` to predict ``q``; compare held-out errors.
 
@@ -93,6 +95,8 @@ def figure6(
         Seed of the test split and of both learners (the same for both).
     device : str, optional
         Torch device; default CUDA when available.
+    progress : bool, default=False
+        A progress bar over the two trainings.
 
     Returns
     -------
@@ -127,14 +131,18 @@ def figure6(
         )
 
     results = {}
+    bar = tqdm(total=2, desc="figure 6", disable=not progress, leave=False)
     for name, X in (("image", X_img), ("vcs", V)):
+        bar.set_postfix_str(f"learning q from {'images' if name == 'image' else 'v'}")
         m = learner().fit(X[train], Q[train], eval_set=(X[test], Q[test]))
+        bar.update()
         err = m.predict(X[test]) - Q[test]
         results[name] = (
             np.asarray(m.history_["eval_rmse"]),
             float(np.sqrt(np.mean(err**2))),
             np.sqrt(np.mean(err**2, axis=0)),
         )
+    bar.close()
     return Figure6Result(
         image_curve=results["image"][0],
         vcs_curve=results["vcs"][0],

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vcs import _core
-from vcs.errors import InputError
+from vcs.errors import DisconnectedGraphError, InputError
 from vcs.manifold import GraphEmbedding, NeighbourhoodGraph
 
 __all__ = ["LandmarkIsomap"]
@@ -322,14 +322,43 @@ class LandmarkIsomap(GraphEmbedding):
             The k-NN graph is disconnected and ``disconnected="raise"``.
         """
         self._check_params()
-        m, n_land = int(self.n_components), int(self.n_landmarks)
+        n_land = int(self.n_landmarks)
         knn, n = self._fit_graph(X)
         if n_land > n:
             raise InputError(
                 f"n_landmarks = {n_land} exceeds n_samples = {n}; pass at most n_samples "
                 "landmarks (n_landmarks = n_samples is exact Isomap)"
             )
-        graph = knn.graph
+        return self._embed(knn.graph)
+
+    def fit_graph(self, graph: NeighbourhoodGraph) -> LandmarkIsomap:
+        """The landmark embedding of a neighbourhood graph built elsewhere: the approximate
+        k-NN graph of sightings that live on disk (:func:`vcs.approx_knn.approximate_knn_graph`
+        over a :class:`vcs.store.SightingStore`), or a distributed one.
+
+        Sets the same attributes as :meth:`fit` except those of the training samples, so
+        :meth:`transform` and :meth:`kneighbors` are unavailable (they raise
+        :class:`~vcs.errors.NotFittedError`).
+        """
+        self._check_params()
+        if not isinstance(graph, NeighbourhoodGraph):
+            raise InputError(f"graph must be a NeighbourhoodGraph, got {type(graph).__name__}")
+        if int(self.n_landmarks) > graph.n_nodes:
+            raise InputError(
+                f"n_landmarks = {self.n_landmarks} exceeds the graph's {graph.n_nodes} nodes"
+            )
+        labels = graph.components()
+        if labels.max() > 0:
+            sizes = sorted(np.bincount(labels).tolist(), reverse=True)
+            raise DisconnectedGraphError(
+                f"the graph has {len(sizes)} connected components of sizes {sizes[:10]}",
+                sizes,
+            )
+        self.graph_ = graph
+        return self._embed(graph)
+
+    def _embed(self, graph: NeighbourhoodGraph) -> LandmarkIsomap:
+        m, n_land, n = int(self.n_components), int(self.n_landmarks), graph.n_nodes
         rng = np.random.default_rng(int(self.random_state))
         if self.landmark_selection == "maxmin":
             landmarks, geodesics = _maxmin_landmarks(graph, n_land, int(rng.integers(n)))

@@ -8,6 +8,7 @@ residual-variance curve for every target dimension from one decomposition.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -21,7 +22,14 @@ from vcs import _core
 from vcs._validation import flatten_samples
 from vcs.errors import DisconnectedGraphError, InputError, InputTypeError, NotFittedError
 
-__all__ = ["Isomap", "NeighbourhoodGraph", "KnnGraph", "knn_graph", "GraphEmbedding"]
+__all__ = [
+    "Isomap",
+    "NeighbourhoodGraph",
+    "KnnGraph",
+    "knn_graph",
+    "graph_from_neighbours",
+    "GraphEmbedding",
+]
 
 # Rows of new samples whose geodesics are assembled at once in ``transform``: bounds the
 # temporary (rows x k x n_fit) array to a few hundred MB.
@@ -127,23 +135,28 @@ class KnnGraph:
     bridges: NDArray[np.float64]
 
 
-def knn_graph(
-    centred: NDArray[np.float32],
-    n_neighbors: int,
-    disconnected: Literal["raise", "connect"] = "raise",
-    block_size: int = 384,
+#: Joins the components of a graph: ``labels -> (i, j, distance)`` of the added edges.
+Bridge = Callable[[NDArray[np.int64]], tuple[NDArray[np.int64], NDArray[np.int64], NDArray]]
+
+
+def graph_from_neighbours(
+    indices: NDArray[np.int64],
+    distances: NDArray[np.float64],
+    disconnected: Literal["raise", "connect"],
+    bridge: Bridge,
+    what: str = "k-NN graph",
+    advice: str = "raise n_neighbors, add sightings, or pass disconnected='connect'",
 ) -> KnnGraph:
-    """Exact symmetric k-NN graph of centred samples (Rust), connected or refused.
+    """The symmetric graph of each sample's neighbours, connected by ``bridge`` or refused.
 
     Raises
     ------
     DisconnectedGraphError
         The graph falls apart and ``disconnected="raise"``; it carries the component sizes.
     """
-    n, k = centred.shape[0], int(n_neighbors)
-    idx, dist = _core.knn(centred, k, int(block_size))
+    n, k = indices.shape
     rows = np.repeat(np.arange(n, dtype=np.int64), k)
-    graph = NeighbourhoodGraph.from_edges(n, rows, idx.ravel(), dist.ravel())
+    graph = NeighbourhoodGraph.from_edges(n, rows, indices.ravel(), distances.ravel())
     labels = graph.components()
     n_comp = int(labels.max()) + 1
     bridges = np.empty((0, 3))
@@ -151,20 +164,42 @@ def knn_graph(
         sizes = sorted(np.bincount(labels).tolist(), reverse=True)
         if disconnected == "raise":
             raise DisconnectedGraphError(
-                f"the k-NN graph of {n} samples with n_neighbors = {k} has {n_comp} "
-                f"connected components of sizes {sizes[:10]}{'...' if n_comp > 10 else ''}; "
-                "raise n_neighbors, add sightings, or pass disconnected='connect'",
+                f"the {what} of {n} samples with n_neighbors = {k} has {n_comp} connected "
+                f"components of sizes {sizes[:10]}{'...' if n_comp > 10 else ''}; {advice}",
                 sizes,
             )
-        bi, bj, bd = _core.closest_pairs_between_components(centred, labels, int(block_size))
+        bi, bj, bd = bridge(labels)
         bridges = np.column_stack([bi, bj, bd]).astype(np.float64)
         graph = NeighbourhoodGraph.from_edges(
             n,
             np.concatenate([rows, bi]),
-            np.concatenate([idx.ravel(), bj]),
-            np.concatenate([dist.ravel(), bd]),
+            np.concatenate([indices.ravel(), bj]),
+            np.concatenate([distances.ravel(), bd]),
         )
-    return KnnGraph(graph, idx, dist, n_comp, bridges)
+    return KnnGraph(graph, indices, distances, n_comp, bridges)
+
+
+def knn_graph(
+    centred: NDArray[np.float32],
+    n_neighbors: int,
+    disconnected: Literal["raise", "connect"] = "raise",
+    block_size: int = 384,
+) -> KnnGraph:
+    """Exact symmetric k-NN graph of centred samples (Rust), connected by the closest pair
+    between components (as scikit-learn does) or refused.
+
+    Raises
+    ------
+    DisconnectedGraphError
+        The graph falls apart and ``disconnected="raise"``; it carries the component sizes.
+    """
+    idx, dist = _core.knn(centred, int(n_neighbors), int(block_size))
+    return graph_from_neighbours(
+        idx,
+        dist,
+        disconnected,
+        lambda labels: _core.closest_pairs_between_components(centred, labels, int(block_size)),
+    )
 
 
 class GraphEmbedding(TransformerMixin, BaseEstimator):
@@ -280,6 +315,11 @@ class GraphEmbedding(TransformerMixin, BaseEstimator):
         """Nearest training samples of new samples: ``(distances, indices)``, nearest first,
         in the order of scikit-learn's ``kneighbors``."""
         self._check_fitted()
+        if not hasattr(self, "_fit_data"):
+            raise NotFittedError(
+                f"this {type(self).__name__} was fitted on a graph, without its samples: "
+                "there is nothing to search new samples against; use fit(X)"
+            )
         k = self.n_neighbors if n_neighbors is None else n_neighbors
         queries, constant_sq = self._as_new_samples(X)
         idx, dist = _core.knn_query(queries, self._fit_data, int(k), int(self.block_size))

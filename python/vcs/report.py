@@ -26,7 +26,7 @@ import math
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import TYPE_CHECKING, Any, BinaryIO
 from urllib.parse import quote
 
 import cv2
@@ -37,7 +37,18 @@ from vcs._files import atomic_write
 from vcs.errors import InputError, VcsError
 from vcs.plots import plt, save_figure
 
-__all__ = ["filmstrip", "animation", "vcs_path_figure", "write_index", "write_summary"]
+if TYPE_CHECKING:
+    from vcs.irep import IRepresentation
+    from vcs.roadmap import VisualRoadmap
+
+__all__ = [
+    "filmstrip",
+    "animation",
+    "vcs_path_figure",
+    "roadmap_figure",
+    "write_index",
+    "write_summary",
+]
 
 # Between frames and between cameras: thin enough not to waste space, wide enough to see where
 # one picture ends when two neighbouring frames are nearly the same (they are, along a path).
@@ -739,3 +750,28 @@ def write_index(
         ]
     )
     return _write_bytes(folder / "index.html", page.encode("utf-8"))
+
+
+def roadmap_figure(
+    irep: IRepresentation,
+    roadmap: VisualRoadmap,
+    route_q: ArrayLike,
+    path: str | os.PathLike[str],
+    *,
+    title: str = "",
+) -> Path:
+    """:func:`vcs_path_figure` of a planned route on an i-representation's roadmap: the VCS
+    coloured by each joint, the nodes the obstacles deleted in black, and the route mapped
+    into the VCS by ``f`` (paper, figures 1, 7 and 8)."""
+    route_v = irep.forward(np.asarray(route_q, dtype=np.float64))
+    return vcs_path_figure(
+        irep.v,
+        irep.q,
+        path,
+        joint_names=irep.joint_names,
+        node_free=roadmap.node_free,
+        route_v=route_v,
+        start_v=route_v[0],
+        goal_v=route_v[-1],
+        title=title,
+    )

@@ -33,6 +33,9 @@ from vcs.manifold import NeighbourhoodGraph
 
 __all__ = ["VisualRoadmap", "RoadmapPath", "Reach"]
 
+#: Waypoints ahead that shortcutting tries to jump to (furthest first).
+_SHORTCUT_WINDOW = 12
+
 #: Observes the robot at a command: what each camera sees, ``(n_cameras, H, W, 3)`` or
 #: ``(H, W, 3)`` for one camera.
 Observe = Callable[[NDArray[np.float64]], NDArray[np.uint8]]
@@ -137,6 +140,10 @@ class VisualRoadmap:
     locate : callable, optional
         ``image -> (q, v)``: lets :meth:`plan` and :meth:`reach` take pictures of the robot
         as start and goal (visual querying).
+    mask_shape : (H, W), optional
+        Given, ``robot_masks`` are already packed bitmasks, uint64 ``(n_nodes[, n_cameras],
+        words)`` as :func:`vcs.sensing.pack_masks` makes them (a sighting store's): a large
+        roadmap then never holds its silhouettes unpacked.
     """
 
     def __init__(
@@ -152,25 +159,43 @@ class VisualRoadmap:
         v: ArrayLike | None = None,
         maps: tuple[Map, Map] | None = None,
         locate: Locate | None = None,
+        mask_shape: tuple[int, int] | None = None,
     ) -> None:
         self.q = np.ascontiguousarray(q, dtype=np.float64)
         if self.q.ndim != 2 or not np.isfinite(self.q).all():
             raise InputError(f"q must be a finite (n_nodes, n_dof) array, got shape {self.q.shape}")
-        masks = np.asarray(robot_masks, dtype=bool)
-        if masks.ndim == 3:
-            masks = masks[:, None]
-        if masks.ndim != 4 or len(masks) != len(self.q):
-            raise InputError(
-                f"robot_masks must be (n_nodes[, n_cameras], H, W) with n_nodes = {len(self.q)}, "
-                f"got shape {np.shape(robot_masks)}"
-            )
+        if mask_shape is not None:
+            # Already packed (a sighting store's masks): (n_nodes[, n_cameras], n_words).
+            bits = np.asarray(robot_masks)
+            if bits.ndim == 2:
+                bits = bits[:, None]
+            words = -(-int(mask_shape[0]) * int(mask_shape[1]) // 64)
+            if bits.dtype != np.uint64 or bits.ndim != 3 or bits.shape[::2] != (len(self.q), words):
+                raise InputError(
+                    f"packed robot_masks must be uint64 (n_nodes[, n_cameras], {words}) for "
+                    f"{tuple(mask_shape)} masks and n_nodes = {len(self.q)}, got "
+                    f"{bits.dtype} {np.shape(robot_masks)}"
+                )
+            masks = np.empty((len(bits), bits.shape[1], *mask_shape), dtype=bool)[:0]
+        else:
+            masks = np.asarray(robot_masks, dtype=bool)
+            if masks.ndim == 3:
+                masks = masks[:, None]
+            if masks.ndim != 4 or len(masks) != len(self.q):
+                raise InputError(
+                    f"robot_masks must be (n_nodes[, n_cameras], H, W) with n_nodes = "
+                    f"{len(self.q)}, got shape {np.shape(robot_masks)}"
+                )
         if graph.n_nodes != len(self.q):
             raise InputError(f"graph has {graph.n_nodes} nodes, q has {len(self.q)} rows")
         if not 0 < resolution < 1:
             raise InputError(f"resolution must lie in (0, 1), got {resolution}")
         self.n_cameras = masks.shape[1]
         self.mask_shape = masks.shape[2:]
-        self._node_bits = self._pack_nodes(masks, "robot_masks")
+        if mask_shape is not None:
+            self._node_bits = np.ascontiguousarray(bits)
+        else:
+            self._node_bits = self._pack_nodes(masks, "robot_masks")
         self.graph = graph
         self.observe = observe
         self.segment = segment
@@ -442,6 +467,7 @@ class VisualRoadmap:
         *,
         mode: Literal["lazy", "eager"] = "lazy",
         n_connect: int = 10,
+        shortcut: bool = True,
     ) -> RoadmapPath:
         """Plan from ``start`` to ``goal`` (algorithm 2, steps 4-6).
 
@@ -449,7 +475,9 @@ class VisualRoadmap:
         per camera) when the roadmap was given ``locate``: they are then found in the VCS by
         visual querying. Each is joined to free nodes near it by the local planner; Dijkstra
         runs on the free graph; in ``"lazy"`` mode only the edges of a candidate path are
-        checked, blocked ones are deleted and the search repeats.
+        checked, blocked ones are deleted and the search repeats. With ``shortcut`` the route
+        is then shortened greedily: each waypoint jumps to the furthest of the next few that
+        the local planner can reach straight (its pictures count in ``observations``).
 
         Raises
         ------
@@ -472,7 +500,7 @@ class VisualRoadmap:
         goals = self._connect(g, "goal", counters, n_connect)
         to_goal = np.linalg.norm(self.q[goals] - g.q, axis=1)
         nodes = self._shortest(starts, goals, to_goal, lazy, counters)
-        return self._path(nodes, s, g, counters)
+        return self._path(nodes, s, g, counters, shortcut)
 
     def touching(
         self, target_masks: ArrayLike, part_masks: ArrayLike | None = None
@@ -501,6 +529,7 @@ class VisualRoadmap:
         part_masks: ArrayLike | None = None,
         mode: Literal["lazy", "eager"] = "lazy",
         n_connect: int = 10,
+        shortcut: bool = True,
     ) -> Reach:
         """Plan from ``start`` (a command, or a picture given ``locate``) to the pose nearest
         along the roadmap among those that touch a target (see :meth:`touching`).
@@ -520,7 +549,8 @@ class VisualRoadmap:
         starts = self._connect(s, "start", counters, n_connect)
         nodes = self._shortest(starts, list(targets), np.zeros(targets.size), lazy, counters)
         end = nodes[-1]
-        return Reach(targets, end, self._path(nodes[:-1], s, self._node(end), counters))
+        path = self._path(nodes[:-1], s, self._node(end), counters, shortcut)
+        return Reach(targets, end, path)
 
     def _cut_off_reason(self, graph: sp.csr_matrix, starts: list[int], goals: list[int]) -> str:
         from scipy.sparse.csgraph import connected_components
@@ -557,8 +587,29 @@ class VisualRoadmap:
             )
         return qq
 
-    def _path(self, nodes: Sequence[int], s: _End, g: _End, c: _Counters) -> RoadmapPath:
+    def _shortcut(self, ends: list[_End], counters: _Counters) -> list[int]:
+        """Greedy shortcutting: from each kept waypoint, jump to the furthest of the next
+        ``_SHORTCUT_WINDOW`` that the local planner finds a free straight motion to. Returns
+        the indices of the waypoints kept. Roadmap edges follow the image-space k-NN graph,
+        not the shortest motions, so a route through them zig-zags in q."""
+        kept, i, last = [0], 0, len(ends) - 1
+        while i < last:
+            j = min(last, i + _SHORTCUT_WINDOW)
+            while j > i + 1 and not self._motion_free(ends[i], ends[j], counters):
+                j -= 1
+            kept.append(j)
+            i = j
+        return kept
+
+    def _path(
+        self, nodes: Sequence[int], s: _End, g: _End, c: _Counters, shortcut: bool = False
+    ) -> RoadmapPath:
         ends = [s, *(self._node(i) for i in nodes), g]
+        ids = list(nodes)
+        if shortcut and len(ends) > 2:
+            kept = self._shortcut(ends, c)
+            ends = [ends[k] for k in kept]
+            ids = [nodes[k - 1] for k in kept[1:-1]]
         points = [s.q]
         for a, b in zip(ends, ends[1:], strict=False):
             t = np.sort(self._subdivision(a.q, b.q))
@@ -566,4 +617,4 @@ class VisualRoadmap:
             points.append(b.q)
         q = np.asarray(points)
         length = float(np.sum(np.linalg.norm(np.diff(q, axis=0), axis=1)))
-        return RoadmapPath(np.asarray(nodes, dtype=np.int64), q, length, c.observations)
+        return RoadmapPath(np.asarray(ids, dtype=np.int64), q, length, c.observations)

@@ -67,6 +67,18 @@ pub(crate) fn input_error(py: Python<'_>, msg: String) -> PyErr {
 }
 
 /// The contiguous buffer of a 2-D array with its shape, without a copy.
+/// Contiguous but refused as a slice: the buffer is not aligned for its dtype (arrays that
+/// arrived over a socket, from shared memory or at an odd offset of a memmap).
+fn not_a_slice(py: Python<'_>, name: &str) -> PyErr {
+    to_pyerr(
+        py,
+        Error::Shape(format!(
+            "{name} must be a C-contiguous, aligned array (copy it with numpy.require(a, \
+             requirements='CA'))"
+        )),
+    )
+}
+
 pub(crate) fn slice2<'a, T: Element>(
     py: Python<'_>,
     name: &str,
@@ -77,9 +89,7 @@ pub(crate) fn slice2<'a, T: Element>(
     if !a.is_c_contiguous() {
         return Err(to_pyerr(py, Error::Shape(format!("{name} must be a C-contiguous array"))));
     }
-    let s = a
-        .as_slice()
-        .map_err(|_| to_pyerr(py, Error::Shape(format!("{name} must be a C-contiguous array"))))?;
+    let s = a.as_slice().map_err(|_| not_a_slice(py, name))?;
     Ok((s, r, c))
 }
 
@@ -88,7 +98,7 @@ pub(crate) fn slice1<'a, T: Element>(
     name: &str,
     a: &'a PyReadonlyArray1<'_, T>,
 ) -> PyResult<&'a [T]> {
-    a.as_slice().map_err(|_| to_pyerr(py, Error::Shape(format!("{name} must be a C-contiguous array"))))
+    a.as_slice().map_err(|_| not_a_slice(py, name))
 }
 
 /// Moves a row-major buffer into a new `rows x cols` numpy array (no copy).
