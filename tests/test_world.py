@@ -166,9 +166,9 @@ def test_known_colliding_and_free_poses():
     arm = demo_scene("arm2")  # box near (0.55, 0.45)
     assert arm.collides([np.arctan2(0.45, 0.55), 0.0])
     assert not arm.collides([-np.pi / 2, 0.0])
-    carrier = demo_scene("carrier")  # wall at y = 0.9, hole |x| < 0.45
+    carrier = demo_scene("carrier")  # wall at y = 0.9, hole |x| < 0.6
     q_low, ok_low = carrier.robot.q_from_box([(0.0, 0.45)])
-    q_wall, ok_wall = carrier.robot.q_from_box([(0.4, 0.9)])
+    q_wall, ok_wall = carrier.robot.q_from_box([(0.75, 0.9)])
     assert ok_low[0] and ok_wall[0]
     assert not carrier.collides(q_low[0]) and carrier.collides(q_wall[0])
 

@@ -44,17 +44,19 @@ def _demo(args: argparse.Namespace) -> int:
     out = Path(args.out)
     summaries = []
     t0 = time.perf_counter()
+    failed = []
     for name in names:
         folder = out / name if len(names) > 1 else out
-        summaries.append(
-            run_demo(
-                name,
-                folder,
-                n_sightings=args.n,
-                seed=args.seed,
-                progress=not args.quiet,
+        try:
+            summaries.append(
+                run_demo(name, folder, n_sightings=args.n, seed=args.seed, progress=not args.quiet)
             )
-        )
+        except VcsError as exc:
+            if len(names) == 1:
+                raise
+            # One case study failing must not cost the others: report it and go on.
+            print(f"{name}: failed: {exc}", file=sys.stderr)
+            failed.append(name)
     if len(names) > 1:
         header = ["robot", "true DOF", "estimated DOF"]
         header += [f"RV d={d}" for d in range(1, _TABLE_DIMS + 1)]
@@ -75,6 +77,9 @@ def _demo(args: argparse.Namespace) -> int:
             tables=[("Case studies", header, rows)],
         )
         print(f"report: {out / 'index.html'}")
+    if failed:
+        print(f"vcs: error: demo failed for {', '.join(failed)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     return 0
 
 
@@ -86,7 +91,7 @@ def _table_row(s: dict) -> list[str]:
         s["robot"],
         str(s["true_dof"]),
         str(s["estimated_dof"]),
-        *(f"{v:.4f}" for v in rv),
+        *(f"{v:.3g}" for v in rv),
         f"{t['found']}/{t['pairs']}",
         f"{100 * t['collision_free_share']:.0f}%",
         f"{s['figure6']['ratio']:.1f}",

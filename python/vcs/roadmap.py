@@ -202,6 +202,9 @@ class VisualRoadmap:
         self.margin = int(margin)
         span = np.ptp(self.q, axis=0)
         self._step = resolution * np.where(span > 0, span, 1.0)
+        # The commands the robot was sighted at bound every command it is sent: a located
+        # pose or a point of f^-1 may stray past them (past a joint limit, even).
+        self._q_lo, self._q_hi = self.q.min(axis=0), self.q.max(axis=0)
         self._obstacles: dict[int, _Obstacle] = {}
         self._next_id = 0
         self._edges_free: dict[tuple[int, int], bool] = {}
@@ -350,7 +353,8 @@ class VisualRoadmap:
         on_map = inverse(a.v + t[:, None] * (b.v - a.v))
         # f^-1 is accurate to a percent or so; adding back its error at either end, blended
         # along the way, makes the motion start and finish at the exact commands.
-        return on_map + (1 - t)[:, None] * (a.q - ends[0]) + t[:, None] * (b.q - ends[1])
+        along = on_map + (1 - t)[:, None] * (a.q - ends[0]) + t[:, None] * (b.q - ends[1])
+        return np.clip(along, self._q_lo, self._q_hi)
 
     def _motion_free(self, a: _End, b: _End, counters: _Counters | None) -> bool:
         points = self._between(a, b, self._subdivision(a.q, b.q))
@@ -573,7 +577,7 @@ class VisualRoadmap:
                     "IRepresentation.roadmap, or pass locate=)"
                 )
             q, v = self.locate(arr)
-            qq = self._command(q, name)
+            qq = np.clip(self._command(q, name), self._q_lo, self._q_hi)
             return _End(qq, np.asarray(v, dtype=np.float64))
         qq = self._command(x, name)
         v = None if self._maps is None else self._maps[0](qq[None])[0]

@@ -68,7 +68,10 @@ def demo_scene(
         ]
     elif name == "carrier":
         robot = TwoArmCarrier()
-        obs = [WallWithHole(start=(-1.6, 0.9), end=(1.6, 0.9), hole=(1.15, 2.05))]
+        # The hole spans |x| < 0.6: the box and both forearms fit through it together only
+        # when the box is near the middle (135 of 286 sighted poses with the box above the
+        # wall are free), so the roadmap must find the way through.
+        obs = [WallWithHole(start=(-1.6, 0.9), end=(1.6, 0.9), hole=(1.0, 2.2))]
         # The box sweeps only ~25 px of the frame, so 2000 sightings lie ~0.4 px apart. At 4x
         # supersampling OpenCV's antialiased fill leaves coverage errors of that order, which
         # read as extra dimensions (estimate_dof gave 3); a real sensor integrates exactly,
