@@ -127,9 +127,7 @@ def test_failures_exit_non_zero_with_a_message(irep_file, tmp_path, capsys):
     on_table = ["--start-q", "0.5", "0.55", "--goal-q", "0.2", "0.2"]
     assert main(base + on_table) == EXIT_NO_PATH
     assert "overlaps an obstacle" in capsys.readouterr().err
-    assert main(["plan", str(tmp_path / "missing.vcs"), "--obstacle", obstacle]) == (
-        EXIT_BAD_INPUT
-    )
+    assert main(["plan", str(tmp_path / "missing.vcs"), "--obstacle", obstacle]) == (EXIT_BAD_INPUT)
     assert "missing.vcs" in capsys.readouterr().err
     small = _write_png(tmp_path / "small.png", np.zeros((32, 32, 3), np.uint8))
     ends = ["--start-q", "0.2", "0.2", "--goal-q", "0.8", "0.8"]

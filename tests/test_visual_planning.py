@@ -56,6 +56,8 @@ def test_plans_from_pictures_are_collision_free(disk, roadmap):
         assert np.all(np.abs(path.q[0] - a) / span < 0.02)
         assert np.all(np.abs(path.q[-1] - b) / span < 0.02)
         assert not any(scene.collides(q) for q in path.q)
+        # The route in the VCS too: f of every via-point.
+        np.testing.assert_allclose(path.v, irep.forward(path.q))
         # Every command stays within the sighted commands (the joint limits, here).
         assert (path.q >= irep.q.min(axis=0)).all() and (path.q <= irep.q.max(axis=0)).all()
     assert planned >= 6

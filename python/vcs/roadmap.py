@@ -64,12 +64,16 @@ class RoadmapPath:
         Length of the route in q (sum of euclidean steps).
     observations : int
         Pictures the local planner took for this query.
+    v : ndarray of shape (n_points, dof) or None
+        The via-points in the VCS, ``f(q)``, when the roadmap knows the maps (an
+        i-representation's always does).
     """
 
     nodes: NDArray[np.int64]
     q: NDArray[np.float64]
     length: float
     observations: int
+    v: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True)

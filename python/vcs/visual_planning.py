@@ -18,8 +18,9 @@ an edge is free when it is free in at least one of them.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import cv2
 import numpy as np
@@ -27,7 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from vcs import _core
 from vcs.errors import InputError, PlanningError
-from vcs.roadmap import Observe, VisualRoadmap
+from vcs.roadmap import Observe, Reach, RoadmapPath, VisualRoadmap
 from vcs.sensing import (
     BackgroundSubtractor,
     median_background,
@@ -245,6 +246,20 @@ class PictureRoadmap(VisualRoadmap):
     def _segment_robot(self, images: NDArray[np.uint8]) -> NDArray[np.bool_]:
         # A start picture may come from the first camera alone: segment the views given.
         return np.stack([s.transform(i) for s, i in zip(self._scene, images, strict=False)])
+
+    # -- plans with their VCS coordinates ------------------------------------------------------
+
+    def plan(self, start: ArrayLike, goal: ArrayLike, **kwargs: Any) -> RoadmapPath:
+        """:meth:`VisualRoadmap.plan`, with the via-points also in the VCS (``path.v``)."""
+        return self._with_v(super().plan(start, goal, **kwargs))
+
+    def reach(self, start: ArrayLike, target_masks: ArrayLike, **kwargs: Any) -> Reach:
+        """:meth:`VisualRoadmap.reach`, with the via-points also in the VCS."""
+        found = super().reach(start, target_masks, **kwargs)
+        return dataclasses.replace(found, path=self._with_v(found.path))
+
+    def _with_v(self, path: RoadmapPath) -> RoadmapPath:
+        return dataclasses.replace(path, v=self.irep.forward_map.predict(path.q))
 
     # -- start and goal from pictures -----------------------------------------------------------
 
