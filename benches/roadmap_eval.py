@@ -291,7 +291,8 @@ def evaluate(case: Case, n_pairs: int, runs: int) -> dict:
         except vcs.PlanningError as e:
             found.append(False)
             lengths.append(np.nan)
-            key = str(e).split(":")[0]
+            # Split by whether the ground truth has a path: only those failures count.
+            key = ("exists: " if has else "none in truth: ") + str(e).split(":")[0]
             reasons[key] = reasons.get(key, 0) + 1
             continue
         found.append(True)
