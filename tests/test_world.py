@@ -160,7 +160,7 @@ def test_carrier_box_stays_upright_and_held():
 
 
 def test_known_colliding_and_free_poses():
-    disk = demo_scene("disk")  # table centred at (0.5, 0.55), 0.6 x 0.12
+    disk = demo_scene("disk")  # table centred at (0.5, 0.55), 0.5 x 0.12
     assert disk.collides([0.5, 0.55]) and disk.collides([0.25, 0.45])
     assert not disk.collides([0.5, 0.3]) and not disk.collides([0.1, 0.9])
     arm = demo_scene("arm2")  # box near (0.55, 0.45)
@@ -168,9 +168,11 @@ def test_known_colliding_and_free_poses():
     assert not arm.collides([-np.pi / 2, 0.0])
     carrier = demo_scene("carrier")  # wall at y = 0.9, hole |x| < 0.6
     q_low, ok_low = carrier.robot.q_from_box([(0.0, 0.45)])
-    q_wall, ok_wall = carrier.robot.q_from_box([(0.75, 0.9)])
-    assert ok_low[0] and ok_wall[0]
+    q_wall, ok_wall = carrier.robot.q_from_box([(0.6, 0.9)])  # box half outside the hole
+    q_hole, ok_hole = carrier.robot.q_from_box([(0.0, 1.05)])  # box and forearms in it
+    assert ok_low[0] and ok_wall[0] and ok_hole[0]
     assert not carrier.collides(q_low[0]) and carrier.collides(q_wall[0])
+    assert not carrier.collides(q_hole[0])
 
 
 def test_scara_collisions_respect_heights():
