@@ -61,8 +61,8 @@ def run_vcs(x: np.ndarray, clock: Clock, sweep: bool) -> None:
 
     m = SWEEP if sweep else M
     with clock("knn"):
-        data, _, _ = _core.centre_varying(x)
-        idx, dist = _core.knn(data, K)
+        # The estimator's path for bytes: exact integer distances (AVX-512 VNNI).
+        idx, dist = _core.knn_u8(x, K)
         n = len(x)
         graph = NeighbourhoodGraph.from_edges(
             n, np.repeat(np.arange(n), K), idx.ravel(), dist.ravel()

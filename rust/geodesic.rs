@@ -125,6 +125,84 @@ fn dijkstra_into(graph: &Graph, source: usize, dist: &mut [f64], heap: &mut Inde
     }
 }
 
+/// The graph with its nodes numbered in breadth-first order.
+///
+/// A Dijkstra wave sweeps the graph outwards; in breadth-first numbering the nodes it
+/// settles one after another, their adjacency rows and their distances lie close together in
+/// memory, where sample order scatters them.
+struct Relabelled {
+    graph: Graph,
+    /// `new_id[old]`.
+    new_id: Vec<u32>,
+}
+
+impl Relabelled {
+    fn new(graph: &Graph) -> Self {
+        let n = graph.n;
+        let mut new_id = vec![ABSENT; n];
+        let mut order = Vec::with_capacity(n);
+        for root in 0..n {
+            if new_id[root] != ABSENT {
+                continue;
+            }
+            new_id[root] = order.len() as u32;
+            order.push(root);
+            let mut head = order.len() - 1;
+            while head < order.len() {
+                let u = order[head];
+                head += 1;
+                for &v in &graph.indices[graph.indptr[u]..graph.indptr[u + 1]] {
+                    if new_id[v as usize] == ABSENT {
+                        new_id[v as usize] = order.len() as u32;
+                        order.push(v as usize);
+                    }
+                }
+            }
+        }
+        let mut indptr = Vec::with_capacity(n + 1);
+        indptr.push(0);
+        let mut indices = Vec::with_capacity(graph.indices.len());
+        let mut weights = Vec::with_capacity(graph.weights.len());
+        for &u in &order {
+            for p in graph.indptr[u]..graph.indptr[u + 1] {
+                indices.push(new_id[graph.indices[p] as usize]);
+                weights.push(graph.weights[p]);
+            }
+            indptr.push(indices.len());
+        }
+        Self { graph: Graph { n, indptr, indices, weights }, new_id }
+    }
+}
+
+/// Which rows need a search of their own: `true` for a row derived from its neighbours'.
+///
+/// The first edge of a shortest path out of `s` leads to a neighbour `u`, so
+/// `d(s, v) = min_u (w(s, u) + d(u, v))`: once every neighbour's row is known, row `s` costs
+/// one vectorised pass per edge instead of a Dijkstra. A source qualifies when all its
+/// neighbours are searched sources, so the derived ones form an independent set; taking the
+/// lowest degrees first makes it large (about 14% of the nodes of a k = 10 graph) and its
+/// rows cheap.
+fn derived_rows(graph: &Graph, sources: &[usize]) -> Vec<bool> {
+    let n = graph.n;
+    let mut row_of = vec![ABSENT; n];
+    for (r, &s) in sources.iter().enumerate().rev() {
+        row_of[s] = r as u32; // a repeated source is derived from nothing: its first row
+    }
+    let degree = |s: usize| graph.indptr[s + 1] - graph.indptr[s];
+    let mut order: Vec<usize> = (0..n).filter(|&s| row_of[s] != ABSENT).collect();
+    order.sort_by_key(|&s| (degree(s), s));
+    let mut derived = vec![false; sources.len()];
+    for s in order {
+        let neighbours = &graph.indices[graph.indptr[s]..graph.indptr[s + 1]];
+        // Every neighbour searched: a source, and not derived itself (the graph is
+        // symmetric, so this also keeps the derived nodes independent).
+        if neighbours.iter().all(|&u| row_of[u as usize] != ABSENT && !derived[row_of[u as usize] as usize]) {
+            derived[row_of[s] as usize] = true;
+        }
+    }
+    derived
+}
+
 /// Shortest-path distances from each of `sources` to every node: row-major
 /// `sources.len() x n`, `f64::INFINITY` where a node cannot be reached.
 ///
@@ -149,16 +227,41 @@ pub fn shortest_paths(graph: &Graph, sources: &[usize]) -> Result<Vec<f64>> {
     if n == 0 {
         return Ok(out);
     }
-    if sources.len() * n < crate::distance::PARALLEL_THRESHOLD {
-        let mut heap = IndexedHeap::default();
-        for (row, &s) in out.chunks_mut(n).zip(sources) {
-            dijkstra_into(graph, s, row, &mut heap);
+    let derived = derived_rows(graph, sources);
+    let (mut searched, mut rest): (Vec<_>, Vec<_>) =
+        out.chunks_mut(n).enumerate().partition(|(r, _)| !derived[*r]);
+    let local = Relabelled::new(graph);
+    let search = |(heap, dist): &mut (IndexedHeap, Vec<f64>), (r, row): &mut (usize, &mut [f64])| {
+        dist.resize(n, 0.0);
+        dijkstra_into(&local.graph, local.new_id[sources[*r]] as usize, dist, heap);
+        for (o, &v) in row.iter_mut().zip(&local.new_id) {
+            *o = dist[v as usize];
         }
+    };
+    let scratch = || (IndexedHeap::default(), Vec::new());
+    if sources.len() * n < crate::distance::PARALLEL_THRESHOLD {
+        let mut state = scratch();
+        searched.iter_mut().for_each(|row| search(&mut state, row));
     } else {
-        out.par_chunks_mut(n)
-            .zip(sources.par_iter())
-            .for_each_init(IndexedHeap::default, |heap, (row, &s)| dijkstra_into(graph, s, row, heap));
+        searched.par_iter_mut().for_each_init(scratch, search);
     }
+    // Derived rows read their neighbours' finished rows.
+    let mut finished: Vec<Option<&[f64]>> = vec![None; n];
+    for (r, row) in &searched {
+        finished[sources[*r]].get_or_insert(&**row);
+    }
+    rest.par_iter_mut().for_each(|(r, row)| {
+        let s = sources[*r];
+        row.fill(f64::INFINITY);
+        for p in graph.indptr[s]..graph.indptr[s + 1] {
+            let (u, w) = (graph.indices[p] as usize, graph.weights[p]);
+            let via = finished[u].expect("a derived row's neighbours are searched");
+            for (o, &d) in row.iter_mut().zip(via) {
+                *o = o.min(w + d);
+            }
+        }
+        row[s] = 0.0;
+    });
     Ok(out)
 }
 
@@ -226,6 +329,33 @@ mod tests {
             let want = floyd(&g);
             for (a, b) in got.iter().zip(&want) {
                 assert!(a == b || (a - b).abs() < 1e-9, "{a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn derived_rows_match_searched_ones_for_any_source_list() {
+        let g = random_graph(120, 400, 7);
+        let want = floyd(&g);
+        let n = g.n;
+        let all: Vec<usize> = (0..n).collect();
+        assert!(derived_rows(&g, &all).iter().filter(|&&d| d).count() > 5, "the test must derive rows");
+        // Every other node; repeated sources; a reversed list with an isolated node's row.
+        let evens: Vec<usize> = (0..n).step_by(2).collect();
+        let repeated: Vec<usize> = (0..n).chain(0..10).collect();
+        let reversed: Vec<usize> = (0..n).rev().collect();
+        for sources in [all, evens, repeated, reversed] {
+            let derived = derived_rows(&g, &sources);
+            let got = shortest_paths(&g, &sources).unwrap();
+            for (r, &s) in sources.iter().enumerate() {
+                if derived[r] {
+                    let nb = &g.indices[g.indptr[s]..g.indptr[s + 1]];
+                    assert!(nb.iter().all(|&u| sources.contains(&(u as usize))));
+                }
+                for v in 0..n {
+                    let (a, b) = (got[r * n + v], want[s * n + v]);
+                    assert!(a == b || (a - b).abs() < 1e-9, "source {s} node {v}: {a} vs {b}");
+                }
             }
         }
     }

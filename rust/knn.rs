@@ -13,7 +13,8 @@ use faer::Par;
 use rayon::prelude::*;
 
 use crate::distance::{check_data, exact_sq_distance, gram_block, row_sq_norms};
-use crate::error::{Error, Result};
+use crate::error::{check_len, Error, Result};
+use crate::gram_u8::{PackedBytes, PANEL};
 
 /// Default rows per Gram block: big enough for an efficient matrix product, small enough that
 /// there are many blocks to share between threads.
@@ -34,39 +35,59 @@ pub struct Neighbours {
     pub distances: Vec<f64>,
 }
 
+/// A distance key of the candidate lists: f32 Gram estimates, or exact f64 values.
+trait Key: Copy + PartialOrd + Send + Sync {
+    const INFINITY: Self;
+    fn is_finite(self) -> bool;
+}
+
+impl Key for f32 {
+    const INFINITY: Self = f32::INFINITY;
+    fn is_finite(self) -> bool {
+        f32::is_finite(self)
+    }
+}
+
+impl Key for f64 {
+    const INFINITY: Self = f64::INFINITY;
+    fn is_finite(self) -> bool {
+        f64::is_finite(self)
+    }
+}
+
 /// The `cap` smallest `(distance, index)` pairs seen so far, kept sorted.
 ///
 /// Ties are broken by index, so the result does not depend on the order in which blocks are
 /// visited, hence not on the thread count.
 #[derive(Debug, Clone)]
-struct TopK {
-    dist: Vec<f32>,
+struct TopK<K> {
+    dist: Vec<K>,
     idx: Vec<u32>,
     cap: usize,
 }
 
-impl TopK {
+impl<K: Key> TopK<K> {
     fn new(cap: usize) -> Self {
         Self { dist: Vec::with_capacity(cap), idx: Vec::with_capacity(cap), cap }
     }
 
     #[inline]
-    fn worse(a: (f32, u32), b: (f32, u32)) -> bool {
+    fn worse(a: (K, u32), b: (K, u32)) -> bool {
         a.0 > b.0 || (a.0 == b.0 && a.1 > b.1)
     }
 
     /// The distance a new candidate must not exceed to enter.
     #[inline]
-    fn bound(&self) -> f32 {
+    fn bound(&self) -> K {
         if self.dist.len() < self.cap {
-            f32::INFINITY
+            K::INFINITY
         } else {
             self.dist[self.cap - 1]
         }
     }
 
     #[inline]
-    fn push(&mut self, d: f32, i: u32) {
+    fn push(&mut self, d: K, i: u32) {
         if !d.is_finite() {
             return; // the excluded self-distance
         }
@@ -86,7 +107,7 @@ impl TopK {
         self.idx.insert(pos, i);
     }
 
-    fn merge(&mut self, other: &TopK) {
+    fn merge(&mut self, other: &TopK<K>) {
         for (&d, &i) in other.dist.iter().zip(&other.idx) {
             self.push(d, i);
         }
@@ -96,6 +117,88 @@ impl TopK {
 /// Row range of block `b`.
 fn block_rows(b: usize, block: usize, n: usize) -> (usize, usize) {
     (b * block, ((b + 1) * block).min(n))
+}
+
+/// The `cap` nearest candidates of every sample, itself excluded, from squared distances
+/// supplied block by block.
+///
+/// `fill(rows_i, rows_j, out)` writes the squared distances between two row ranges,
+/// row-major. Only blocks on and above the diagonal are asked for: a block `(I, J)` updates
+/// the candidates of the rows of `I` and of `J`, which halves the expensive step.
+fn upper_triangle_search<K, F>(n: usize, cap: usize, block: usize, fill: F) -> Vec<TopK<K>>
+where
+    K: Key,
+    F: Fn((usize, usize), (usize, usize), &mut [K]) + Sync,
+{
+    let n_blocks = n.div_ceil(block);
+    let candidates: Vec<Mutex<Vec<TopK<K>>>> = (0..n_blocks)
+        .map(|b| {
+            let (r0, r1) = block_rows(b, block, n);
+            Mutex::new(vec![TopK::new(cap); r1 - r0])
+        })
+        .collect();
+    let pairs: Vec<(usize, usize)> =
+        (0..n_blocks).flat_map(|bi| (bi..n_blocks).map(move |bj| (bi, bj))).collect();
+
+    let visit = |dist: &mut Vec<K>, &(bi, bj): &(usize, usize)| {
+        let (i0, i1) = block_rows(bi, block, n);
+        let (j0, j1) = block_rows(bj, block, n);
+        let (mi, mj) = (i1 - i0, j1 - j0);
+        dist.resize(mi * mj, K::INFINITY);
+        fill((i0, i1), (j0, j1), &mut dist[..mi * mj]);
+        if bi == bj {
+            (0..mi).for_each(|r| dist[r * mj + r] = K::INFINITY); // no sample is its own neighbour
+        }
+        // Each row's current k-th distance, in a flat array, rejects almost every entry
+        // with one contiguous read.
+        let mut rows_i = vec![TopK::new(cap); mi];
+        for (r, row) in dist.chunks_exact(mj).enumerate() {
+            let (top, mut bound) = (&mut rows_i[r], K::INFINITY);
+            for (c, &v) in row.iter().enumerate() {
+                if v <= bound {
+                    top.push(v, (j0 + c) as u32);
+                    bound = top.bound();
+                }
+            }
+        }
+        merge_into(&candidates[bi], &rows_i);
+        if bi != bj {
+            let mut rows_j = vec![TopK::new(cap); mj];
+            let mut bound = vec![K::INFINITY; mj];
+            for (r, row) in dist.chunks_exact(mj).enumerate() {
+                for (c, &v) in row.iter().enumerate() {
+                    if v <= bound[c] {
+                        rows_j[c].push(v, (i0 + r) as u32);
+                        bound[c] = rows_j[c].bound();
+                    }
+                }
+            }
+            merge_into(&candidates[bj], &rows_j);
+        }
+    };
+    if pairs.len() == 1 {
+        visit(&mut Vec::new(), &pairs[0]);
+    } else {
+        pairs.par_iter().for_each_init(Vec::new, visit);
+    }
+    candidates.into_iter().flat_map(|m| m.into_inner().unwrap_or_else(|e| e.into_inner())).collect()
+}
+
+fn merge_into<K: Key>(slot: &Mutex<Vec<TopK<K>>>, local: &[TopK<K>]) {
+    let mut guard = slot.lock().unwrap_or_else(|e| e.into_inner());
+    for (global, part) in guard.iter_mut().zip(local) {
+        global.merge(part);
+    }
+}
+
+fn check_k(n: usize, k: usize) -> Result<()> {
+    if k == 0 {
+        return Err(Error::InvalidArgument("n_neighbors must be at least 1".into()));
+    }
+    if n < k + 1 {
+        return Err(Error::TooFewSamples { n_samples: n, needed: k + 1, what: "a k-NN graph" });
+    }
+    Ok(())
 }
 
 /// The exact `k` nearest neighbours of every row of `x` (`n x d`, row-major), itself excluded.
@@ -113,94 +216,60 @@ fn block_rows(b: usize, block: usize, n: usize) -> (usize, usize) {
 /// ```
 pub fn knn(x: &[f32], n: usize, d: usize, k: usize, block: usize) -> Result<Neighbours> {
     check_data("x", x, n, d)?;
-    if k == 0 {
-        return Err(Error::InvalidArgument("n_neighbors must be at least 1".into()));
-    }
-    if n < k + 1 {
-        return Err(Error::TooFewSamples { n_samples: n, needed: k + 1, what: "a k-NN graph" });
-    }
-    let block = block.max(1);
+    check_k(n, k)?;
     let cap = (k + spare_candidates(k)).min(n - 1);
     let norms = row_sq_norms(x, n, d);
-    let n_blocks = n.div_ceil(block);
-    let candidates: Vec<Mutex<Vec<TopK>>> = (0..n_blocks)
-        .map(|b| {
-            let (r0, r1) = block_rows(b, block, n);
-            Mutex::new(vec![TopK::new(cap); r1 - r0])
-        })
-        .collect();
-    let pairs: Vec<(usize, usize)> =
-        (0..n_blocks).flat_map(|bi| (bi..n_blocks).map(move |bj| (bi, bj))).collect();
-
-    let visit = |gram: &mut Vec<f32>, &(bi, bj): &(usize, usize)| {
-        let (i0, i1) = block_rows(bi, block, n);
-        let (j0, j1) = block_rows(bj, block, n);
+    let candidates = upper_triangle_search(n, cap, block.max(1), |(i0, i1), (j0, j1), out: &mut [f32]| {
         let (mi, mj) = (i1 - i0, j1 - j0);
-        gram.resize(mi * mj, 0.0);
-        gram_block(&x[i0 * d..i1 * d], mi, &x[j0 * d..j1 * d], mj, d, gram, Par::Seq);
-        // Column-major: entry (r, c) is gram[c * mi + r]. One vectorisable pass turns the Gram
-        // block into squared distances; a sample is no neighbour of itself.
-        for (c, col) in gram.chunks_exact_mut(mi).enumerate() {
-            let nc = norms[j0 + c];
-            for (g, &nr) in col.iter_mut().zip(&norms[i0..i1]) {
+        // J x I column-major is I x J row-major.
+        gram_block(&x[j0 * d..j1 * d], mj, &x[i0 * d..i1 * d], mi, d, out, Par::Seq);
+        for (row, &nr) in out.chunks_exact_mut(mj).zip(&norms[i0..i1]) {
+            for (g, &nc) in row.iter_mut().zip(&norms[j0..j1]) {
                 *g = (nr + nc - 2.0 * *g).max(0.0);
             }
         }
-        if bi == bj {
-            (0..mi).for_each(|r| gram[r * mi + r] = f32::INFINITY);
-        }
-        // Rows of I: a flat array of each row's current k-th distance rejects almost every
-        // entry with one contiguous read.
-        let mut rows_i = vec![TopK::new(cap); mi];
-        let mut bound = vec![f32::INFINITY; mi];
-        for (c, col) in gram.chunks_exact(mi).enumerate() {
-            let idx = (j0 + c) as u32;
-            for r in 0..mi {
-                if col[r] <= bound[r] {
-                    rows_i[r].push(col[r], idx);
-                    bound[r] = rows_i[r].bound();
-                }
-            }
-        }
-        merge_into(&candidates[bi], &rows_i);
-        if bi != bj {
-            let rows_j: Vec<TopK> = gram
-                .chunks_exact(mi)
-                .map(|col| {
-                    let mut top = TopK::new(cap);
-                    let mut bound = f32::INFINITY;
-                    for (r, &v) in col.iter().enumerate() {
-                        if v <= bound {
-                            top.push(v, (i0 + r) as u32);
-                            bound = top.bound();
-                        }
-                    }
-                    top
-                })
-                .collect();
-            merge_into(&candidates[bj], &rows_j);
-        }
-    };
-    if pairs.len() == 1 {
-        visit(&mut Vec::new(), &pairs[0]);
-    } else {
-        pairs.par_iter().for_each_init(Vec::new, visit);
-    }
-
-    let candidates: Vec<TopK> =
-        candidates.into_iter().flat_map(|m| m.into_inner().unwrap_or_else(|e| e.into_inner())).collect();
+    });
     Ok(rerank(x, x, d, k, &candidates))
 }
 
-fn merge_into(slot: &Mutex<Vec<TopK>>, local: &[TopK]) {
-    let mut guard = slot.lock().unwrap_or_else(|e| e.into_inner());
-    for (global, part) in guard.iter_mut().zip(local) {
-        global.merge(part);
+/// The exact `k` nearest neighbours of every row of the byte matrix `x` (`n x d`), itself
+/// excluded: 8-bit images as a camera gives them.
+///
+/// Columns that never vary are dropped (they add nothing to any distance). Where the CPU
+/// has AVX-512 VNNI the distances are exact integer products ([`crate::gram_u8`]), with no
+/// candidates to re-rank; elsewhere, and for rows over [`crate::gram_u8::MAX_ROW_BYTES`]
+/// varying bytes, the samples are centred into f32 and searched by [`knn`]. Both give the
+/// same neighbours.
+///
+/// # Errors
+/// As [`knn`]; [`Error::InvalidArgument`] if all samples are identical.
+pub fn knn_u8(x: &[u8], n: usize, d: usize, k: usize, block: usize) -> Result<Neighbours> {
+    check_len("x", x.len(), n, d)?;
+    if n == 0 || d == 0 {
+        return Err(Error::Shape(format!("x is empty ({n} x {d})")));
     }
+    check_k(n, k)?;
+    let columns = crate::prepare::varying_byte_columns(x, n, d)?;
+    let Some(packed) = PackedBytes::new(x, n, d, &columns) else {
+        let prepared = crate::prepare::centre_varying(x, n, d)?;
+        return knn(&prepared.data, n, prepared.columns.len(), k, block);
+    };
+    // Blocks of whole panels: the kernel's column ranges start on a panel.
+    let block = block.max(1).div_ceil(PANEL) * PANEL;
+    let candidates = upper_triangle_search(n, k, block, |rows_i, rows_j, out: &mut [f64]| {
+        packed.sq_distances(rows_i, rows_j, out)
+    });
+    let mut indices = Vec::with_capacity(n * k);
+    let mut distances = Vec::with_capacity(n * k);
+    for top in &candidates {
+        indices.extend_from_slice(&top.idx);
+        distances.extend(top.dist.iter().map(|&sq| sq.sqrt()));
+    }
+    Ok(Neighbours { n, k, indices, distances })
 }
 
 /// Replaces the f32 Gram distances of the candidates by exact ones and keeps the best `k`.
-fn rerank(queries: &[f32], data: &[f32], d: usize, k: usize, candidates: &[TopK]) -> Neighbours {
+fn rerank(queries: &[f32], data: &[f32], d: usize, k: usize, candidates: &[TopK<f32>]) -> Neighbours {
     let m = candidates.len();
     let rows: Vec<(Vec<u32>, Vec<f64>)> = candidates
         .par_iter()
@@ -256,7 +325,7 @@ pub fn knn_query(
     let dnorms = row_sq_norms(data, n, d);
     let n_qblocks = m.div_ceil(block);
     let n_dblocks = n.div_ceil(block);
-    let candidates: Vec<TopK> = (0..n_qblocks)
+    let candidates: Vec<TopK<f32>> = (0..n_qblocks)
         .into_par_iter()
         .flat_map_iter(|bq| {
             let (q0, q1) = block_rows(bq, block, m);
@@ -536,6 +605,63 @@ mod tests {
                 }
             }
         }
+    }
+
+    fn random_bytes(n: usize, d: usize, seed: u64) -> Vec<u8> {
+        let mut rng = SplitMix64::new(seed);
+        // A few columns never vary, as the floor a fixed camera sees.
+        (0..n * d).map(|i| if i % d % 7 == 3 { 40 } else { (rng.next_u64() % 256) as u8 }).collect()
+    }
+
+    fn check_against_brute_force(got: &Neighbours, x: &[f32], n: usize, d: usize, k: usize) {
+        let want = brute_knn(x, n, d, k);
+        for i in 0..n {
+            for t in 0..k {
+                assert_eq!(got.indices[i * k + t], want[i][t].1, "row {i}");
+                assert_eq!(got.distances[i * k + t], want[i][t].0.sqrt(), "row {i}");
+            }
+        }
+    }
+
+    #[test]
+    fn byte_knn_is_exact_for_any_block_size() {
+        let (n, d, k) = (203, 45, 7);
+        let x = random_bytes(n, d, 5);
+        let xf: Vec<f32> = x.iter().map(|&v| v as f32).collect();
+        for block in [1, 64, 100, 1000] {
+            check_against_brute_force(&knn_u8(&x, n, d, k, block).unwrap(), &xf, n, d, k);
+        }
+        // Ties (duplicate samples) are broken by index, as in the f32 search.
+        let mut dup = x.clone();
+        dup.copy_within(0..d, d);
+        let f: Vec<f32> = dup.iter().map(|&v| v as f32).collect();
+        assert_eq!(knn_u8(&dup, n, d, k, 64).unwrap().indices, knn(&f, n, d, k, 64).unwrap().indices);
+    }
+
+    #[test]
+    fn byte_knn_of_rows_too_long_for_the_kernel_falls_back_exactly() {
+        let (n, k) = (12, 3);
+        // A seventh of the columns are constant: this leaves more varying bytes than the limit.
+        let d = crate::gram_u8::MAX_ROW_BYTES * 7 / 6 + 100;
+        let x = random_bytes(n, d, 9);
+        let xf: Vec<f32> = x.iter().map(|&v| v as f32).collect();
+        let got = knn_u8(&x, n, d, k, 384).unwrap();
+        let want = brute_knn(&xf, n, d, k);
+        for i in 0..n {
+            for t in 0..k {
+                assert_eq!(got.indices[i * k + t], want[i][t].1);
+                assert!((got.distances[i * k + t] - want[i][t].0.sqrt()).abs() < 1e-6 * want[i][t].0.sqrt());
+            }
+        }
+    }
+
+    #[test]
+    fn byte_knn_rejects_bad_input() {
+        assert!(matches!(knn_u8(&[1, 2, 3], 2, 2, 1, 64), Err(Error::Shape(_))));
+        assert!(matches!(knn_u8(&[], 0, 2, 1, 64), Err(Error::Shape(_))));
+        assert!(matches!(knn_u8(&[5, 5, 5, 5], 2, 2, 1, 64), Err(Error::InvalidArgument(_))));
+        assert!(matches!(knn_u8(&[1, 2, 3, 4], 2, 2, 2, 64), Err(Error::TooFewSamples { .. })));
+        assert!(matches!(knn_u8(&[1, 2, 3, 4], 2, 2, 0, 64), Err(Error::InvalidArgument(_))));
     }
 
     #[test]

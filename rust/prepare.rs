@@ -99,6 +99,44 @@ where
     Ok(Prepared { data, mean: mean64, columns })
 }
 
+/// Indices of the columns of the byte matrix `x` (`n x d`) that take more than one value.
+///
+/// # Errors
+/// [`Error::InvalidArgument`] if no column varies (all samples equal).
+pub fn varying_byte_columns(x: &[u8], n: usize, d: usize) -> Result<Vec<u32>> {
+    check_len("x", x.len(), n, d)?;
+    let (lo, hi) = x
+        .par_chunks(ROWS_PER_TASK * d.max(1))
+        .fold(
+            || (vec![u8::MAX; d], vec![0u8; d]),
+            |(mut lo, mut hi), rows| {
+                for row in rows.chunks_exact(d) {
+                    // Byte-wide min/max over whole rows: the compiler vectorises this pass.
+                    for ((l, h), &v) in lo.iter_mut().zip(hi.iter_mut()).zip(row) {
+                        *l = (*l).min(v);
+                        *h = (*h).max(v);
+                    }
+                }
+                (lo, hi)
+            },
+        )
+        .reduce(
+            || (vec![u8::MAX; d], vec![0u8; d]),
+            |(mut lo, mut hi), (lo2, hi2)| {
+                lo.iter_mut().zip(lo2).for_each(|(a, b)| *a = (*a).min(b));
+                hi.iter_mut().zip(hi2).for_each(|(a, b)| *a = (*a).max(b));
+                (lo, hi)
+            },
+        );
+    let columns: Vec<u32> = (0..d).filter(|&c| hi[c] > lo[c]).map(|c| c as u32).collect();
+    if columns.is_empty() {
+        return Err(Error::InvalidArgument(
+            "all samples are identical: there is no variation to embed".into(),
+        ));
+    }
+    Ok(columns)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -109,6 +147,7 @@ mod tests {
         let x: Vec<u8> = vec![1, 7, 3, 5, 7, 9, 9, 7, 0];
         let p = centre_varying(&x, 3, 3).unwrap();
         assert_eq!(p.columns, vec![0, 2]);
+        assert_eq!(varying_byte_columns(&x, 3, 3).unwrap(), p.columns);
         assert_eq!(p.mean, vec![5.0, 7.0, 4.0]);
         assert_eq!(p.data, vec![-4.0, -1.0, 0.0, 5.0, 4.0, -4.0]);
         // Distances are those of the full rows.
@@ -128,5 +167,7 @@ mod tests {
         assert!(matches!(centre_varying(&[1.0f64, f64::NAN], 1, 2), Err(Error::NonFinite(_))));
         assert!(matches!(centre_varying(&[2u8, 2, 2, 2], 2, 2), Err(Error::InvalidArgument(_))));
         assert!(matches!(centre_varying::<f32>(&[], 0, 3), Err(Error::Shape(_))));
+        assert!(matches!(varying_byte_columns(&[2u8, 2, 2, 2], 2, 2), Err(Error::InvalidArgument(_))));
+        assert!(matches!(varying_byte_columns(&[2u8, 2, 2], 2, 2), Err(Error::Shape(_))));
     }
 }

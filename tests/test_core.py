@@ -54,6 +54,34 @@ def test_knn_is_exact_where_float32_gram_is_not(rng):
     np.testing.assert_array_equal(idx[distinct], want_idx[:, :5][distinct])
 
 
+@pytest.mark.parametrize("block", [1, 64, 384])
+def test_byte_knn_is_exact_integer_arithmetic(rng, block):
+    # Constant columns (a floor the camera always sees), bytes at both extremes, and a
+    # duplicated sample, whose tie must be broken by the smaller index.
+    x = rng.integers(0, 256, size=(300, 203), dtype=np.uint8)
+    x[:, ::5] = 17
+    x[0, 1], x[1, 1] = 0, 255
+    x[7] = x[3]
+    idx, dist = _core.knn_u8(x, 8, block)
+    sq = cdist(x.astype(np.float64), x.astype(np.float64), "sqeuclidean")  # exact integers
+    np.fill_diagonal(sq, np.inf)
+    columns = np.broadcast_to(np.arange(300), sq.shape)
+    want_idx = np.lexsort((columns, sq), axis=1)[:, :8]  # by distance, then by index
+    np.testing.assert_array_equal(idx, want_idx)
+    np.testing.assert_array_equal(dist, np.sqrt(np.take_along_axis(sq, want_idx, axis=1)))
+    f_idx, f_dist = _core.knn(x.astype(np.float32), 8, block)
+    np.testing.assert_array_equal(idx, f_idx)
+    np.testing.assert_allclose(dist, f_dist, rtol=1e-9)
+    assert isinstance(_core.exact_byte_kernel(), bool)
+
+
+def test_byte_knn_errors_are_typed(rng):
+    with pytest.raises(vcs.InputError, match="identical"):
+        _core.knn_u8(np.full((5, 4), 9, dtype=np.uint8), 2)
+    with pytest.raises(vcs.InputError, match="samples"):
+        _core.knn_u8(rng.integers(0, 256, size=(3, 4), dtype=np.uint8), 3)
+
+
 def test_knn_query_matches_sklearn(rng):
     data = rng.normal(size=(250, 40)).astype(np.float32)
     queries = rng.normal(size=(31, 40)).astype(np.float32)

@@ -277,12 +277,15 @@ def test_transform_consistency_with_duplicates(swiss_roll):
 
 
 def test_image_stacks_and_flat_rows_agree(disk_images):
+    flat = disk_images.reshape(len(disk_images), -1)
     a = LandmarkIsomap(n_neighbors=8, n_landmarks=100).fit(disk_images)
-    b = LandmarkIsomap(n_neighbors=8, n_landmarks=100).fit(
-        disk_images.reshape(len(disk_images), -1).astype(np.float64)
-    )
-    np.testing.assert_array_equal(a.landmarks_, b.landmarks_)
-    np.testing.assert_allclose(a.embedding_, b.embedding_, rtol=1e-6, atol=1e-6)
+    b = LandmarkIsomap(n_neighbors=8, n_landmarks=100).fit(flat)
+    np.testing.assert_array_equal(a.embedding_, b.embedding_)
+    # Bytes take the exact integer k-NN, floats the float32 one: neighbours agree, the
+    # distances to float32 rounding of the centred pixels.
+    c = LandmarkIsomap(n_neighbors=8, n_landmarks=100).fit(flat.astype(np.float64))
+    np.testing.assert_array_equal(a.landmarks_, c.landmarks_)
+    np.testing.assert_allclose(a.embedding_, c.embedding_, rtol=1e-5, atol=1e-4)
     np.testing.assert_allclose(a.transform(disk_images[:5]), a.embedding_[:5], atol=1e-6)
 
 

@@ -50,9 +50,12 @@ def test_embedding_equals_sklearn_up_to_sign(which, request):
     ours = Isomap(n_neighbors=10, n_components=3).fit(X)
     flat = X.reshape(len(X), -1).astype(np.float64)
     ref = manifold.Isomap(n_neighbors=10, n_components=3, eigen_solver="dense").fit(flat)
-    # vcs works in float32 (images are 8-bit): geodesics agree to float32 rounding.
-    np.testing.assert_allclose(ours.dist_matrix_, ref.dist_matrix_, rtol=1e-4)
-    assert _rel_err(ours.embedding_, ref.embedding_) < 1e-4
+    # Floats are searched in float32, so geodesics agree to float32 rounding; 8-bit images
+    # take exact integer distances (where the CPU has AVX-512 VNNI), so theirs agree to
+    # float64 rounding.
+    exact = X.dtype == np.uint8 and _core.exact_byte_kernel()
+    np.testing.assert_allclose(ours.dist_matrix_, ref.dist_matrix_, rtol=1e-12 if exact else 1e-4)
+    assert _rel_err(ours.embedding_, ref.embedding_) < (1e-8 if exact else 1e-4)
     np.testing.assert_allclose(ours.eigenvalues_, ref.kernel_pca_.eigenvalues_, rtol=1e-5)
     assert ours.reconstruction_error() == pytest.approx(ref.reconstruction_error(), rel=1e-4)
     # On scikit-learn's own geodesics the MDS step agrees to float64 rounding.

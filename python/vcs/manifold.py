@@ -241,8 +241,27 @@ class GraphEmbedding(TransformerMixin, BaseEstimator):
                 f"Found array with {n} sample(s) (n_samples = {n}); {type(self).__name__} "
                 f"with n_neighbors = {k} needs at least n_neighbors + 1 = {k + 1} samples"
             )
-        centred, mean, columns = _centre_varying(data)
-        knn = knn_graph(centred, k, self.disconnected, int(self.block_size))
+        block = int(self.block_size)
+        if data.dtype == np.uint8:
+            # Bytes, as a camera gives them: exact integer distances in the core, and no
+            # float copy of the samples. The float frame that new samples are searched in is
+            # built when first needed; until then the estimator keeps a reference to X, as
+            # scikit-learn's neighbour estimators do.
+            self._fit_samples = data
+            self.__dict__.pop("_frame", None)
+            idx, dist = _core.knn_u8(data, k, block)
+            knn = graph_from_neighbours(
+                idx,
+                dist,
+                self.disconnected,
+                lambda labels: _core.closest_pairs_between_components(
+                    self._training_frame()[0], labels, block
+                ),
+            )
+        else:
+            self._frame = _centre_varying(data)
+            self._fit_samples = None
+            knn = knn_graph(self._frame[0], k, self.disconnected, block)
         self.graph_ = knn.graph
         self.knn_indices_ = knn.indices
         self.knn_distances_ = knn.distances
@@ -250,10 +269,21 @@ class GraphEmbedding(TransformerMixin, BaseEstimator):
         self.bridges_ = knn.bridges
         self.n_features_in_ = data.shape[1]
         self.sample_shape_ = sample_shape
-        self._fit_data = centred
-        self._mean = mean
-        self._columns = columns
         return knn, n
+
+    def _training_frame(
+        self,
+    ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.int64] | None]:
+        """The training samples centred, without their constant columns, the mean of all
+        columns and the kept columns' indices (:func:`_centre_varying`), built once."""
+        if "_frame" not in self.__dict__:
+            if getattr(self, "_fit_samples", None) is None:
+                raise NotFittedError(
+                    f"this {type(self).__name__} was fitted on a graph, without its samples: "
+                    "there is nothing to search new samples against; use fit(X)"
+                )
+            self._frame = _centre_varying(self._fit_samples)
+        return self._frame
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "embedding_"):
@@ -301,10 +331,11 @@ class GraphEmbedding(TransformerMixin, BaseEstimator):
         data, _ = self._validate(X, reset=False)
         # The same arithmetic as the core's centring (float64, then float32), so that a
         # training sample queried again lands exactly on itself.
-        centred = (data.astype(np.float64) - self._mean).astype(np.float32)
-        if self._columns is None:
+        _, mean, columns = self._training_frame()
+        centred = (data.astype(np.float64) - mean).astype(np.float32)
+        if columns is None:
             return centred, np.zeros(len(centred))
-        varying = np.ascontiguousarray(centred[:, self._columns])
+        varying = np.ascontiguousarray(centred[:, columns])
         rest = np.einsum("ij,ij->i", centred, centred, dtype=np.float64)
         rest -= np.einsum("ij,ij->i", varying, varying, dtype=np.float64)
         return varying, np.maximum(rest, 0.0)
@@ -315,14 +346,10 @@ class GraphEmbedding(TransformerMixin, BaseEstimator):
         """Nearest training samples of new samples: ``(distances, indices)``, nearest first,
         in the order of scikit-learn's ``kneighbors``."""
         self._check_fitted()
-        if not hasattr(self, "_fit_data"):
-            raise NotFittedError(
-                f"this {type(self).__name__} was fitted on a graph, without its samples: "
-                "there is nothing to search new samples against; use fit(X)"
-            )
         k = self.n_neighbors if n_neighbors is None else n_neighbors
+        training = self._training_frame()[0]
         queries, constant_sq = self._as_new_samples(X)
-        idx, dist = _core.knn_query(queries, self._fit_data, int(k), int(self.block_size))
+        idx, dist = _core.knn_query(queries, training, int(k), int(self.block_size))
         if constant_sq.any():
             dist = np.sqrt(dist**2 + constant_sq[:, None])
         return dist, idx

@@ -61,6 +61,27 @@ fn knn_py<'py>(
     neighbours_out(py, nb)
 }
 
+/// Exact k nearest neighbours of every row of a uint8 (n, d) array (itself excluded), in
+/// exact integer arithmetic where the CPU allows: (indices int64, distances float64).
+#[pyfunction(name = "knn_u8")]
+#[pyo3(signature = (x, n_neighbors, block = 384))]
+fn knn_u8_py<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray2<'py, u8>,
+    n_neighbors: usize,
+    block: usize,
+) -> PyResult<(Py2<'py, i64>, Py2<'py, f64>)> {
+    let (xs, n, d) = slice2(py, "x", &x)?;
+    let nb = run(py, || knn::knn_u8(xs, n, d, n_neighbors, block))?;
+    neighbours_out(py, nb)
+}
+
+/// Whether the exact 8-bit kernel runs on this CPU (AVX-512 VNNI).
+#[pyfunction(name = "exact_byte_kernel")]
+fn exact_byte_kernel_py() -> bool {
+    crate::gram_u8::available()
+}
+
 /// Exact k nearest rows of `data` for every row of `queries`.
 #[pyfunction(name = "knn_query")]
 #[pyo3(signature = (queries, data, n_neighbors, block = 384))]
@@ -347,6 +368,8 @@ fn overlap_any_py<'py>(
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(pairwise_sq_distances_py, m)?)?;
     m.add_function(wrap_pyfunction!(knn_py, m)?)?;
+    m.add_function(wrap_pyfunction!(knn_u8_py, m)?)?;
+    m.add_function(wrap_pyfunction!(exact_byte_kernel_py, m)?)?;
     m.add_function(wrap_pyfunction!(knn_query_py, m)?)?;
     m.add_function(wrap_pyfunction!(graph_from_edges_py, m)?)?;
     m.add_function(wrap_pyfunction!(graph_components_py, m)?)?;
