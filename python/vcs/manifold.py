@@ -417,6 +417,12 @@ class Isomap(GraphEmbedding):
     distances of the first ``d`` coordinates. The paper estimates the robot's degrees of
     freedom from this curve (algorithm 1, step 2); see :func:`vcs.estimate_dof` for a
     more robust estimate.
+
+    8-bit images (``uint8``, as cameras give them) are searched in exact integer arithmetic
+    on CPUs with AVX-512 VNNI; other dtypes in float32 with exact re-ranking. For ``uint8``
+    input the fitted estimator keeps a reference to ``X`` (as scikit-learn's neighbour
+    estimators do) instead of a float copy: change ``X`` in place after ``fit`` and
+    ``transform`` sees the change.
     """
 
     def __init__(
