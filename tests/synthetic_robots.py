@@ -220,3 +220,15 @@ def sensor_noise(images: np.ndarray, noise_std: float, seed: int = 0) -> np.ndar
     if noise_std > 0:
         out += rng.standard_normal(out.shape, dtype=np.float32) * np.float32(noise_std)
     return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
+def soft_disk_images(n: int = 700, side: int = 32, seed: int = 1) -> np.ndarray:
+    """A soft (Gaussian) disk at uniform positions in a square: 2-DOF ``(n, side, side)``
+    uint8 images from numpy alone, the estimators' smallest real manifold test."""
+    q = _rng(seed).uniform(0.2, 0.8, size=(n, 2))
+    yy, xx = np.mgrid[0:side, 0:side] / (side - 1.0)
+    img = np.exp(
+        -((xx[None] - q[:, 0, None, None]) ** 2 + (yy[None] - q[:, 1, None, None]) ** 2)
+        / (2 * 0.08**2)
+    )
+    return (255 * img).astype(np.uint8)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import synthetic_robots as robots
 from scipy.linalg import orthogonal_procrustes
 from scipy.sparse.csgraph import dijkstra
 from sklearn import manifold
@@ -48,15 +49,8 @@ def swiss_roll() -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def disk_images() -> np.ndarray:
-    """A soft disk moving in a square: 2-DOF 32 x 32 uint8 images (as in test_manifold)."""
-    rng = np.random.default_rng(1)
-    q = rng.uniform(0.2, 0.8, size=(700, 2))
-    yy, xx = np.mgrid[0:32, 0:32] / 31.0
-    img = np.exp(
-        -((xx[None] - q[:, 0, None, None]) ** 2 + (yy[None] - q[:, 1, None, None]) ** 2)
-        / (2 * 0.08**2)
-    )
-    return (255 * img).astype(np.uint8)
+    """A soft disk moving in a square: 2-DOF 32 x 32 uint8 images."""
+    return robots.soft_disk_images()
 
 
 @pytest.fixture(scope="module")
