@@ -71,7 +71,10 @@ def _demo(args: argparse.Namespace) -> int:
             figures=[
                 (f"{s['robot']}: {caption}", out / s["robot"] / file)
                 for s in summaries
-                for caption, file in (("the Visual Roadmap", "vcs.png"),)
+                for caption, file in (
+                    ("the Visual Roadmap", "vcs.png"),
+                    ("its whole report", "index.html"),
+                )
                 if (out / s["robot"] / file).exists()
             ],
             tables=[("Case studies", header, rows)],
