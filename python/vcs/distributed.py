@@ -38,6 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 from vcs import _core
 from vcs.errors import InputError
 from vcs.manifold import NeighbourhoodGraph
+from vcs.query import _not_self
 from vcs.world.demos import DEMOS, demo_scene
 from vcs.world.scene import Scene, What
 from vcs.world.sightings import Sightings
@@ -320,19 +321,11 @@ def sample_blocks(
 def _drop_self(
     idx: NDArray[np.int64], dist: NDArray[np.float64], start: int
 ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
-    """Remove each query row's own index from its ``k + 1`` neighbours, keeping ``k``.
-
-    Row ``r`` of the block is sample ``start + r``. It usually comes first, at distance 0,
-    but a duplicate sample with a smaller index ties with it and comes before (ties go by
-    index), and ``k + 1`` such duplicates push it out: so it is removed wherever it is, and
-    the last column where it is absent. What remains is the ``k`` nearest other samples in
-    (distance, index) order, which is what ``_core.knn`` returns (cf. ``vcs.query``).
-    """
-    m, k1 = idx.shape
-    own = idx == np.arange(start, start + m, dtype=np.int64)[:, None]
-    own[~own.any(axis=1), -1] = True
-    keep = ~own
-    return idx[keep].reshape(m, k1 - 1), dist[keep].reshape(m, k1 - 1)
+    """A block's ``k + 1`` neighbours without each row's own index (row ``r`` is sample
+    ``start + r``), keeping ``k``, with their distances."""
+    keep = _not_self(idx, start)
+    m, k = idx.shape[0], idx.shape[1] - 1
+    return idx[keep].reshape(m, k), dist[keep].reshape(m, k)
 
 
 def _knn_block(

@@ -503,17 +503,23 @@ class VisualQuery:
         )
 
 
-def _drop_self(idx: NDArray[np.int64], k: int) -> NDArray[np.int64]:
-    """Remove each row's own index from a (n, k + 1) neighbour table, keeping k columns.
+def _not_self(idx: NDArray[np.int64], start: int = 0) -> NDArray[np.bool_]:
+    """Which entries of a ``(m, k + 1)`` neighbour table to keep so that each row, sample
+    ``start + r``, loses its own index and keeps ``k`` neighbours.
 
-    The core's first neighbour is the row itself unless a duplicate ties with it, so the
-    row's index is removed wherever it is (or the last column when it is absent).
+    The core's first neighbour is the row itself unless a duplicate with a smaller index
+    ties with it (ties go by index), and ``k + 1`` duplicates push it out altogether: so the
+    own index is dropped wherever it is, or the last column where it is absent. What remains
+    is the ``k`` nearest other samples in (distance, index) order, as ``_core.knn`` returns.
     """
-    n = len(idx)
-    own = idx == np.arange(n)[:, None]
-    missing = ~own.any(axis=1)
-    own[missing, -1] = True
-    return idx[~own].reshape(n, k)
+    own = idx == np.arange(start, start + len(idx), dtype=np.int64)[:, None]
+    own[~own.any(axis=1), -1] = True
+    return ~own
+
+
+def _drop_self(idx: NDArray[np.int64], k: int) -> NDArray[np.int64]:
+    """A ``(n, k + 1)`` neighbour table of the samples themselves without each own index."""
+    return idx[_not_self(idx)].reshape(len(idx), k)
 
 
 # --------------------------------------------------------------------------------------------
