@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs vcs with its test tools and runs every check: Rust format, lints and tests, the
-# type stubs against the built extension, Python lint, and the pytest suite.
+# type stubs against the built extension, Python lint and types, and the pytest suite.
 #
 # Works on a fresh machine with Python >= 3.11 and a Rust toolchain. Dependencies that are
 # already satisfied (torch is a large download) are not reinstalled.
@@ -20,6 +20,7 @@ echo "== stubs and lint"
 (cd /tmp && python3 -m mypy.stubtest vcs._core)
 ruff check python tests benches
 ruff format --check python tests benches
+python3 -m mypy
 
 echo "== pytest"
 python3 -m pytest -q "$@"

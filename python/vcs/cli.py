@@ -228,21 +228,20 @@ def _dof(args: argparse.Namespace) -> int:
     estimate = estimate_dof(sightings.images, max_dim=args.max_dim)
     t_dof = time.perf_counter() - t0 - t_sample
     iso = Isomap(n_neighbors=10, n_components=max(2, estimate.dof)).fit(sightings.images)
+    joint_names = sightings.joint_names or ()  # always set once the sightings exist
     scree = scree_plot(
         estimate.residual_variance,
         estimate.dof,
         out / "scree.png",
         title=f"{args.robot}: residual variance",
     )
-    scatter = vcs_scatter(
-        iso.embedding_, sightings.q[:, 0], out / "vcs.png", label=sightings.joint_names[0]
-    )
+    scatter = vcs_scatter(iso.embedding_, sightings.q[:, 0], out / "vcs.png", label=joint_names[0])
     write_summary(
         out,
         {
             "robot": args.robot,
             "n_sightings": args.n,
-            "joints": len(sightings.joint_names),
+            "joints": len(joint_names),
             "estimated_dof": estimate.dof,
             "confidence": estimate.confidence,
             "estimates": estimate.estimates,

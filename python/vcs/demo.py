@@ -208,7 +208,7 @@ def run_demo(
             break
     lap("roadmap and plan")
 
-    trials = []
+    trials: list[dict[str, Any]] = []
     for a, b in tqdm(
         [tuple(_free_poses(scene, rng, 2)) for _ in range(N_TRIALS)],
         desc="planning trials",

@@ -363,7 +363,7 @@ class IRepresentation:
             q_local=np.einsum("nk,nkj->nj", weights, self.q[nbrs]),
         )
 
-    def segmentation(self) -> dict[str, float]:
+    def segmentation(self) -> dict[str, Any]:
         """The background-subtraction settings the silhouettes were made with (threshold,
         min_area), for segmenting new pictures alike. Keys of older files that the
         subtractor no longer takes are dropped."""
@@ -920,7 +920,7 @@ def discover(
     steps = tqdm(total=5, desc="discover", disable=not progress, leave=False)
 
     steps.set_postfix_str("silhouettes")
-    segmentation = {"threshold": 40.0, "min_area": 4}
+    segmentation: dict[str, Any] = {"threshold": 40.0, "min_area": 4}
     sub = BackgroundSubtractor(**segmentation).fit(imgs if background is None else background)
     if sub.background_.shape != imgs.shape[1:]:
         raise InputError(f"background is {sub.background_.shape}, the images {imgs.shape[1:]}")
@@ -958,7 +958,7 @@ def discover(
 
     # Step 4: the sensorimotor maps.
     steps.set_postfix_str("maps")
-    map_params = dict(
+    map_params: dict[str, Any] = dict(
         hidden=tuple(int(h) for h in hidden),
         max_epochs=max_epochs,
         patience=patience,

@@ -214,6 +214,8 @@ class GraphEmbedding(TransformerMixin, BaseEstimator):
     n_neighbors: int
     block_size: int
     disconnected: Literal["raise", "connect"]
+    # uint8 training samples, kept by reference (None when fitted on floats or on a graph).
+    _fit_samples: NDArray[np.uint8] | None
 
     def __sklearn_tags__(self):  # type: ignore[no-untyped-def]
         tags = super().__sklearn_tags__()
@@ -277,12 +279,13 @@ class GraphEmbedding(TransformerMixin, BaseEstimator):
         """The training samples centred, without their constant columns, the mean of all
         columns and the kept columns' indices (:func:`_centre_varying`), built once."""
         if "_frame" not in self.__dict__:
-            if getattr(self, "_fit_samples", None) is None:
+            samples = getattr(self, "_fit_samples", None)
+            if samples is None:
                 raise NotFittedError(
                     f"this {type(self).__name__} was fitted on a graph, without its samples: "
                     "there is nothing to search new samples against; use fit(X)"
                 )
-            self._frame = _centre_varying(self._fit_samples)
+            self._frame = _centre_varying(samples)
         return self._frame
 
     def _check_fitted(self) -> None:

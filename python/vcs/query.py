@@ -458,7 +458,11 @@ class VisualQuery:
         if F.ndim != 2 or F.shape[1] != self.features_.shape[1]:
             raise InputError(f"features must be (n, {self.features_.shape[1]}), got {F.shape}")
         k = int(self.n_neighbors)
-        vs, res, nbs, ws, edges = [], [], [], [], []
+        vs: list[NDArray[np.float64]] = []
+        res: list[float] = []
+        nbs: list[NDArray[np.int64]] = []
+        ws: list[NDArray[np.float64]] = []
+        edges: list[tuple[int, int, float]] = []
         all_f = self.features_.astype(np.float64)
         kth = self.knn_distances_[:, -1].copy()
         idx_rows = list(self.knn_indices_)

@@ -341,7 +341,7 @@ class VisualRoadmap:
         in every joint."""
         levels = int(np.ceil(np.log2(max(np.max(np.abs(qb - qa) / self._step), 1.0))))
         n = 2**levels
-        order = []
+        order: list[int] = []
         for level in range(1, levels + 1):
             stride = n >> level
             order.extend(range(stride, n, 2 * stride))
@@ -584,8 +584,8 @@ class VisualRoadmap:
             qq = np.clip(self._command(q, name), self._q_lo, self._q_hi)
             return _End(qq, np.asarray(v, dtype=np.float64))
         qq = self._command(x, name)
-        v = None if self._maps is None else self._maps[0](qq[None])[0]
-        return _End(qq, v)
+        v_end = None if self._maps is None else self._maps[0](qq[None])[0]
+        return _End(qq, v_end)
 
     def _command(self, q: ArrayLike, name: str) -> NDArray[np.float64]:
         qq = np.asarray(q, dtype=np.float64).ravel()

@@ -133,7 +133,7 @@ class BackgroundSubtractor:
             )
             for img in arr:
                 self._mog.apply(img, learningRate=-1)
-            self.background_ = self._mog.getBackgroundImage()
+            self.background_ = np.asarray(self._mog.getBackgroundImage(), dtype=np.uint8)
         return self
 
     def transform(self, images: ArrayLike) -> NDArray[np.bool_]:
@@ -231,7 +231,7 @@ def segment_obstacle(
         sub = background
     else:
         sub = BackgroundSubtractor(threshold=threshold, min_area=min_area).fit(background)
-    return sub.transform(imgs).all(axis=0)
+    return np.asarray(sub.transform(imgs).all(axis=0), dtype=bool)
 
 
 def scene_background(

@@ -83,7 +83,7 @@ class PictureRoadmap(VisualRoadmap):
         if interpolate not in ("q", "v"):
             raise InputError(f"interpolate must be 'q' or 'v', got {interpolate!r}")
         self.irep = irep
-        self._segmentation = irep.segmentation()
+        self._segmentation: dict[str, Any] = irep.segmentation()
         view_images = [irep.images, *(self._view(v, irep, c + 1) for c, v in enumerate(views))]
         if backgrounds is None:
             empties = [irep.background, *(median_background(v) for v in view_images[1:])]
@@ -156,15 +156,16 @@ class PictureRoadmap(VisualRoadmap):
 
     def _per_camera(self, images: ArrayLike | Sequence[ArrayLike]) -> list[NDArray[np.uint8]]:
         """One camera: an image or a stack of them; several: a sequence, one per camera."""
-        if self.n_cameras == 1 and not isinstance(images, list | tuple):
-            images = [images]
-        if not isinstance(images, list | tuple) or len(images) != self.n_cameras:
+        per_camera = (
+            (images,) if self.n_cameras == 1 and not isinstance(images, list | tuple) else images
+        )
+        if not isinstance(per_camera, list | tuple) or len(per_camera) != self.n_cameras:
             raise InputError(
                 f"give one obstacle picture (or stack of pictures) per camera: this roadmap "
                 f"has {self.n_cameras} cameras"
             )
         out = []
-        for c, img in enumerate(images):
+        for c, img in enumerate(per_camera):
             arr = np.asarray(img)
             if arr.dtype != np.uint8 or arr.shape[-3:] != self.irep.image_shape:
                 raise InputError(

@@ -97,8 +97,9 @@ class TwoArmCarrier(Robot):
         half = 0.5 * self.box_size[0]
         left = xy - [half, 0.0] - self.bases[0]
         right = xy + [half, 0.0] - self.bases[1]
-        ql, okl = two_link_ik(left, *self.link_lengths, elbow=-1)
-        qr, okr = two_link_ik(right, *self.link_lengths, elbow=1)
+        l1, l2 = self.link_lengths
+        ql, okl = two_link_ik(left, l1, l2, elbow=-1)
+        qr, okr = two_link_ik(right, l1, l2, elbow=1)
         q = np.hstack([ql, qr])
         lim = self.joint_limits
         inside = np.all((q >= lim[:, 0]) & (q <= lim[:, 1]), axis=1)

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from vcs.errors import InputError
 from vcs.world.carrier import TwoArmCarrier
-from vcs.world.obstacles import Box, Table, WallWithHole
+from vcs.world.obstacles import Box, Obstacle, Table, WallWithHole
 from vcs.world.planar import DiskRobot, PlanarArm, TrajectoryArm
+from vcs.world.robot import Robot
 from vcs.world.scara import Scara
 from vcs.world.scene import Scene
 
@@ -39,6 +40,8 @@ def demo_scene(
     -------
     Scene
     """
+    robot: Robot
+    obs: list[Obstacle]
     if name == "disk":
         robot = DiskRobot()
         obs = [Table(center=(0.5, 0.55), size=(0.5, 0.12))]

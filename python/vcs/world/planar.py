@@ -93,7 +93,8 @@ class PlanarArm(Robot):
         if lengths.shape != (n_links,) or np.any(lengths <= 0):
             raise InputError(f"link_lengths must be {n_links} positive numbers, got {lengths}")
         if np.isscalar(limit_deg):
-            pairs = [(-float(limit_deg), float(limit_deg))] * n_links
+            limit = float(limit_deg)  # type: ignore[arg-type]
+            pairs = [(-limit, limit)] * n_links
         else:
             pairs = list(limit_deg)  # type: ignore[arg-type]
         lim = limits_array(pairs)
@@ -217,7 +218,8 @@ class TrajectoryArm(Robot):
     def _ik(self, s: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         direction = (self.end - self.start) / self.joint_limits[0, 1]
         hand = self.start + np.asarray(s, dtype=np.float64).reshape(-1, 1) * direction
-        return two_link_ik(hand, *self.arm.link_lengths, elbow=self.elbow)
+        l1, l2 = self.arm.link_lengths
+        return two_link_ik(hand, l1, l2, elbow=self.elbow)
 
     def joint_angles(self, q: ArrayLike) -> NDArray[np.float64]:
         """Shoulder and elbow angles for trajectory positions, ``(n, 1) -> (n, 2)``."""

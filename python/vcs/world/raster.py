@@ -87,8 +87,8 @@ def project_parts(parts: list[Part], camera: Camera) -> list[Projected]:
         mean_depth = np.add.reduceat(d, starts) / (2 * sizes)
         out = []
         for p, k, a, md in zip(parts, sizes, starts, mean_depth, strict=True):
-            bottom, top = slice(a, a + k), slice(a + k, a + 2 * k)
-            near = top if d[top].sum() <= d[bottom].sum() else bottom
+            lower, upper = slice(a, a + k), slice(a + k, a + 2 * k)
+            near = upper if d[upper].sum() <= d[lower].sum() else lower
             out.append(Projected(_hull(uv[a : a + 2 * k]), uv[near], float(md), p.colour))
     out.sort(key=lambda pr: -pr.depth)
     return out
@@ -135,7 +135,7 @@ def paint(
             cv2.fillPoly(img, [_fixed(pr.cap, s)], pr.colour, cv2.LINE_AA, _SHIFT)
     if s == 1:
         return img
-    return cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
+    return np.asarray(cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA), dtype=np.uint8)
 
 
 def _fill_convex(mask: NDArray[np.bool_], poly: NDArray[np.float64], pad: float) -> None:

@@ -118,9 +118,14 @@ class Sightings:
 
     def __getitem__(self, index: slice | ArrayLike) -> Sightings:
         """A subset of the sightings (slice, integer array or boolean mask)."""
-        if isinstance(index, int | np.integer):
-            index = [int(index)]
-        return Sightings(self.images[index], self.q[index], self.camera_names, self.joint_names)
+        rows: slice | NDArray[np.intp] | NDArray[np.bool_]
+        if isinstance(index, slice):
+            rows = index
+        else:
+            rows = np.atleast_1d(np.asarray(index))
+            if rows.size == 0:
+                rows = rows.astype(np.intp)  # [] is a float array to numpy
+        return Sightings(self.images[rows], self.q[rows], self.camera_names, self.joint_names)
 
     # -- files ----------------------------------------------------------------------------
 
@@ -218,14 +223,14 @@ class Sightings:
         files = sorted(p for p in folder.iterdir() if p.suffix.lower() in _IMAGE_SUFFIXES)
         if not files:
             raise InputError(f"{folder} holds no images ({sorted(_IMAGE_SUFFIXES)})")
-        frames = []
+        frames: list[NDArray[np.uint8]] = []
         for p in files:
             img = cv2.imread(str(p), cv2.IMREAD_COLOR)
             if img is None:
                 raise InputError(f"cannot read image {p}")
             if frames and img.shape != frames[0].shape:
                 raise InputError(f"image {p.name} is {img.shape}, the first one {frames[0].shape}")
-            frames.append(cv2.cvtColor(img, cv2.COLOR_BGR2RGB))
+            frames.append(np.asarray(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), dtype=np.uint8))
         return cls._with_csv(
             frames, q_csv, f"{len(frames)} images in {folder}", camera_name, joint_names
         )
@@ -251,12 +256,12 @@ class Sightings:
         try:
             if not cap.isOpened():
                 raise InputError(f"cannot open video {video}")
-            frames = []
+            frames: list[NDArray[np.uint8]] = []
             while True:
                 ok, frame = cap.read()
                 if not ok:
                     break
-                frames.append(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
+                frames.append(np.asarray(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB), dtype=np.uint8))
         finally:
             cap.release()
         if not frames:
