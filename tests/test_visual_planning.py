@@ -168,3 +168,24 @@ def test_a_second_camera_frees_poses_the_first_cannot_tell():
     assert double.node_free.sum() > 1.3 * single.node_free.sum()
     assert single.node_free.sum() > 0.3 * (~truth).sum()
     assert (double.node_free | ~single.node_free).all()  # a second view only frees nodes
+
+
+def test_pictures_are_located_as_if_the_obstacle_were_painted_out_of_everything():
+    from vcs.sensing import paint_out
+    from vcs.visual_planning import _LOCATE_CHUNK, _nearest_outside
+
+    rng = np.random.default_rng(3)
+    n = _LOCATE_CHUNK + 77  # a second, partial chunk
+    sightings = rng.integers(0, 256, size=(n, 12, 10, 3), dtype=np.uint8)
+    sightings[_LOCATE_CHUNK + 5] = sightings[4]  # a tie across chunks: the smaller index wins
+    covered = np.zeros((12, 10), dtype=bool)
+    covered[3:7, 2:9] = True
+    pictures = sightings[[4, n - 3, 31]].copy()
+    pictures[:, covered] = rng.integers(0, 256, size=(3, covered.sum(), 3), dtype=np.uint8)
+    background = rng.integers(0, 256, size=(12, 10, 3), dtype=np.uint8)
+    painted = paint_out(sightings, covered, background).reshape(n, -1).astype(np.int64)
+    clean = paint_out(pictures, covered, background).reshape(3, -1).astype(np.int64)
+    sq = ((clean[:, None] - painted[None]) ** 2).sum(axis=2)
+    want = np.argmin(sq, axis=1)
+    np.testing.assert_array_equal(_nearest_outside(pictures, sightings, covered), want)
+    assert list(want) == [4, n - 3, 31]

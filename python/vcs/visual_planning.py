@@ -26,7 +26,6 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from vcs import _core
 from vcs.errors import InputError, PlanningError
 from vcs.roadmap import Observe, Reach, RoadmapPath, VisualRoadmap
 from vcs.sensing import (
@@ -41,6 +40,10 @@ if TYPE_CHECKING:
     from vcs.irep import IRepresentation
 
 __all__ = ["PictureRoadmap"]
+
+# Sightings compared at once when a picture is located among them: bounds the float64
+# block to a few tens of MB whatever the number of sightings.
+_LOCATE_CHUNK = 512
 
 
 class PictureRoadmap(VisualRoadmap):
@@ -210,17 +213,10 @@ class PictureRoadmap(VisualRoadmap):
         stays = segment_obstacle(pictures, empty)
         if pictures.ndim == 3:
             return stays  # one picture, taken without the robot
-        background = empty.background_
-        clean = paint_out(pictures, stays, background).reshape(len(pictures), -1)
-        nodes = paint_out(self._view_images[camera], stays, background)
-        nearest, _ = _core.knn_query(
-            np.ascontiguousarray(clean, dtype=np.float32),
-            np.ascontiguousarray(nodes.reshape(len(nodes), -1), dtype=np.float32),
-            1,
-        )
+        nearest = _nearest_outside(pictures, self._view_images[camera], stays)
         kernel = np.ones((3, 3), np.uint8)
         masks = self._view_masks[camera]
-        robot = np.stack([cv2.dilate(masks[i].view(np.uint8), kernel) > 0 for i in nearest[:, 0]])
+        robot = np.stack([cv2.dilate(masks[i].view(np.uint8), kernel) > 0 for i in nearest])
         return stays & ~robot.all(axis=0)
 
     def remove_obstacle(self, oid: int) -> None:
@@ -300,3 +296,31 @@ class PictureRoadmap(VisualRoadmap):
         # The neighbours' commands under the query weights, not f^-1(v): as accurate where
         # the VCS is good, and still right where the embedding folds a joint away.
         return found.q_local, found.v
+
+
+def _nearest_outside(
+    pictures: NDArray[np.uint8], sightings: NDArray[np.uint8], covered: NDArray[np.bool_]
+) -> NDArray[np.int64]:
+    """For each picture, the sighting nearest to it on the pixels outside ``covered``, ties
+    to the smaller index.
+
+    This is the nearest sighting once the obstacle (``covered``) is painted out of both, as
+    painting makes them equal there, without painting a copy of every sighting. Squared
+    distances of 8-bit pixels are integers below 2^53, exact in float64, so the chunked
+    products give the same neighbour as any exact search.
+    """
+    channels = pictures.shape[-1] if pictures.ndim == 4 else 1
+    columns = np.flatnonzero(np.repeat(~covered.reshape(-1), channels))
+    p = pictures.reshape(len(pictures), -1)[:, columns].astype(np.float64)
+    p_sq = np.einsum("ij,ij->i", p, p)
+    flat = sightings.reshape(len(sightings), -1)
+    best = np.full(len(p), np.inf)
+    nearest = np.zeros(len(p), dtype=np.int64)
+    for s in range(0, len(flat), _LOCATE_CHUNK):
+        block = flat[s : s + _LOCATE_CHUNK][:, columns].astype(np.float64)
+        sq = p_sq[:, None] + np.einsum("ij,ij->i", block, block)[None] - 2.0 * (p @ block.T)
+        j = np.argmin(sq, axis=1)  # the first of equals: the smaller index
+        d = sq[np.arange(len(p)), j]
+        better = d < best  # strictly: an earlier chunk keeps its ties
+        best[better], nearest[better] = d[better], s + j[better]
+    return nearest
