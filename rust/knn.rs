@@ -5,7 +5,8 @@
 //! block per thread. For the self-search only blocks on and above the diagonal are multiplied
 //! (a block `(I, J)` updates the candidates of the rows of `I` and of `J`), which halves the
 //! flops of the one expensive step. Gram distances are rounded in f32, so each row keeps a few
-//! spare candidates that are re-ranked with exact distances.
+//! spare candidates that are re-ranked with exact distances. Byte images ([`knn_u8`]) get
+//! exact integer distances from [`crate::gram_u8`] and need no re-ranking.
 
 use std::sync::Mutex;
 

@@ -348,8 +348,7 @@ class LandmarkIsomap(GraphEmbedding):
                 f"n_landmarks = {self.n_landmarks} exceeds the graph's {graph.n_nodes} nodes"
             )
         # A refit on a graph forgets the samples of an earlier fit(X).
-        self._fit_samples = None
-        self.__dict__.pop("_frame", None)
+        self._keep_samples(None)
         labels = graph.components()
         if labels.max() > 0:
             sizes = sorted(np.bincount(labels).tolist(), reverse=True)

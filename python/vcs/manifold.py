@@ -39,9 +39,11 @@ _TRANSFORM_CHUNK = 256
 _CORE_DTYPES = (np.uint8, np.float32, np.float64)
 
 
-def _centre_varying(
-    data: NDArray,
-) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.int64] | None]:
+#: Centred varying columns, the mean of all columns, the kept columns (None: all).
+_Frame = tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.int64] | None]
+
+
+def _centre_varying(data: NDArray) -> _Frame:
     """Centre the samples and drop the columns that never vary (Rust, one parallel pass).
 
     Subtracting the mean sighting removes the shared background, most of each image's norm,
@@ -249,8 +251,7 @@ class GraphEmbedding(TransformerMixin, BaseEstimator):
             # float copy of the samples. The float frame that new samples are searched in is
             # built when first needed; until then the estimator keeps a reference to X, as
             # scikit-learn's neighbour estimators do.
-            self._fit_samples = data
-            self.__dict__.pop("_frame", None)
+            self._keep_samples(data)
             idx, dist = _core.knn_u8(data, k, block)
             knn = graph_from_neighbours(
                 idx,
@@ -261,9 +262,9 @@ class GraphEmbedding(TransformerMixin, BaseEstimator):
                 ),
             )
         else:
-            self._frame = _centre_varying(data)
-            self._fit_samples = None
-            knn = knn_graph(self._frame[0], k, self.disconnected, block)
+            frame = _centre_varying(data)
+            self._keep_samples(None, frame)
+            knn = knn_graph(frame[0], k, self.disconnected, block)
         self.graph_ = knn.graph
         self.knn_indices_ = knn.indices
         self.knn_distances_ = knn.distances
@@ -273,9 +274,17 @@ class GraphEmbedding(TransformerMixin, BaseEstimator):
         self.sample_shape_ = sample_shape
         return knn, n
 
-    def _training_frame(
-        self,
-    ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.int64] | None]:
+    def _keep_samples(self, samples: NDArray[np.uint8] | None, frame: _Frame | None = None) -> None:
+        """What new samples are searched against: uint8 training samples by reference (their
+        float frame built when first asked for), or the float frame itself; neither after a
+        fit on a graph."""
+        self._fit_samples = samples
+        if frame is None:
+            self.__dict__.pop("_frame", None)
+        else:
+            self._frame = frame
+
+    def _training_frame(self) -> _Frame:
         """The training samples centred, without their constant columns, the mean of all
         columns and the kept columns' indices (:func:`_centre_varying`), built once."""
         if "_frame" not in self.__dict__:
