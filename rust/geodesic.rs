@@ -186,7 +186,7 @@ fn derived_rows(graph: &Graph, sources: &[usize]) -> Vec<bool> {
     let n = graph.n;
     let mut row_of = vec![ABSENT; n];
     for (r, &s) in sources.iter().enumerate().rev() {
-        row_of[s] = r as u32; // a repeated source is derived from nothing: its first row
+        row_of[s] = r as u32; // a repeated source: its first row stands for it, later copies are searched
     }
     let degree = |s: usize| graph.indptr[s + 1] - graph.indptr[s];
     let mut order: Vec<usize> = (0..n).filter(|&s| row_of[s] != ABSENT).collect();
