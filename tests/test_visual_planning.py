@@ -28,20 +28,11 @@ def roadmap(disk):
     )
 
 
-def _free_poses(scene, rng, count):
-    out = []
-    while len(out) < count:
-        q = scene.robot.sample_q(rng, 1)[0]
-        if not scene.collides(q):
-            out.append(q)
-    return out
-
-
 def test_plans_from_pictures_are_collision_free(disk, roadmap):
     irep, scene = disk
     truth = np.array([scene.collides(q) for q in irep.q])
     assert not (roadmap.node_free & truth).any()
-    poses = _free_poses(scene, np.random.default_rng(1), 16)
+    poses = scene.free_poses(np.random.default_rng(1), 16)
     planned = 0
     for a, b in zip(poses[::2], poses[1::2], strict=True):
         try:
@@ -67,7 +58,7 @@ def test_a_pose_on_the_table_is_refused_and_the_roadmap_stays_usable(disk, roadm
     _, scene = disk
     on_table = np.array([0.5, 0.55])
     assert scene.collides(on_table)
-    a, b = _free_poses(scene, np.random.default_rng(2), 2)
+    a, b = scene.free_poses(np.random.default_rng(2), 2)
     # The table hides most of the disk under it; what shows overlaps it.
     with pytest.raises(vcs.PlanningError, match="overlaps an obstacle"):
         roadmap.plan(scene.observe(on_table, "both"), b)
@@ -128,7 +119,7 @@ def test_reaching_a_target_touches_it(disk, roadmap):
     target_mask = segment_obstacle(
         target.observe(None, "obstacles"), BackgroundSubtractor().fit(irep.background)
     )
-    start = _free_poses(scene, np.random.default_rng(4), 1)[0]
+    start = scene.free_poses(np.random.default_rng(4), 1)[0]
     reach = roadmap.reach(start, target_mask)
     assert reach.touching.size > 0 and reach.node in reach.touching
     # Ground truth: every touching node's disk comes within the one-pixel margin of the

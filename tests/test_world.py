@@ -324,3 +324,17 @@ def test_sample_arguments():
         Scene(DiskRobot(), noise_std=-1)
     with pytest.raises(InputError):
         WallWithHole(start=(0, 0), end=(1, 0), hole=(0.5, 2.0))
+
+
+def test_free_poses_are_collision_free_commands_within_the_limits():
+    scene = demo_scene("arm2")
+    poses = scene.free_poses(np.random.default_rng(0), 25)
+    assert len(poses) == 25
+    lo, hi = scene.robot.joint_limits[:, 0], scene.robot.joint_limits[:, 1]
+    for q in poses:
+        assert np.all((lo <= q) & (q <= hi)) and not scene.collides(q)
+    again = scene.free_poses(np.random.default_rng(0), 25)
+    np.testing.assert_array_equal(np.array(poses), np.array(again))
+    # The obstacle takes part of the space: some draws must have been refused.
+    draws = scene.robot.sample_q(np.random.default_rng(0), 200)
+    assert any(scene.collides(q) for q in draws)

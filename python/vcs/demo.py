@@ -69,15 +69,6 @@ DEMO_SETTINGS = {
 N_TRIALS = 20
 
 
-def _free_poses(scene: Scene, rng: np.random.Generator, count: int) -> list[NDArray[np.float64]]:
-    out: list[NDArray[np.float64]] = []
-    while len(out) < count:
-        q = scene.robot.sample_q(rng, 1)[0]
-        if not scene.collides(q):
-            out.append(q)
-    return out
-
-
 def _route_free(scene: Scene, route: NDArray[np.float64]) -> bool:
     """Ground truth along the whole route: every via-point and the midpoint of each step."""
     mids = 0.5 * (route[1:] + route[:-1])
@@ -196,7 +187,7 @@ def run_demo(
     # furthest round (path length over straight distance). Each is planned from pictures.
     demo_path, demo_pair, detour = None, None, 0.0
     for _ in range(40):
-        a, b = _free_poses(scene, rng, 2)
+        a, b = scene.free_poses(rng, 2)
         try:
             p = roadmap.plan(observe(a), observe(b))
         except PlanningError:
@@ -210,7 +201,7 @@ def run_demo(
 
     trials: list[dict[str, Any]] = []
     for a, b in tqdm(
-        [tuple(_free_poses(scene, rng, 2)) for _ in range(N_TRIALS)],
+        [tuple(scene.free_poses(rng, 2)) for _ in range(N_TRIALS)],
         desc="planning trials",
         disable=not progress,
         leave=False,

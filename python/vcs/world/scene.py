@@ -265,6 +265,17 @@ class Scene:
                     return True
         return False
 
+    def free_poses(self, rng: np.random.Generator, count: int) -> list[NDArray[np.float64]]:
+        """``count`` commands drawn one at a time from the joint limits, keeping those that
+        do not collide (ground truth): start and goal poses for tests, demos and benchmarks.
+        """
+        out: list[NDArray[np.float64]] = []
+        while len(out) < count:
+            q = self.robot.sample_q(rng, 1)[0]
+            if not self.collides(q):
+                out.append(q)
+        return out
+
     def __repr__(self) -> str:
         return (
             f"Scene({self.robot!r}, obstacles={[o.name for o in self.obstacles]}, "
