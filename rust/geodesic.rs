@@ -20,13 +20,13 @@ const ARITY: usize = 4;
 /// On k-NN graphs this halves the heap traffic of std's lazy `BinaryHeap`: every node enters
 /// once, and the wider nodes make the tree shallower.
 #[derive(Default)]
-struct IndexedHeap {
+pub(crate) struct IndexedHeap {
     nodes: Vec<u32>,
     pos: Vec<u32>,
 }
 
 impl IndexedHeap {
-    fn reset(&mut self, n: usize) {
+    pub(crate) fn reset(&mut self, n: usize) {
         self.nodes.clear();
         self.pos.clear();
         self.pos.resize(n, ABSENT);
@@ -34,7 +34,7 @@ impl IndexedHeap {
 
     /// Inserts `v`, or moves it up after its key `dist[v]` decreased.
     #[inline]
-    fn push_or_decrease(&mut self, v: u32, dist: &[f64]) {
+    pub(crate) fn push_or_decrease(&mut self, v: u32, dist: &[f64]) {
         let at = match self.pos[v as usize] {
             ABSENT => {
                 self.nodes.push(v);
@@ -64,7 +64,7 @@ impl IndexedHeap {
 
     /// Removes and returns the node of smallest key.
     #[inline]
-    fn pop(&mut self, dist: &[f64]) -> Option<u32> {
+    pub(crate) fn pop(&mut self, dist: &[f64]) -> Option<u32> {
         let top = *self.nodes.first()?;
         let last = self.nodes.pop().expect("heap is not empty");
         self.pos[top as usize] = ABSENT;
@@ -130,14 +130,14 @@ fn dijkstra_into(graph: &Graph, source: usize, dist: &mut [f64], heap: &mut Inde
 /// A Dijkstra wave sweeps the graph outwards; in breadth-first numbering the nodes it
 /// settles one after another, their adjacency rows and their distances lie close together in
 /// memory, where sample order scatters them.
-struct Relabelled {
-    graph: Graph,
+pub(crate) struct Relabelled {
+    pub(crate) graph: Graph,
     /// `new_id[old]`.
-    new_id: Vec<u32>,
+    pub(crate) new_id: Vec<u32>,
 }
 
 impl Relabelled {
-    fn new(graph: &Graph) -> Self {
+    pub(crate) fn new(graph: &Graph) -> Self {
         let n = graph.n;
         let mut new_id = vec![ABSENT; n];
         let mut order = Vec::with_capacity(n);

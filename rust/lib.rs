@@ -10,6 +10,7 @@
 pub mod distance;
 pub mod error;
 pub mod geodesic;
+pub mod geodesic_fm;
 pub mod gram_u8;
 pub mod knn;
 pub mod mds;

@@ -52,6 +52,7 @@ def test_discover_builds_the_i_representation(irep, sightings, scene):
     assert irep.images.shape == (800, 64, 64, 3) and irep.masks.shape == (800, 64, 64)
     assert irep.graph.n_nodes == 800
     assert irep.residual_variance.shape == (6,) and "twonn" in irep.dof_evidence
+    assert irep.settings["geodesics"] == "triangles"
     # The masks are the robot: they agree with the renderer's ground truth.
     truth = np.stack([scene.robot_mask(q, conservative=False) for q in sightings.q[:50]])
     iou = (irep.masks[:50] & truth).sum() / (irep.masks[:50] | truth).sum()
@@ -247,6 +248,8 @@ def test_bad_images_are_refused(sightings):
         discover(sightings.images[:50, :, :, 0], sightings.q[:50], progress=False)
     with pytest.raises(InputError, match="dof"):
         discover(sightings.images[:50], sightings.q[:50], dof=0, progress=False)
+    with pytest.raises(InputError, match="geodesics"):
+        discover(sightings.images[:50], sightings.q[:50], geodesics="fmm", progress=False)
     with pytest.raises(InputError, match="masks"):
         discover(
             sightings.images[:50],

@@ -158,3 +158,92 @@ def test_kneighbors_of_new_images_match_sklearn(disk_images):
     want_dist, want_idx = ref.kneighbors(new.reshape(20, -1).astype(np.float64))
     np.testing.assert_allclose(dist, want_dist, rtol=1e-5)
     np.testing.assert_array_equal(idx, want_idx)
+
+
+# Geodesics across the graph's triangles.
+
+
+def _procrustes_residual(emb: np.ndarray, truth: np.ndarray) -> float:
+    """RMS distance of ``emb`` from ``truth`` after the best affine alignment, relative to the
+    spread of ``truth``: 0 for an embedding that is the ground truth up to an affine map."""
+    A = np.column_stack([emb, np.ones(len(emb))])
+    fit = A @ np.linalg.lstsq(A, truth, rcond=None)[0]
+    return float(np.sqrt(np.sum((fit - truth) ** 2) / np.sum((truth - truth.mean(0)) ** 2)))
+
+
+@pytest.fixture(scope="module")
+def flat_sheet() -> tuple[np.ndarray, np.ndarray]:
+    """A uniform square bent into 3-D along a half cylinder: its geodesics are known, and
+    its isometric unrolling is the square itself."""
+    uv = np.random.default_rng(4).uniform(size=(900, 2)) * np.array([np.pi, 1.0])
+    xyz = np.column_stack([np.cos(uv[:, 0]), np.sin(uv[:, 0]), uv[:, 1]])
+    return xyz, uv
+
+
+def test_triangle_geodesics_are_closer_to_the_true_geodesics(flat_sheet):
+    xyz, uv = flat_sheet
+    graph = Isomap(n_neighbors=12).fit(xyz).graph_
+    truth = cdist(uv, uv)  # arc length on the unit cylinder = distance in the unrolled square
+    edges = graph.shortest_paths()
+    triangles = graph.shortest_paths(paths="triangles")
+    np.testing.assert_array_equal(triangles, triangles.T)
+    assert np.all(triangles <= edges + 1e-12)
+    far = truth > 0.5
+    err_edges = np.abs(edges[far] / truth[far] - 1).mean()
+    err_triangles = np.abs(triangles[far] / truth[far] - 1).mean()
+    assert err_triangles < 0.7 * err_edges, (err_triangles, err_edges)
+    # One-way rows from chosen sources: each pair's symmetric value is the smaller of its
+    # two one-way estimates.
+    rows = graph.shortest_paths([3, 40], paths="triangles")
+    np.testing.assert_array_equal(np.minimum(rows, triangles[:, [3, 40]].T), triangles[[3, 40]])
+
+
+def test_triangle_geodesics_unroll_the_sheet_more_faithfully(flat_sheet):
+    xyz, uv = flat_sheet
+    by_edges = Isomap(n_neighbors=12).fit(xyz)
+    by_triangles = Isomap(n_neighbors=12, geodesics="triangles").fit(xyz)
+    err_edges = _procrustes_residual(by_edges.embedding_, uv)
+    err_triangles = _procrustes_residual(by_triangles.embedding_, uv)
+    assert err_triangles < 0.8 * err_edges, (err_triangles, err_edges)
+    # transform reaches new samples along edges to their neighbours, so training samples land
+    # next to their own coordinates rather than exactly on them.
+    moved = by_triangles.transform(xyz[:50]) - by_triangles.embedding_[:50]
+    assert np.abs(moved).max() < 1e-3 * np.ptp(by_triangles.embedding_, axis=0).min()
+
+
+def test_bad_geodesics_are_named():
+    X = np.random.default_rng(0).normal(size=(30, 3))
+    with pytest.raises(vcs.InputError, match="geodesics must be 'edges' or 'triangles'"):
+        Isomap(geodesics="fast").fit(X)
+    graph = Isomap(n_neighbors=5).fit(X).graph_
+    with pytest.raises(vcs.InputError, match="paths must be"):
+        graph.shortest_paths(paths="Triangles")
+
+
+def _local_linear_error(v: np.ndarray, q: np.ndarray, k: int = 15) -> float:
+    """RMS leave-one-out error of ``q`` predicted from ``v`` by a linear fit on each sample's
+    ``k`` nearest neighbours in ``v``: how well the embedding determines the joints, without
+    the learner's own limits."""
+    _, idx = NearestNeighbors(n_neighbors=k + 1).fit(v).kneighbors(v)
+    err = [
+        np.linalg.lstsq(np.column_stack([np.ones(k), v[nb] - v[i]]), q[nb], rcond=None)[0][0]
+        - q[i]
+        for i, nb in enumerate(idx[:, 1:])
+    ]
+    return float(np.sqrt(np.mean(np.square(err))))
+
+
+def test_triangle_geodesics_give_a_vcs_closer_to_the_arms_joints():
+    from vcs.dimension import preprocess_images
+    from vcs.world import demo_scene, sample
+
+    s = sample(demo_scene("arm2", obstacles=False), 2000, seed=0, progress=False)
+    features = preprocess_images(s.images)
+    errors = {
+        paths: _local_linear_error(
+            Isomap(n_neighbors=10, geodesics=paths).fit(features).embedding_, s.q
+        )
+        for paths in ("edges", "triangles")
+    }
+    # Measured: 0.0285 rad along edges, 0.0228 rad across triangles.
+    assert errors["triangles"] < 0.9 * errors["edges"], errors

@@ -54,6 +54,7 @@ def shortest_paths(
     indices: NDArray[np.int64],
     weights: NDArray[np.float64],
     sources: NDArray[np.int64] | None = None,
+    through_triangles: bool = False,
 ) -> NDArray[np.float64]: ...
 def double_centre(
     g: NDArray[np.float64],

@@ -39,7 +39,7 @@ from tqdm import tqdm
 from vcs._files import atomic_write
 from vcs.dimension import estimate_dof
 from vcs.errors import FileFormatError, InputError
-from vcs.manifold import Isomap, NeighbourhoodGraph
+from vcs.manifold import Geodesics, Isomap, NeighbourhoodGraph, check_geodesics
 from vcs.maps import SensorimotorMap
 from vcs.query import (
     DistinguishabilityReport,
@@ -844,6 +844,7 @@ def discover(
     random_state: int = 0,
     progress: bool = True,
     blur: float = 0.09,
+    geodesics: Geodesics = "triangles",
     hidden: Sequence[int] = (64, 64),
     max_epochs: int = 600,
     patience: int = 60,
@@ -878,6 +879,12 @@ def discover(
         blurred, downsampled images keep pixel distance growing with pose distance, where the
         raw distance between two renders of a thin link saturates once they stop overlapping.
         The same preprocessing serves the DOF estimate and visual querying.
+    geodesics : {"triangles", "edges"}, default="triangles"
+        How the VCS's geodesics travel on the neighbourhood graph (step 3;
+        :meth:`vcs.NeighbourhoodGraph.shortest_paths`). ``"triangles"`` crosses the graph's
+        triangles instead of zigzagging along its edges: on the 2-link arm it makes ``q``
+        recoverable from ``v`` about a quarter more accurately, for about a second more
+        per 2000 sightings. ``"edges"`` is the paper's (and scikit-learn's) Isomap.
     hidden : sequence of int, default=(64, 64)
         Hidden layers of both maps.
     max_epochs, patience : int
@@ -909,6 +916,7 @@ def discover(
     )
     if len(names) != qa.shape[1]:
         raise InputError(f"{len(names)} joint_names for {qa.shape[1]} joints")
+    check_geodesics(geodesics, "geodesics")
     if dof is not None and (
         isinstance(dof, bool) or not isinstance(dof, int | np.integer) or dof < 1
     ):
@@ -951,7 +959,12 @@ def discover(
 
     # Step 3: the VCS.
     steps.set_postfix_str("VCS (Isomap)")
-    iso = Isomap(n_neighbors=n_neighbors, n_components=n_dof, random_state=random_state)
+    iso = Isomap(
+        n_neighbors=n_neighbors,
+        n_components=n_dof,
+        geodesics=geodesics,
+        random_state=random_state,
+    )
     v = iso.fit(features).embedding_
     querier.fit(features, v, iso.knn_indices_)
     steps.update()
@@ -978,6 +991,7 @@ def discover(
         "dof": None if dof is None else int(dof),
         "random_state": int(random_state),
         "blur": float(blur),
+        "geodesics": str(geodesics),
         "hidden": list(map_params["hidden"]),
         "max_epochs": int(max_epochs),
         "patience": int(patience),

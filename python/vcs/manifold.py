@@ -29,6 +29,7 @@ __all__ = [
     "knn_graph",
     "graph_from_neighbours",
     "GraphEmbedding",
+    "Geodesics",
 ]
 
 # Rows of new samples whose geodesics are assembled at once in ``transform``: bounds the
@@ -37,6 +38,16 @@ _TRANSFORM_CHUNK = 256
 
 
 _CORE_DTYPES = (np.uint8, np.float32, np.float64)
+
+
+#: How geodesics travel on the neighbourhood graph (:meth:`NeighbourhoodGraph.shortest_paths`).
+Geodesics = Literal["edges", "triangles"]
+
+
+def check_geodesics(paths: object, name: str = "paths") -> None:
+    """Raise :class:`~vcs.errors.InputError` unless ``paths`` is ``"edges"`` or ``"triangles"``."""
+    if paths not in ("edges", "triangles"):
+        raise InputError(f"{name} must be 'edges' or 'triangles', got {paths!r}")
 
 
 #: Centred varying columns, the mean of all columns, the kept columns (None: all).
@@ -103,10 +114,31 @@ class NeighbourhoodGraph:
         """Connected-component label of every node, 0 for the largest component."""
         return _core.graph_components(self.indptr, self.indices, self.weights)
 
-    def shortest_paths(self, sources: ArrayLike | None = None) -> NDArray[np.float64]:
-        """Dijkstra distances from ``sources`` (all nodes if None), shape (n_sources, n_nodes)."""
+    def shortest_paths(
+        self, sources: ArrayLike | None = None, *, paths: Geodesics = "edges"
+    ) -> NDArray[np.float64]:
+        """Geodesic distances from ``sources`` (all nodes if None), shape (n_sources, n_nodes);
+        ``inf`` where a node cannot be reached.
+
+        Parameters
+        ----------
+        sources : array-like of int, optional
+            Source nodes; default all, in order.
+        paths : {"edges", "triangles"}, default="edges"
+            ``"edges"``: Dijkstra along the edges, scikit-learn's geodesics. ``"triangles"``:
+            a node may also be reached through any point of the segment between two joined
+            neighbours, with the distance interpolated along it (fast marching on the graph's
+            triangles). Edge paths zigzag from sample to sample and overestimate the geodesic
+            by an amount that depends on how the samples happen to lie; crossing triangles
+            removes much of that error, at about seven times the cost. These distances are
+            one-way estimates; for all sources the matrix is made symmetric by keeping the
+            smaller of ``d(s, t)`` and ``d(t, s)``.
+        """
+        check_geodesics(paths)
         src = None if sources is None else np.ascontiguousarray(sources, dtype=np.int64)
-        return _core.shortest_paths(self.indptr, self.indices, self.weights, src)
+        return _core.shortest_paths(
+            self.indptr, self.indices, self.weights, src, paths == "triangles"
+        )
 
     def to_scipy(self) -> sp.csr_matrix:
         """The graph as a ``scipy.sparse.csr_matrix`` of edge weights."""
@@ -371,7 +403,7 @@ class Isomap(GraphEmbedding):
     """Isomap embedding of images or vectors, computed by the Rust core.
 
     Equal to :class:`sklearn.manifold.Isomap` on the same data and neighbourhood graph (up to
-    the sign of each axis), and additionally reports the residual variance of every target
+    the sign of each axis; with the default ``geodesics="edges"``), and additionally reports the residual variance of every target
     dimension ``d = 1..n_components`` from the one eigendecomposition.
 
     Parameters
@@ -380,6 +412,13 @@ class Isomap(GraphEmbedding):
         Neighbours per sample in the k-NN graph (paper, algorithm 1, step 1).
     n_components : int, default=2
         Dimension of the embedding, and the largest dimension of the residual-variance curve.
+    geodesics : {"edges", "triangles"}, default="edges"
+        How geodesics travel on the graph (:meth:`NeighbourhoodGraph.shortest_paths`):
+        ``"edges"`` is scikit-learn's Dijkstra; ``"triangles"`` also crosses the graph's
+        triangles (fast marching), which removes most of the zigzag error of edge paths and
+        gives a smoother embedding, at about seven times the geodesic cost. :meth:`transform`
+        still reaches new samples along the edges to their nearest training samples, so a
+        training sample passed to it lands next to its ``embedding_`` row, not exactly on it.
     disconnected : {"raise", "connect"}, default="raise"
         What to do when the k-NN graph falls apart. ``"raise"`` raises
         :class:`~vcs.errors.DisconnectedGraphError` with the component sizes (a broken
@@ -442,18 +481,21 @@ class Isomap(GraphEmbedding):
         *,
         n_neighbors: int = 10,
         n_components: int = 2,
+        geodesics: Geodesics = "edges",
         disconnected: Literal["raise", "connect"] = "raise",
         block_size: int = 384,
         random_state: int = 0,
     ) -> None:
         self.n_neighbors = n_neighbors
         self.n_components = n_components
+        self.geodesics = geodesics
         self.disconnected = disconnected
         self.block_size = block_size
         self.random_state = random_state
 
     def _check_params(self) -> None:
         self._check_positive_ints("n_neighbors", "n_components", "block_size")
+        check_geodesics(self.geodesics, "geodesics")
 
     def fit(self, X: ArrayLike, y: object = None) -> Isomap:
         """Compute the embedding of ``X``.
@@ -482,7 +524,7 @@ class Isomap(GraphEmbedding):
         if m > n:
             raise InputError(f"n_components = {m} exceeds n_samples = {n}")
         graph = knn.graph
-        geodesic = graph.shortest_paths()
+        geodesic = graph.shortest_paths(paths=self.geodesics)
         emb, evals, evecs, col_means, grand_mean = _core.classical_mds(
             geodesic, m, int(self.random_state)
         )

@@ -10,7 +10,7 @@ use pyo3::prelude::*;
 
 use super::convert::{array2, graph_from_arrays, input_error, run, slice1, slice2};
 use crate::knn::{Graph, Neighbours};
-use crate::{distance, geodesic, knn, mds, overlap, prepare, residual};
+use crate::{distance, geodesic, geodesic_fm, knn, mds, overlap, prepare, residual};
 
 type Py2<'py, T> = Bound<'py, PyArray2<T>>;
 type Py1<'py, T> = Bound<'py, PyArray1<T>>;
@@ -168,15 +168,17 @@ fn closest_pairs_py<'py>(
 }
 
 /// Dijkstra distances (float64, (n_sources, n); inf where unreachable) from `sources`
-/// (all nodes when None) on a CSR graph.
+/// (all nodes when None) on a CSR graph; with `through_triangles`, also across the graph's
+/// triangles (fast marching), symmetrised by the smaller estimate when all nodes are sources.
 #[pyfunction(name = "shortest_paths")]
-#[pyo3(signature = (indptr, indices, weights, sources=None))]
+#[pyo3(signature = (indptr, indices, weights, sources=None, through_triangles=false))]
 fn shortest_paths_py<'py>(
     py: Python<'py>,
     indptr: PyReadonlyArray1<'py, i64>,
     indices: PyReadonlyArray1<'py, i64>,
     weights: PyReadonlyArray1<'py, f64>,
     sources: Option<PyReadonlyArray1<'py, i64>>,
+    through_triangles: bool,
 ) -> PyResult<Py2<'py, f64>> {
     let g = graph_from_arrays(py, &indptr, &indices, &weights)?;
     let src: Vec<usize> = match &sources {
@@ -190,7 +192,18 @@ fn shortest_paths_py<'py>(
         }
     };
     let n = g.n;
-    let out = run(py, || geodesic::shortest_paths(&g, &src))?;
+    let all = sources.is_none();
+    let out = if through_triangles {
+        run(py, || {
+            let mut d = geodesic_fm::shortest_paths_fast_marching(&g, &src)?;
+            if all {
+                geodesic_fm::symmetrise_min(&mut d, n);
+            }
+            Ok(d)
+        })?
+    } else {
+        run(py, || geodesic::shortest_paths(&g, &src))?
+    };
     array2(py, out, src.len(), n)
 }
 
