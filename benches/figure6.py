@@ -1,6 +1,7 @@
 """Figure 6 of the paper: an MLP learning q from the images versus from the VCS coordinates v.
 
-    python benches/figure6.py [--n 2000] [--epochs 200] [--out bench-results/figure6.png]
+    python benches/figure6.py [--n 2000] [--epochs 200] [--learning-rates 3e-3 ...]
+                              [--out bench-results/figure6.png]
 
 For the disk robot and the 2-link arm: babble ``n`` sightings, discover the VCS (``v`` at the
 estimated DOF; the embedding never sees q), then train two MLPs of the same hidden sizes for
@@ -8,6 +9,10 @@ the same number of epochs with the same seed, one on the raw pixels and one on `
 report their held-out RMS error in q units (metres for the disk, radians for the arm). The
 issue's target: the error from ``v`` at least 10x lower (the paper reports two orders of
 magnitude). Writes the convergence curves as a PNG.
+
+With several ``--learning-rates`` each learner keeps the step size with its lowest
+validation error. ``local fit from v`` is the learner-free yardstick
+(:func:`vcs.figure6.local_linear_rmse`): how precisely v determines q.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=2000, help="sightings per robot")
     parser.add_argument("--epochs", type=int, default=200)
     parser.add_argument("--hidden", type=int, nargs="+", default=[64, 64])
+    parser.add_argument("--learning-rates", type=float, nargs="+", default=[3e-3])
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     parser.add_argument("--out", default="bench-results/figure6.png")
     parser.add_argument("--robots", nargs="+", default=["disk", "arm2"])
@@ -39,7 +45,8 @@ def main() -> None:
     header = (
         f"{'robot':<6} {'n':>5} {'dof':>3} {'epochs':>6} {'unit':>4} "
         f"{'RMS from images':>15} {'RMS from v':>11} {'ratio':>7} "
-        f"{'images %range':>13} {'v %range':>9} {'seconds':>8}"
+        f"{'images %range':>13} {'v %range':>9} {'steps (img, v)':>15} "
+        f"{'local fit from v':>16} {'seconds':>8}"
     )
     rows = []
     for name in args.robots:
@@ -47,7 +54,14 @@ def main() -> None:
         scene = demo_scene(name, obstacles=False)
         s = sample(scene, args.n, seed=0, progress=False)
         irep = discover(s.images, s.q, progress=False)
-        r = figure6(s.images, s.q, irep.v, hidden=args.hidden, epochs=args.epochs)
+        r = figure6(
+            s.images,
+            s.q,
+            irep.v,
+            hidden=args.hidden,
+            epochs=args.epochs,
+            learning_rates=args.learning_rates,
+        )
         elapsed = time.perf_counter() - start
         span = scene.robot.joint_limits[:, 1] - scene.robot.joint_limits[:, 0]
         pct_img = 100 * (r.image_rmse_per_joint / span).max()
@@ -55,7 +69,8 @@ def main() -> None:
         rows.append(
             f"{name:<6} {args.n:>5} {irep.dof:>3} {args.epochs:>6} {UNITS.get(name, ''):>4} "
             f"{r.image_rmse:15.4g} {r.vcs_rmse:11.4g} {r.ratio:7.1f} {pct_img:13.2f} "
-            f"{pct_v:9.2f} {elapsed:8.1f}"
+            f"{pct_v:9.2f} {f'{r.image_learning_rate:g}, {r.vcs_learning_rate:g}':>15} "
+            f"{r.vcs_local_rmse:16.4g} {elapsed:8.1f}"
         )
         results[name] = r
     print(

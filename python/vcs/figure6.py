@@ -21,7 +21,7 @@ from tqdm import tqdm
 from vcs.errors import InputError
 from vcs.maps import SensorimotorMap
 
-__all__ = ["Figure6Result", "figure6", "plot_figure6"]
+__all__ = ["Figure6Result", "figure6", "local_linear_rmse", "plot_figure6"]
 
 
 @dataclass(frozen=True)
@@ -42,6 +42,13 @@ class Figure6Result:
         Sightings used for training (validation included) and for the test.
     hidden : tuple of int
         Hidden layers of both learners.
+    image_learning_rate, vcs_learning_rate : float
+        The Adam step size each learner trained with: the one of ``learning_rates`` with
+        the lowest validation error.
+    vcs_local_rmse : float
+        Test RMS error of ``q`` predicted from ``v`` by a linear fit on each test sighting's
+        nearest training sightings in ``v`` (:func:`local_linear_rmse`): how precisely ``v``
+        determines ``q``, whatever a learner makes of it.
     """
 
     image_curve: NDArray[np.float64]
@@ -54,6 +61,9 @@ class Figure6Result:
     n_train: int
     n_test: int
     hidden: tuple[int, ...]
+    image_learning_rate: float
+    vcs_learning_rate: float
+    vcs_local_rmse: float
 
     @property
     def ratio(self) -> float:
@@ -68,6 +78,7 @@ def figure6(
     *,
     hidden: Sequence[int] = (64, 64),
     epochs: int = 200,
+    learning_rates: Sequence[float] = (3e-3,),
     test_fraction: float = 0.2,
     random_state: int = 0,
     device: str | None = None,
@@ -89,6 +100,11 @@ def figure6(
     epochs : int, default=200
         Training budget of both learners (no early stopping: the same number of epochs, the
         weights of the best validation epoch kept).
+    learning_rates : sequence of float, default=(3e-3,)
+        Adam step sizes to try; each learner keeps the one with the lowest validation error
+        (on its own validation split, never the test sightings). The two inputs want
+        different steps (a 2-D ``v`` takes far larger ones than 12288 pixels), so a single
+        shared step size favours whichever input it suits.
     test_fraction : float, default=0.2
         Share of the sightings held out for the curves and the final errors.
     random_state : int, default=0
@@ -117,30 +133,40 @@ def figure6(
         raise InputError(f"images ({n}), q ({len(Q)}) and v ({len(V)}) must have one row each")
     if not 0 < test_fraction < 1:
         raise InputError(f"test_fraction must be in (0, 1), got {test_fraction}")
+    rates = [float(r) for r in learning_rates]
+    if not rates or not all(np.isfinite(r) and r > 0 for r in rates):
+        raise InputError(f"learning_rates must be positive numbers, got {list(learning_rates)}")
     order = np.random.default_rng(random_state).permutation(n)
     n_test = max(1, int(round(test_fraction * n)))
     test, train = order[:n_test], order[n_test:]
 
-    def learner() -> SensorimotorMap:
+    def learner(rate: float) -> SensorimotorMap:
         return SensorimotorMap(
             hidden=tuple(hidden),
             max_epochs=int(epochs),
             patience=None,
+            learning_rate=rate,
             random_state=random_state,
             device=device,
         )
 
     results = {}
-    bar = tqdm(total=2, desc="figure 6", disable=not progress, leave=False)
+    bar = tqdm(total=2 * len(rates), desc="figure 6", disable=not progress, leave=False)
     for name, X in (("image", X_img), ("vcs", V)):
-        bar.set_postfix_str(f"learning q from {'images' if name == 'image' else 'v'}")
-        m = learner().fit(X[train], Q[train], eval_set=(X[test], Q[test]))
-        bar.update()
+        fitted = []
+        for rate in rates:
+            bar.set_postfix_str(f"q from {'images' if name == 'image' else 'v'}, step {rate:g}")
+            fitted.append(learner(rate).fit(X[train], Q[train], eval_set=(X[test], Q[test])))
+            bar.update()
+        # Chosen on the learner's own validation split: the test sightings stay unseen.
+        best = int(np.argmin([np.mean(m.validation_rmse_**2) for m in fitted]))
+        m = fitted[best]
         err = m.predict(X[test]) - Q[test]
         results[name] = (
             np.asarray(m.history_["eval_rmse"]),
             float(np.sqrt(np.mean(err**2))),
             np.sqrt(np.mean(err**2, axis=0)),
+            rates[best],
         )
     bar.close()
     return Figure6Result(
@@ -154,7 +180,39 @@ def figure6(
         n_train=len(train),
         n_test=n_test,
         hidden=tuple(int(h) for h in hidden),
+        image_learning_rate=results["image"][3],
+        vcs_learning_rate=results["vcs"][3],
+        vcs_local_rmse=local_linear_rmse(V[train], Q[train], V[test], Q[test]),
     )
+
+
+def local_linear_rmse(
+    v_train: ArrayLike,
+    q_train: ArrayLike,
+    v_test: ArrayLike,
+    q_test: ArrayLike,
+    n_neighbors: int = 15,
+) -> float:
+    """RMS error of ``q`` at the test points predicted by an affine fit of ``q`` on ``v`` over
+    each one's ``n_neighbors`` nearest training points in ``v``.
+
+    A yardstick for a VCS independent of any learner: if ``q`` is a smooth function of
+    ``v``, this error is the noise of ``v`` in the units of ``q`` (plus the curvature of the
+    map over a neighbourhood), which no learner on ``v`` can be expected to beat by much.
+    """
+    from sklearn.neighbors import NearestNeighbors
+
+    vt, qt = np.asarray(v_train, float), np.asarray(q_train, float)
+    vs, qs = np.asarray(v_test, float), np.asarray(q_test, float)
+    vt, vs = (vt[:, None], vs[:, None]) if vt.ndim == 1 else (vt, vs)
+    qt, qs = (qt[:, None], qs[:, None]) if qt.ndim == 1 else (qt, qs)
+    k = min(int(n_neighbors), len(vt))
+    _, idx = NearestNeighbors(n_neighbors=k).fit(vt).kneighbors(vs)
+    pred = np.empty_like(qs)
+    for i, nb in enumerate(idx):
+        design = np.column_stack([np.ones(k), vt[nb] - vs[i]])
+        pred[i] = np.linalg.lstsq(design, qt[nb], rcond=None)[0][0]
+    return float(np.sqrt(np.mean((pred - qs) ** 2)))
 
 
 def plot_figure6(

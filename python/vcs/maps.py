@@ -79,22 +79,27 @@ def _standardiser(arr: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArra
 def _build_mlp(
     n_in: int, hidden: Sequence[int], n_out: int, activation: str, generator: torch.Generator | None
 ) -> torch.nn.Sequential:
-    """An MLP with Xavier-initialised weights drawn from ``generator``.
+    """An MLP with weights uniform in ``±1 / sqrt(fan_in)`` (LeCun's scale, torch's default
+    for ``Linear``), drawn from ``generator``, and zero biases.
+
+    The scale keeps every unit's input at a standard deviation of about 0.6 whatever the
+    number of inputs, inside tanh's linear range. Xavier's tanh gain (5/3, averaged with
+    fan-out) puts it near 2.3 on a 12288-pixel image: the units start saturated, and the
+    figure-6 learner on images came out less accurate (2-link arm 0.23 rad against 0.18,
+    disk 0.047 m against 0.032). On 2 to 6 inputs the two are alike.
 
     ``skip_init`` builds the layers without touching torch's global random state, so fitting a
     map neither depends on nor disturbs what the caller seeded.
     """
     sizes = [n_in, *hidden, n_out]
     layers: list[torch.nn.Module] = []
-    gain = torch.nn.init.calculate_gain("tanh" if activation == "tanh" else "relu")
     for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
         lin = torch.nn.utils.skip_init(torch.nn.Linear, a, b)
         last = i == len(sizes) - 2
         with torch.no_grad():
             if generator is not None:
-                torch.nn.init.xavier_uniform_(
-                    lin.weight, gain=1.0 if last else gain, generator=generator
-                )
+                bound = 1.0 / math.sqrt(a)
+                torch.nn.init.uniform_(lin.weight, -bound, bound, generator=generator)
             lin.bias.zero_()
         layers.append(lin)
         if not last:

@@ -1,0 +1,57 @@
+"""Figure 6: learning q from images versus from the VCS, and the learner-free yardstick."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import synthetic_robots as robots
+
+from vcs.errors import InputError
+from vcs.figure6 import figure6, local_linear_rmse
+
+
+@pytest.fixture(scope="module")
+def disk():
+    images, q = robots.disk_robot(400, res=24, seed=3)
+    return (255 * images).astype(np.uint8), q
+
+
+def test_local_linear_rmse_is_zero_for_an_affine_vcs_and_the_noise_otherwise():
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-1, 1, size=(3000, 2))
+    A = np.array([[2.0, 0.5], [-0.3, 1.5]])
+    v = q @ A.T + 7.0
+    train, test = slice(0, 2500), slice(2500, None)
+    assert local_linear_rmse(v[train], q[train], v[test], q[test]) < 1e-10
+    # Noise of std s on an isometric v is an error of about s in q: the yardstick reads the
+    # noise of the VCS in the units of q.
+    s = 0.01
+    noisy = q + rng.normal(scale=s, size=q.shape)
+    got = local_linear_rmse(noisy[train], q[train], noisy[test], q[test])
+    assert 0.8 * s < got < 1.6 * s, got
+
+
+def test_v_that_is_q_beats_the_pixels_and_rates_are_chosen_on_validation(disk):
+    images, q = disk
+    # A step of 30 wrecks Adam on either input: the choice must never fall on it.
+    r = figure6(images, q, q, epochs=100, learning_rates=(30.0, 3e-3, 3e-2), random_state=1)
+    assert r.image_learning_rate != 30.0 and r.vcs_learning_rate != 30.0
+    assert r.vcs_rmse < r.image_rmse and r.ratio == pytest.approx(r.image_rmse / r.vcs_rmse)
+    assert r.image_curve.shape == r.vcs_curve.shape == (100,)
+    assert r.n_train + r.n_test == len(q) and r.n_test == 80
+    assert r.vcs_local_rmse < 1e-10  # v is q itself
+    np.testing.assert_allclose(r.joint_range, np.ptp(q, axis=0))
+    # The final errors are the per-joint errors combined.
+    assert r.vcs_rmse == pytest.approx(np.sqrt(np.mean(r.vcs_rmse_per_joint**2)))
+
+
+def test_bad_arguments_are_named(disk):
+    images, q = disk
+    with pytest.raises(InputError, match="one row each"):
+        figure6(images, q[:-1], q, epochs=1)
+    with pytest.raises(InputError, match="test_fraction"):
+        figure6(images, q, q, epochs=1, test_fraction=1.0)
+    with pytest.raises(InputError, match="learning_rates"):
+        figure6(images, q, q, epochs=1, learning_rates=())
+    with pytest.raises(InputError, match="learning_rates"):
+        figure6(images, q, q, epochs=1, learning_rates=(-1.0,))
