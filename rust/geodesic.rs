@@ -218,11 +218,8 @@ fn derived_rows(graph: &Graph, sources: &[usize]) -> Vec<bool> {
 /// assert_eq!(d, vec![0.0, 1.0, 3.0, 3.0, 2.0, 0.0]);
 /// ```
 pub fn shortest_paths(graph: &Graph, sources: &[usize]) -> Result<Vec<f64>> {
-    graph.validate()?;
+    check_sources(graph, sources)?;
     let n = graph.n;
-    if let Some(&bad) = sources.iter().find(|&&s| s >= n) {
-        return Err(Error::InvalidArgument(format!("source {bad} is out of range 0..{n}")));
-    }
     let mut out = vec![0.0f64; sources.len() * n];
     if n == 0 {
         return Ok(out);
@@ -270,13 +267,28 @@ pub fn shortest_paths(graph: &Graph, sources: &[usize]) -> Result<Vec<f64>> {
 /// # Errors
 /// [`Error::Disconnected`] with the component sizes, as well as those of [`shortest_paths`].
 pub fn all_pairs(graph: &Graph) -> Result<Vec<f64>> {
+    check_connected(graph)?;
+    let sources: Vec<usize> = (0..graph.n).collect();
+    shortest_paths(graph, &sources)
+}
+
+/// The graph's own checks, and every source in range.
+pub(crate) fn check_sources(graph: &Graph, sources: &[usize]) -> Result<()> {
+    graph.validate()?;
+    match sources.iter().find(|&&s| s >= graph.n) {
+        Some(&bad) => Err(Error::InvalidArgument(format!("source {bad} is out of range 0..{}", graph.n))),
+        None => Ok(()),
+    }
+}
+
+/// The graph's own checks, and one connected component.
+pub(crate) fn check_connected(graph: &Graph) -> Result<()> {
     graph.validate()?;
     let labels = graph.components();
     if labels.iter().any(|&l| l != 0) {
         return Err(Error::Disconnected { component_sizes: crate::knn::component_sizes(&labels) });
     }
-    let sources: Vec<usize> = (0..graph.n).collect();
-    shortest_paths(graph, &sources)
+    Ok(())
 }
 
 #[cfg(test)]

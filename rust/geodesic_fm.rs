@@ -13,8 +13,8 @@
 
 use rayon::prelude::*;
 
-use crate::error::{Error, Result};
-use crate::geodesic::{IndexedHeap, Relabelled};
+use crate::error::Result;
+use crate::geodesic::{check_connected, check_sources, IndexedHeap, Relabelled};
 use crate::knn::Graph;
 
 /// A node `w` closing a triangle with a directed edge `u -> x`, with the triangle's shape
@@ -167,11 +167,8 @@ fn march_into(
 /// # Errors
 /// [`Error::InvalidArgument`] if a source is out of range; the graph's own checks.
 pub fn shortest_paths_fast_marching(graph: &Graph, sources: &[usize]) -> Result<Vec<f64>> {
-    graph.validate()?;
+    check_sources(graph, sources)?;
     let n = graph.n;
-    if let Some(&bad) = sources.iter().find(|&&s| s >= n) {
-        return Err(Error::InvalidArgument(format!("source {bad} is out of range 0..{n}")));
-    }
     let mut out = vec![0.0f64; sources.len() * n];
     if n == 0 {
         return Ok(out);
@@ -196,11 +193,7 @@ pub fn shortest_paths_fast_marching(graph: &Graph, sources: &[usize]) -> Result<
 /// [`Error::Disconnected`] with the component sizes, as well as those of
 /// [`shortest_paths_fast_marching`].
 pub fn all_pairs_fast_marching(graph: &Graph) -> Result<Vec<f64>> {
-    graph.validate()?;
-    let labels = graph.components();
-    if labels.iter().any(|&l| l != 0) {
-        return Err(Error::Disconnected { component_sizes: crate::knn::component_sizes(&labels) });
-    }
+    check_connected(graph)?;
     let n = graph.n;
     let sources: Vec<usize> = (0..n).collect();
     let mut d = shortest_paths_fast_marching(graph, &sources)?;
@@ -228,6 +221,7 @@ pub fn symmetrise_min(d: &mut [f64], n: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::error::Error;
     use crate::rng::SplitMix64;
 
     /// `n` points uniform in the unit square, joined to their `k` nearest neighbours.

@@ -220,30 +220,18 @@ def test_bad_geodesics_are_named():
         graph.shortest_paths(paths="Triangles")
 
 
-def _local_linear_error(v: np.ndarray, q: np.ndarray, k: int = 15) -> float:
-    """RMS leave-one-out error of ``q`` predicted from ``v`` by a linear fit on each sample's
-    ``k`` nearest neighbours in ``v``: how well the embedding determines the joints, without
-    the learner's own limits."""
-    _, idx = NearestNeighbors(n_neighbors=k + 1).fit(v).kneighbors(v)
-    err = [
-        np.linalg.lstsq(np.column_stack([np.ones(k), v[nb] - v[i]]), q[nb], rcond=None)[0][0]
-        - q[i]
-        for i, nb in enumerate(idx[:, 1:])
-    ]
-    return float(np.sqrt(np.mean(np.square(err))))
-
-
 def test_triangle_geodesics_give_a_vcs_closer_to_the_arms_joints():
     from vcs.dimension import preprocess_images
+    from vcs.figure6 import local_linear_rmse
     from vcs.world import demo_scene, sample
 
     s = sample(demo_scene("arm2", obstacles=False), 2000, seed=0, progress=False)
     features = preprocess_images(s.images)
-    errors = {
-        paths: _local_linear_error(
-            Isomap(n_neighbors=10, geodesics=paths).fit(features).embedding_, s.q
-        )
-        for paths in ("edges", "triangles")
-    }
-    # Measured: 0.0285 rad along edges, 0.0228 rad across triangles.
+    errors = {}
+    for paths in ("edges", "triangles"):
+        v = Isomap(n_neighbors=10, geodesics=paths).fit(features).embedding_
+        # How precisely v determines the joints, without a learner's own limits.
+        errors[paths] = local_linear_rmse(v[:1600], s.q[:1600], v[1600:], s.q[1600:])
+    # Measured: 0.0290 rad along edges, 0.0246 rad across triangles (0.81-0.85 of it for
+    # seeds 0-2).
     assert errors["triangles"] < 0.9 * errors["edges"], errors

@@ -132,6 +132,7 @@ def _discover(args: argparse.Namespace) -> int:
         sightings.q,
         n_neighbors=args.n_neighbors,
         dof=args.dof,
+        geodesics=args.geodesics,
         random_state=args.seed,
         progress=not args.quiet,
         joint_names=sightings.joint_names,
@@ -298,6 +299,12 @@ def build_parser() -> argparse.ArgumentParser:
     disc.add_argument("--out", required=True, help="i-representation file to write")
     disc.add_argument("--dof", type=int, default=None, help="skip the DOF estimate")
     disc.add_argument("--n-neighbors", type=int, default=10)
+    disc.add_argument(
+        "--geodesics",
+        choices=["triangles", "edges"],
+        default="triangles",
+        help="geodesics across the graph's triangles (default) or along its edges (the paper's)",
+    )
     disc.add_argument("--seed", type=int, default=0)
     disc.add_argument("--quiet", action="store_true")
     disc.set_defaults(run=_discover)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from sklearn.neighbors import NearestNeighbors
 from tqdm import tqdm
 
 from vcs.errors import InputError
@@ -200,8 +201,6 @@ def local_linear_rmse(
     ``v``, this error is the noise of ``v`` in the units of ``q`` (plus the curvature of the
     map over a neighbourhood), which no learner on ``v`` can be expected to beat by much.
     """
-    from sklearn.neighbors import NearestNeighbors
-
     vt, qt = np.asarray(v_train, float), np.asarray(q_train, float)
     vs, qs = np.asarray(v_test, float), np.asarray(q_test, float)
     vt, vs = (vt[:, None], vs[:, None]) if vt.ndim == 1 else (vt, vs)

@@ -882,9 +882,9 @@ def discover(
     geodesics : {"triangles", "edges"}, default="triangles"
         How the VCS's geodesics travel on the neighbourhood graph (step 3;
         :meth:`vcs.NeighbourhoodGraph.shortest_paths`). ``"triangles"`` crosses the graph's
-        triangles instead of zigzagging along its edges: on the 2-link arm it makes ``q``
-        recoverable from ``v`` about a quarter more accurately, for about a second more
-        per 2000 sightings. ``"edges"`` is the paper's (and scikit-learn's) Isomap.
+        triangles instead of zigzagging along its edges: on the 2-link arm ``v`` determines
+        ``q`` 15-19% more precisely, for about a second more per 2000 sightings.
+        ``"edges"`` is the paper's (and scikit-learn's) Isomap.
     hidden : sequence of int, default=(64, 64)
         Hidden layers of both maps.
     max_epochs, patience : int

@@ -403,8 +403,9 @@ class Isomap(GraphEmbedding):
     """Isomap embedding of images or vectors, computed by the Rust core.
 
     Equal to :class:`sklearn.manifold.Isomap` on the same data and neighbourhood graph (up to
-    the sign of each axis; with the default ``geodesics="edges"``), and additionally reports the residual variance of every target
-    dimension ``d = 1..n_components`` from the one eigendecomposition.
+    the sign of each axis; with the default ``geodesics="edges"``), and additionally reports
+    the residual variance of every target dimension ``d = 1..n_components`` from the one
+    eigendecomposition.
 
     Parameters
     ----------
