@@ -250,6 +250,21 @@ def test_bad_images_are_refused(sightings):
         discover(sightings.images[:50], sightings.q[:50], dof=0, progress=False)
     with pytest.raises(InputError, match="geodesics"):
         discover(sightings.images[:50], sightings.q[:50], geodesics="fmm", progress=False)
+    with pytest.raises(InputError, match="disconnected"):
+        discover(sightings.images[:50], sightings.q[:50], disconnected="bridge", progress=False)
+
+
+def test_sightings_in_two_apart_sets_are_refused_or_connected_on_request(sightings):
+    from vcs.errors import DisconnectedGraphError
+
+    # The disk seen only in the left and the right thirds of the room: two separate sets.
+    apart = (sightings.q[:, 0] < 0.3) | (sightings.q[:, 0] > 0.7)
+    imgs, q = sightings.images[apart], sightings.q[apart]
+    with pytest.raises(DisconnectedGraphError, match="disconnected='connect'"):
+        discover(imgs, q, dof=2, progress=False, max_epochs=5)
+    rep = discover(imgs, q, dof=2, progress=False, max_epochs=5, disconnected="connect")
+    assert rep.settings["disconnected"] == "connect"
+    assert np.all(rep.graph.components() == 0) and np.isfinite(rep.v).all()
     with pytest.raises(InputError, match="masks"):
         discover(
             sightings.images[:50],

@@ -235,3 +235,25 @@ def test_triangle_geodesics_give_a_vcs_closer_to_the_arms_joints():
     # Measured: 0.0290 rad along edges, 0.0246 rad across triangles (0.81-0.85 of it for
     # seeds 0-2).
     assert errors["triangles"] < 0.9 * errors["edges"], errors
+
+
+def test_connect_joins_pieces_of_one_curve_by_a_spanning_set_of_bridges():
+    # Ten tight clusters of 12 samples along a semicircle: each cluster holds its 10 nearest
+    # neighbours, so the k-NN graph falls into ten pieces of one curve.
+    rng = np.random.default_rng(2)
+    angle = np.repeat(np.linspace(0, np.pi, 10), 12) + rng.normal(scale=1e-3, size=120)
+    X = np.column_stack([np.cos(angle), np.sin(angle), rng.normal(scale=1e-3, size=120)])
+    est = Isomap(n_neighbors=10, n_components=1, disconnected="connect").fit(X)
+    assert est.n_connected_components_ == 10 and len(est.bridges_) == 9
+    # Each bridge is the closest pair between the two pieces it joins (brute force), and the
+    # bridges join neighbouring pieces only.
+    piece = np.repeat(np.arange(10), 12)
+    for i, j, d in est.bridges_:
+        a, b = piece[int(i)], piece[int(j)]
+        assert abs(a - b) == 1
+        assert d == pytest.approx(cdist(X[piece == a], X[piece == b]).min(), rel=1e-6)
+    # The geodesic from end to end runs along the curve (arc pi), not across (chord 2),
+    # and the embedding orders the samples as the curve does.
+    ends = est.dist_matrix_[np.ix_(piece == 0, piece == 9)]
+    assert np.all(ends > 0.95 * np.pi)
+    assert abs(np.corrcoef(est.embedding_[:, 0], angle)[0, 1]) > 0.999

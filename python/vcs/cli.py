@@ -133,6 +133,7 @@ def _discover(args: argparse.Namespace) -> int:
         n_neighbors=args.n_neighbors,
         dof=args.dof,
         geodesics=args.geodesics,
+        disconnected=args.disconnected,
         random_state=args.seed,
         progress=not args.quiet,
         joint_names=sightings.joint_names,
@@ -304,6 +305,12 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["triangles", "edges"],
         default="triangles",
         help="geodesics across the graph's triangles (default) or along its edges (the paper's)",
+    )
+    disc.add_argument(
+        "--disconnected",
+        choices=["raise", "connect"],
+        default="raise",
+        help="when the neighbourhood graph falls apart: stop (default), or join its pieces",
     )
     disc.add_argument("--seed", type=int, default=0)
     disc.add_argument("--quiet", action="store_true")

@@ -845,6 +845,7 @@ def discover(
     progress: bool = True,
     blur: float = 0.09,
     geodesics: Geodesics = "triangles",
+    disconnected: Literal["raise", "connect"] = "raise",
     hidden: Sequence[int] = (64, 64),
     max_epochs: int = 600,
     patience: int = 60,
@@ -885,6 +886,12 @@ def discover(
         triangles instead of zigzagging along its edges: on the 2-link arm ``v`` determines
         ``q`` 15-19% more precisely, for about a second more per 2000 sightings.
         ``"edges"`` is the paper's (and scikit-learn's) Isomap.
+    disconnected : {"raise", "connect"}, default="raise"
+        What to do when the neighbourhood graph falls apart (:class:`vcs.Isomap`).
+        ``"connect"`` joins the pieces by their closest sightings. That is right when they
+        are pieces of one motion: a slow or one-joint robot filmed densely gives runs of
+        near-identical pictures, more than ``n_neighbors`` long, that hold their
+        neighbours among themselves. It is wrong for sighting sets that are truly apart.
     hidden : sequence of int, default=(64, 64)
         Hidden layers of both maps.
     max_epochs, patience : int
@@ -904,7 +911,7 @@ def discover(
         Images not ``(N, H, W, 3)`` uint8; ``q`` not one finite row per image; bad masks;
         too few sightings.
     DisconnectedGraphError
-        The image-space k-NN graph falls apart (too few sightings for ``n_neighbors``).
+        The image-space k-NN graph falls apart and ``disconnected="raise"``.
     """
     imgs = _check_images(images)
     n = len(imgs)
@@ -917,6 +924,8 @@ def discover(
     if len(names) != qa.shape[1]:
         raise InputError(f"{len(names)} joint_names for {qa.shape[1]} joints")
     check_geodesics(geodesics, "geodesics")
+    if disconnected not in ("raise", "connect"):
+        raise InputError(f"disconnected must be 'raise' or 'connect', got {disconnected!r}")
     if dof is not None and (
         isinstance(dof, bool) or not isinstance(dof, int | np.integer) or dof < 1
     ):
@@ -963,6 +972,7 @@ def discover(
         n_neighbors=n_neighbors,
         n_components=n_dof,
         geodesics=geodesics,
+        disconnected=disconnected,
         random_state=random_state,
     )
     v = iso.fit(features).embedding_
@@ -992,6 +1002,7 @@ def discover(
         "random_state": int(random_state),
         "blur": float(blur),
         "geodesics": str(geodesics),
+        "disconnected": str(disconnected),
         "hidden": list(map_params["hidden"]),
         "max_epochs": int(max_epochs),
         "patience": int(patience),

@@ -179,7 +179,11 @@ def graph_from_neighbours(
     disconnected: Literal["raise", "connect"],
     bridge: Bridge,
     what: str = "k-NN graph",
-    advice: str = "raise n_neighbors, add sightings, or pass disconnected='connect'",
+    advice: str = (
+        "raise n_neighbors or add sightings if they are sparse, or pass "
+        "disconnected='connect' if the pieces are one motion split by runs of near-identical "
+        "samples"
+    ),
 ) -> KnnGraph:
     """The symmetric graph of each sample's neighbours, connected by ``bridge`` or refused.
 
@@ -202,7 +206,7 @@ def graph_from_neighbours(
                 f"components of sizes {sizes[:10]}{'...' if n_comp > 10 else ''}; {advice}",
                 sizes,
             )
-        bi, bj, bd = bridge(labels)
+        bi, bj, bd = _spanning_bridges(labels, *bridge(labels))
         bridges = np.column_stack([bi, bj, bd]).astype(np.float64)
         graph = NeighbourhoodGraph.from_edges(
             n,
@@ -211,6 +215,36 @@ def graph_from_neighbours(
             np.concatenate([distances.ravel(), bd]),
         )
     return KnnGraph(graph, indices, distances, n_comp, bridges)
+
+
+def _spanning_bridges(
+    labels: NDArray[np.int64], rows: NDArray, cols: NDArray, dist: NDArray
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+    """Of the closest pairs between components, the shortest ones that join every component
+    (Kruskal's minimum spanning tree over the components).
+
+    Joining every pair of components, as scikit-learn does, adds an edge between pieces that
+    lie far apart on the manifold; where image distance saturates such an edge is shorter
+    than the way round, and geodesics take it. With two components the two rules agree.
+    """
+    rows, cols = np.asarray(rows, np.int64), np.asarray(cols, np.int64)
+    dist = np.asarray(dist, np.float64)
+    parent = np.arange(int(labels.max()) + 1)
+
+    def root(c: int) -> int:
+        while parent[c] != c:
+            parent[c] = parent[parent[c]]
+            c = int(parent[c])
+        return c
+
+    keep = []
+    for e in np.argsort(dist, kind="stable"):
+        a, b = root(int(labels[rows[e]])), root(int(labels[cols[e]]))
+        if a != b:
+            parent[a] = b
+            keep.append(e)
+    kept = np.asarray(keep, dtype=np.int64)
+    return rows[kept], cols[kept], dist[kept]
 
 
 def knn_graph(
@@ -424,8 +458,11 @@ class Isomap(GraphEmbedding):
         What to do when the k-NN graph falls apart. ``"raise"`` raises
         :class:`~vcs.errors.DisconnectedGraphError` with the component sizes (a broken
         sighting set usually means too few sightings or too few neighbours, which a user
-        should know); ``"connect"`` joins every pair of components by its closest pair of
-        samples, as scikit-learn's Isomap does since 1.0.
+        should know); ``"connect"`` joins the components by their closest pairs of samples,
+        as scikit-learn's Isomap does since 1.0, but only by the shortest bridges that
+        connect them all (a spanning tree over the components): joining every pair, as
+        scikit-learn does, bridges pieces far apart on the manifold, and geodesics cut
+        across. The two agree for two components.
     block_size : int, default=384
         Rows per Gram block of the k-NN search; memory per thread is ``block_size**2``
         floats.
