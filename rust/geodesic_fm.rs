@@ -238,7 +238,8 @@ mod tests {
                 edges.push((i as u32, j as u32, d));
             }
         }
-        (pts.clone(), Graph::from_edges(n, edges.into_iter()))
+        let graph = Graph::from_edges(n, edges.into_iter());
+        (pts, graph)
     }
 
     fn euclid(pts: &[[f64; 2]], i: usize, j: usize) -> f64 {
