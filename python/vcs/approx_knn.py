@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from vcs import _core
 from vcs.errors import InputError, InputTypeError
-from vcs.manifold import KnnGraph, graph_from_neighbours
+from vcs.manifold import KnnGraph, check_choice, graph_from_neighbours
 
 __all__ = ["approximate_knn", "approximate_knn_graph", "knn_recall"]
 
@@ -590,8 +590,7 @@ def approximate_knn_graph(
     any cross edge joins the components. The same rule applies to in-memory input, so a
     memmap and an array give the same graph.
     """
-    if disconnected not in ("raise", "connect"):
-        raise InputError(f"disconnected must be 'raise' or 'connect', got {disconnected!r}")
+    check_choice("disconnected", disconnected, ("raise", "connect"))
     idx, dist, prep, projected, params = _approximate_knn(
         X,
         n_neighbors,

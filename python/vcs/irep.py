@@ -39,7 +39,7 @@ from tqdm import tqdm
 from vcs._files import atomic_write
 from vcs.dimension import estimate_dof
 from vcs.errors import FileFormatError, InputError
-from vcs.manifold import Geodesics, Isomap, NeighbourhoodGraph, check_geodesics
+from vcs.manifold import Geodesics, Isomap, NeighbourhoodGraph, check_choice
 from vcs.maps import SensorimotorMap
 from vcs.query import (
     DistinguishabilityReport,
@@ -923,9 +923,8 @@ def discover(
     )
     if len(names) != qa.shape[1]:
         raise InputError(f"{len(names)} joint_names for {qa.shape[1]} joints")
-    check_geodesics(geodesics, "geodesics")
-    if disconnected not in ("raise", "connect"):
-        raise InputError(f"disconnected must be 'raise' or 'connect', got {disconnected!r}")
+    check_choice("geodesics", geodesics, ("triangles", "edges"))
+    check_choice("disconnected", disconnected, ("raise", "connect"))
     if dof is not None and (
         isinstance(dof, bool) or not isinstance(dof, int | np.integer) or dof < 1
     ):

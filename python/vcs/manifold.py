@@ -44,10 +44,12 @@ _CORE_DTYPES = (np.uint8, np.float32, np.float64)
 Geodesics = Literal["edges", "triangles"]
 
 
-def check_geodesics(paths: object, name: str = "paths") -> None:
-    """Raise :class:`~vcs.errors.InputError` unless ``paths`` is ``"edges"`` or ``"triangles"``."""
-    if paths not in ("edges", "triangles"):
-        raise InputError(f"{name} must be 'edges' or 'triangles', got {paths!r}")
+def check_choice(name: str, value: object, choices: tuple[str, ...]) -> None:
+    """Raise :class:`~vcs.errors.InputError` naming ``name`` unless ``value`` is one of
+    ``choices``."""
+    if value not in choices:
+        listed = " or ".join(repr(c) for c in choices)
+        raise InputError(f"{name} must be {listed}, got {value!r}")
 
 
 #: Centred varying columns, the mean of all columns, the kept columns (None: all).
@@ -134,7 +136,7 @@ class NeighbourhoodGraph:
             one-way estimates; for all sources the matrix is made symmetric by keeping the
             smaller of ``d(s, t)`` and ``d(t, s)``.
         """
-        check_geodesics(paths)
+        check_choice("paths", paths, ("edges", "triangles"))
         src = None if sources is None else np.ascontiguousarray(sources, dtype=np.int64)
         return _core.shortest_paths(
             self.indptr, self.indices, self.weights, src, paths == "triangles"
@@ -295,10 +297,7 @@ class GraphEmbedding(TransformerMixin, BaseEstimator):
             value = getattr(self, name)
             if not isinstance(value, int | np.integer) or isinstance(value, bool) or value < 1:
                 raise InputError(f"{name} must be a positive integer, got {value!r}")
-        if self.disconnected not in ("raise", "connect"):
-            raise InputError(
-                f"disconnected must be 'raise' or 'connect', got {self.disconnected!r}"
-            )
+        check_choice("disconnected", self.disconnected, ("raise", "connect"))
 
     def _fit_graph(self, X: ArrayLike) -> tuple[KnnGraph, int]:
         """Validate the training samples, set the training frame, build the graph; returns
@@ -533,7 +532,7 @@ class Isomap(GraphEmbedding):
 
     def _check_params(self) -> None:
         self._check_positive_ints("n_neighbors", "n_components", "block_size")
-        check_geodesics(self.geodesics, "geodesics")
+        check_choice("geodesics", self.geodesics, ("edges", "triangles"))
 
     def fit(self, X: ArrayLike, y: object = None) -> Isomap:
         """Compute the embedding of ``X``.
