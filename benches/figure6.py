@@ -1,7 +1,7 @@
 """Figure 6 of the paper: an MLP learning q from the images versus from the VCS coordinates v.
 
     python benches/figure6.py [--n 2000] [--epochs 200] [--learning-rates 3e-3 ...]
-                              [--out bench-results/figure6.png]
+                              [--smoothing 100] [--out bench-results/figure6.png]
 
 For the disk robot and the 2-link arm: babble ``n`` sightings, discover the VCS (``v`` at the
 estimated DOF; the embedding never sees q), then train two MLPs of the same hidden sizes for
@@ -35,6 +35,9 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, default=200)
     parser.add_argument("--hidden", type=int, nargs="+", default=[64, 64])
     parser.add_argument("--learning-rates", type=float, nargs="+", default=[3e-3])
+    parser.add_argument(
+        "--smoothing", type=float, default=100.0, help="discover's tangent smoothing; 0 for none"
+    )
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     parser.add_argument("--out", default="bench-results/figure6.png")
     parser.add_argument("--robots", nargs="+", default=["disk", "arm2"])
@@ -53,7 +56,7 @@ def main() -> None:
         start = time.perf_counter()
         scene = demo_scene(name, obstacles=False)
         s = sample(scene, args.n, seed=0, progress=False)
-        irep = discover(s.images, s.q, progress=False)
+        irep = discover(s.images, s.q, smoothing=args.smoothing, progress=False)
         r = figure6(
             s.images,
             s.q,
@@ -75,7 +78,8 @@ def main() -> None:
         results[name] = r
     print(
         f"MLP hidden {args.hidden}, same epochs and seed for both; held-out test split 20%; "
-        f"%range = worst joint's RMS as % of its range; torch threads {args.threads}"
+        f"%range = worst joint's RMS as % of its range; VCS smoothing {args.smoothing:g}; "
+        f"torch threads {args.threads}"
     )
     print(header)
     print("\n".join(rows))

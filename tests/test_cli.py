@@ -63,8 +63,22 @@ def test_discover_writes_the_i_representation_and_its_scree_plot(irep_file, caps
     irep = vcs.IRepresentation.load(irep_file)
     assert irep.dof == 2 and irep.joint_names == ("x", "y") and irep.n_sightings == 700
     assert irep.settings["geodesics"] == "triangles" and irep.settings["disconnected"] == "raise"
+    assert irep.settings["smoothing"] == 100.0
     scree = irep_file.with_name("disk-scree.png")
     assert cv2.imread(str(scree)) is not None
+
+
+def test_discover_passes_the_vcs_settings_on(robot_data):
+    import vcs
+
+    folder, images, q_csv = robot_data
+    out = folder / "raw.vcs"
+    args = ["discover", "--images", str(images), "--q", str(q_csv), "--out", str(out)]
+    assert main([*args, "--dof", "2", "--smoothing", "0", "--geodesics", "edges", "--quiet"]) == 0
+    settings = vcs.IRepresentation.load(out).settings
+    assert settings["smoothing"] == 0.0 and settings["geodesics"] == "edges"
+    assert settings["dof"] == 2
+    assert not out.with_name("raw-scree.png").exists()  # a given DOF has no curve
 
 
 def test_plan_prints_collision_free_via_points(irep_file, tmp_path, capsys):
@@ -157,3 +171,10 @@ def test_demo_runs_the_paper_end_to_end(tmp_path, capsys):
         assert (out / name).is_file() and name in html
     route = np.loadtxt(out / "path.csv", delimiter=",", skiprows=1)
     assert route.shape[1] == 2
+
+
+def test_a_scree_plot_without_a_curve_still_marks_the_dof(tmp_path):
+    from vcs.plots import scree_plot
+
+    png = scree_plot(np.full(6, np.nan), 3, tmp_path / "given.png")
+    assert cv2.imread(str(png)) is not None

@@ -10,8 +10,10 @@ import zipfile
 import numpy as np
 import pytest
 
+from vcs.dimension import preprocess_images
 from vcs.errors import FileFormatError, InputError, NotFittedError
 from vcs.irep import FORMAT_VERSION, IRepresentation, discover
+from vcs.manifold import Isomap
 from vcs.maps import SensorimotorMap
 from vcs.world import demo_scene, sample
 
@@ -52,7 +54,7 @@ def test_discover_builds_the_i_representation(irep, sightings, scene):
     assert irep.images.shape == (800, 64, 64, 3) and irep.masks.shape == (800, 64, 64)
     assert irep.graph.n_nodes == 800
     assert irep.residual_variance.shape == (6,) and "twonn" in irep.dof_evidence
-    assert irep.settings["geodesics"] == "triangles"
+    assert irep.settings["geodesics"] == "triangles" and irep.settings["smoothing"] == 100.0
     # The masks are the robot: they agree with the renderer's ground truth.
     truth = np.stack([scene.robot_mask(q, conservative=False) for q in sightings.q[:50]])
     iou = (irep.masks[:50] & truth).sum() / (irep.masks[:50] | truth).sum()
@@ -252,6 +254,26 @@ def test_bad_images_are_refused(sightings):
         discover(sightings.images[:50], sightings.q[:50], geodesics="fmm", progress=False)
     with pytest.raises(InputError, match="disconnected"):
         discover(sightings.images[:50], sightings.q[:50], disconnected="bridge", progress=False)
+    for smoothing in (-1.0, float("nan"), "strong"):
+        with pytest.raises(InputError, match="smoothing"):
+            discover(sightings.images[:50], sightings.q[:50], smoothing=smoothing, progress=False)
+
+
+def test_the_smoothed_vcs_is_closer_to_the_disks_plane(irep, sightings):
+    """With ``smoothing=0`` the VCS is Isomap's embedding of the preprocessed sightings; the
+    tangent smoothing brings it nearer the affine image of q that the disk's VCS should be."""
+    raw = discover(sightings.images, sightings.q, smoothing=0, max_epochs=5, progress=False)
+    iso = Isomap(n_neighbors=10, n_components=2, geodesics="triangles")
+    iso.fit(preprocess_images(sightings.images))
+    np.testing.assert_allclose(raw.v, iso.embedding_, atol=1e-6 * np.abs(iso.embedding_).max())
+
+    def affine_residual(v):
+        A = np.column_stack([sightings.q, np.ones(len(v))])
+        return np.sum((A @ np.linalg.lstsq(A, v, rcond=None)[0] - v) ** 2) / np.sum(
+            (v - v.mean(0)) ** 2
+        )
+
+    assert affine_residual(irep.v) < 0.5 * affine_residual(raw.v)
 
 
 def test_sightings_in_two_apart_sets_are_refused_or_connected_on_request(sightings):
@@ -291,3 +313,6 @@ def test_refit_is_explicit(sightings, scene):
     new = rep.refit()
     assert new.n_fitted == 330 and new.v.shape == (330, new.dof)
     assert rep.n_fitted == 300  # the old one is untouched
+    # A file from before the smoothing existed refits the VCS it was built with.
+    del rep.settings["smoothing"]
+    assert rep.refit(max_epochs=5).settings["smoothing"] == 0.0

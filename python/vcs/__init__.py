@@ -7,7 +7,8 @@ or geometry, discover its degrees of freedom and a low-dimensional Visual Config
 
 The modules follow the paper: :mod:`vcs.world` (the simulated robots and cameras),
 :mod:`vcs.sensing` (background subtraction, silhouettes), :mod:`vcs.manifold` (the VCS:
-k-NN graph and Isomap, algorithm 1 steps 1-3), :mod:`vcs.dimension` (degrees of freedom),
+k-NN graph and Isomap, algorithm 1 steps 1-3), :mod:`vcs.smoothing` (the VCS's tangent
+smoothing), :mod:`vcs.dimension` (degrees of freedom),
 :mod:`vcs.maps` (the sensorimotor maps f and f^-1, step 4), :mod:`vcs.query` (visual querying,
 step 5), :mod:`vcs.irep` (the i-representation: algorithm 1 end to end, saved and loaded),
 :mod:`vcs.figure6` (the paper's figure 6) and :mod:`vcs.roadmap` (the Visual Roadmap,
@@ -34,6 +35,7 @@ from vcs.manifold import Isomap, NeighbourhoodGraph
 from vcs.query import DistinguishabilityReport, QueryBatch, QueryResult, VisualQuery
 from vcs.roadmap import Reach, RoadmapPath, VisualRoadmap
 from vcs.sensing import BackgroundSubtractor, pack_masks, segment, segment_obstacle
+from vcs.smoothing import smooth_embedding
 from vcs.visual_planning import PictureRoadmap
 from vcs.world import Scene, Sightings, demo_scene, sample
 
@@ -45,6 +47,7 @@ __all__ = [
     "NeighbourhoodGraph",
     "estimate_dof",
     "DofEstimate",
+    "smooth_embedding",
     # the i-representation: maps, querying, figure 6
     "discover",
     "IRepresentation",

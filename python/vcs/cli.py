@@ -134,19 +134,23 @@ def _discover(args: argparse.Namespace) -> int:
         dof=args.dof,
         geodesics=args.geodesics,
         disconnected=args.disconnected,
+        smoothing=args.smoothing,
         random_state=args.seed,
         progress=not args.quiet,
         joint_names=sightings.joint_names,
     )
     out = irep.save(args.out)
-    scree = scree_plot(
-        irep.residual_variance,
-        irep.dof,
-        out.with_name(out.stem + "-scree.png"),
-        title=f"{source.name}: residual variance",
-    )
     print(f"{len(sightings)} sightings from {source}: DOF {irep.dof} ({irep.dof_evidence})")
-    print(f"i-representation: {out}; scree plot: {scree}")
+    if args.dof is None:
+        scree = scree_plot(
+            irep.residual_variance,
+            irep.dof,
+            out.with_name(out.stem + "-scree.png"),
+            title=f"{source.name}: residual variance",
+        )
+        print(f"i-representation: {out}; scree plot: {scree}")
+    else:
+        print(f"i-representation: {out} (DOF given, so no residual-variance curve to plot)")
     return 0
 
 
@@ -311,6 +315,12 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["raise", "connect"],
         default="raise",
         help="when the neighbourhood graph falls apart: stop (default), or join its pieces",
+    )
+    disc.add_argument(
+        "--smoothing",
+        type=float,
+        default=100.0,
+        help="strength of the VCS's tangent smoothing (default 100); 0 keeps Isomap's coordinates",
     )
     disc.add_argument("--seed", type=int, default=0)
     disc.add_argument("--quiet", action="store_true")

@@ -50,6 +50,7 @@ from vcs.query import (
     plot_pairs,
 )
 from vcs.sensing import BackgroundSubtractor, pack_masks, unpack_masks
+from vcs.smoothing import smooth_embedding
 
 if TYPE_CHECKING:
     from vcs.roadmap import Observe
@@ -374,6 +375,8 @@ class IRepresentation:
         """Run :func:`discover` again on all sightings (fitted and added), with the same
         settings unless overridden; returns the new representation (self is unchanged)."""
         kwargs = {k: v for k, v in self.settings.items() if k != "segmentation"}
+        # Files written before the smoothing existed hold Isomap's own coordinates.
+        kwargs.setdefault("smoothing", 0.0)
         kwargs.update(overrides)
         return discover(
             self.images,
@@ -846,6 +849,7 @@ def discover(
     blur: float = 0.09,
     geodesics: Geodesics = "triangles",
     disconnected: Literal["raise", "connect"] = "raise",
+    smoothing: float = 100.0,
     hidden: Sequence[int] = (64, 64),
     max_epochs: int = 600,
     patience: int = 60,
@@ -892,6 +896,13 @@ def discover(
         are pieces of one motion: a slow or one-joint robot filmed densely gives runs of
         near-identical pictures, more than ``n_neighbors`` long, that hold their
         neighbours among themselves. It is wrong for sighting sets that are truly apart.
+    smoothing : float, default=100.0
+        Strength of the tangent smoothing of the VCS (step 3;
+        :func:`vcs.smoothing.smooth_embedding`): Isomap's coordinates carry the jitter of the
+        graph geodesics, which the smoothing replaces by what each neighbourhood's images
+        say, keeping Isomap's layout. ``v`` then determines ``q`` about 10x more precisely on
+        the disk robot, 2-3x on the 2-link arm and the carrier. 0 keeps Isomap's coordinates
+        as they are (the paper's VCS).
     hidden : sequence of int, default=(64, 64)
         Hidden layers of both maps.
     max_epochs, patience : int
@@ -924,6 +935,8 @@ def discover(
     if len(names) != qa.shape[1]:
         raise InputError(f"{len(names)} joint_names for {qa.shape[1]} joints")
     check_choice("geodesics", geodesics, ("triangles", "edges"))
+    if not (isinstance(smoothing, (int, float)) and np.isfinite(smoothing) and smoothing >= 0):
+        raise InputError(f"smoothing must be a finite number >= 0, got {smoothing!r}")
     check_choice("disconnected", disconnected, ("raise", "connect"))
     if dof is not None and (
         isinstance(dof, bool) or not isinstance(dof, int | np.integer) or dof < 1
@@ -975,6 +988,9 @@ def discover(
         random_state=random_state,
     )
     v = iso.fit(features).embedding_
+    if smoothing:
+        steps.set_postfix_str("VCS (tangent smoothing)")
+        v = smooth_embedding(features, v, iso.knn_indices_, strength=smoothing)
     querier.fit(features, v, iso.knn_indices_)
     steps.update()
 
@@ -1002,6 +1018,7 @@ def discover(
         "blur": float(blur),
         "geodesics": str(geodesics),
         "disconnected": str(disconnected),
+        "smoothing": float(smoothing),
         "hidden": list(map_params["hidden"]),
         "max_epochs": int(max_epochs),
         "patience": int(patience),

@@ -47,13 +47,15 @@ def scree_plot(
     """
     rv = np.asarray(residual_variance, dtype=float)
     dims = np.arange(1, len(rv) + 1)
+    # A DOF that was given instead of estimated comes with no curve (all NaN).
+    top = float(np.max(rv[np.isfinite(rv)])) if np.isfinite(rv).any() else 1.0
     fig, ax = plt.subplots(figsize=(4.2, 3.2))
     ax.plot(dims, rv, "o-", color="tab:blue")
     if dof is not None:
         ax.axvline(dof, color="tab:red", ls="--", lw=1)
         ax.annotate(
             f"DOF = {dof}",
-            (dof, np.nanmax(rv)),
+            (dof, top),
             color="tab:red",
             xytext=(4, -10),
             textcoords="offset points",
