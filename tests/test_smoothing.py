@@ -131,10 +131,20 @@ def test_neighbourhoods_dominated_by_noise_do_not_add_jitter(monkeypatch):
     assert off_affine(smooth_embedding(X, v, iso.knn_indices_)) > 2 * off_affine(v)
 
 
-def test_smoothing_makes_the_disk_robots_vcs_determine_its_position_more_precisely():
-    s = sample(demo_scene("disk", obstacles=False), 800, seed=0, progress=False)
+@pytest.fixture(scope="module")
+def disk_sightings():
+    return sample(demo_scene("disk", obstacles=False), 800, seed=0, progress=False)
 
-    X = preprocess_images(s.images)
+
+@pytest.mark.parametrize("noise_grey_levels", [0, 5])
+def test_smoothing_makes_the_disk_robots_vcs_determine_its_position_more_precisely(
+    disk_sightings, noise_grey_levels
+):
+    """Measured 10x more precise on clean renders and 5x with 5 grey levels of camera noise."""
+    s = disk_sightings
+    noise = np.random.default_rng(1).normal(0, noise_grey_levels, s.images.shape)
+    images = np.clip(s.images + noise, 0, 255).astype(np.uint8)
+    X = preprocess_images(images)
     iso = Isomap(n_neighbors=10, n_components=2).fit(X)
     smoothed = smooth_embedding(X, iso.embedding_, iso.knn_indices_)
     train, test = np.arange(600), np.arange(600, 800)
