@@ -242,7 +242,7 @@ def plot_figure6(
             epochs, r.image_curve, color="tab:red", label=f"from images: {r.image_rmse:.3g}"
         )
         ax.semilogy(epochs, r.vcs_curve, color="tab:blue", label=f"from VCS v: {r.vcs_rmse:.3g}")
-        ax.set_title(f"{name}: {r.ratio:.0f}x lower error from v")
+        ax.set_title(f"{name}: {r.ratio:.1f}x lower error from v")
         ax.set_xlabel("epoch")
         unit = (units or {}).get(name, "q units")
         ax.set_ylabel(f"held-out RMS error of q ({unit})")
