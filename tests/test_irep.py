@@ -55,6 +55,7 @@ def test_discover_builds_the_i_representation(irep, sightings, scene):
     assert irep.graph.n_nodes == 800
     assert irep.residual_variance.shape == (6,) and "twonn" in irep.dof_evidence
     assert irep.settings["geodesics"] == "triangles" and irep.settings["smoothing"] == 100.0
+    assert irep.settings["learning_rate"] == 3e-2
     # The masks are the robot: they agree with the renderer's ground truth.
     truth = np.stack([scene.robot_mask(q, conservative=False) for q in sightings.q[:50]])
     iou = (irep.masks[:50] & truth).sum() / (irep.masks[:50] | truth).sum()
@@ -257,6 +258,9 @@ def test_bad_images_are_refused(sightings):
     for smoothing in (-1.0, float("nan"), "strong"):
         with pytest.raises(InputError, match="smoothing"):
             discover(sightings.images[:50], sightings.q[:50], smoothing=smoothing, progress=False)
+    for rate in (0.0, float("inf"), "fast"):
+        with pytest.raises(InputError, match="learning_rate"):
+            discover(sightings.images[:50], sightings.q[:50], learning_rate=rate, progress=False)
 
 
 def test_the_smoothed_vcs_is_closer_to_the_disks_plane(irep, sightings):
@@ -313,6 +317,7 @@ def test_refit_is_explicit(sightings, scene):
     new = rep.refit()
     assert new.n_fitted == 330 and new.v.shape == (330, new.dof)
     assert rep.n_fitted == 300  # the old one is untouched
-    # A file from before the smoothing existed refits the VCS it was built with.
-    del rep.settings["smoothing"]
-    assert rep.refit(max_epochs=5).settings["smoothing"] == 0.0
+    # A file from before these settings existed refits the way it was built.
+    del rep.settings["smoothing"], rep.settings["learning_rate"]
+    old = rep.refit(max_epochs=5).settings
+    assert old["smoothing"] == 0.0 and old["learning_rate"] == 3e-3
