@@ -78,8 +78,8 @@ def world_variant_cases(n: int) -> list[Case]:
     except ImportError:
         return []
 
-    def babble(scene) -> Callable[[], np.ndarray]:
-        return lambda: np.asarray(world.sample(scene, n, seed=7, progress=False).images)
+    def babble(scene, count: int = n) -> Callable[[], np.ndarray]:
+        return lambda: np.asarray(world.sample(scene, count, seed=7, progress=False).images)
 
     scara = world.Scara
     return [
@@ -98,6 +98,11 @@ def world_variant_cases(n: int) -> list[Case]:
         ("world scara 48px links .5/.5 noise 5", 4,
          babble(world.Scene(scara(link_lengths=(0.5, 0.5), tool_length=0.5),
                             resolution=(48, 48), noise_std=5.0))),
+        # one joint filmed densely: neighbours far closer than the noise
+        ("world trajectory x2 sightings noise 1", 1,
+         babble(world.demo_scene("trajectory", obstacles=False, noise_std=1.0), 2 * n)),
+        ("world trajectory x2 sightings noise 2", 1,
+         babble(world.demo_scene("trajectory", obstacles=False, noise_std=2.0), 2 * n)),
     ]  # fmt: skip
 
 

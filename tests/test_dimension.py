@@ -287,6 +287,65 @@ def test_local_pca_noise_variance_removes_isotropic_noise() -> None:
     assert plain > 5.0 and abs(denoised - 2.0) < 0.2
 
 
+def test_noise_edge_is_the_quantile_of_pure_noise_spectra() -> None:
+    # fresh pure-noise neighbourhoods, white and blurred, rise above the edge 1% of the time
+    white = 40
+
+    def white_noise(count: int, seed: int) -> np.ndarray:
+        return np.random.default_rng(seed).normal(size=(count, white)) * 0.3
+
+    shape = (1, 32, 32, 3)
+
+    def image_noise(count: int, seed: int) -> np.ndarray:
+        return dim._noise_features(shape, 2.0 / 255, 0.09, True, None, count, seed)
+
+    for noise in (white_noise, image_noise):
+        ratio = dim._noise_edge_ratio(noise, 11)
+        f = noise(11 * 3000, 1000).reshape(3000, 11, -1)
+        tau = np.mean(np.sum(f * f, axis=2))
+        f -= f.mean(axis=1, keepdims=True)
+        top = np.linalg.eigvalsh(f @ f.transpose(0, 2, 1))[:, -1]
+        assert 0.003 < np.mean(top > ratio * tau) < 0.025
+        # far above the mean: what subtracting tau alone leaves standing
+        assert ratio > 2.0
+
+
+def test_local_pca_noise_edge_counts_only_directions_above_the_noise() -> None:
+    # an arc in R^30 under noise of about its neighbour spacing: with few ambient dimensions
+    # the noise eigenvalues spread far about their mean, and subtracting the mean alone
+    # leaves them in as extra directions (Marchenko-Pastur); the edge removes them
+    rng = np.random.default_rng(7)
+    t = rng.uniform(size=1500)
+    x = _embedded(np.stack([np.cos(2 * t), np.sin(2 * t)], axis=1), 30, seed=8)
+    sigma = 0.0015
+    noisy = x + sigma * rng.normal(size=x.shape)
+    idx, _ = _knn(noisy)
+    tau = sigma**2 * x.shape[1]
+    ratio = dim._noise_edge_ratio(
+        lambda count, seed: np.random.default_rng(seed).normal(size=(count, 30)) * sigma, 11
+    )
+    mean_only = dim.local_pca_dimension(noisy, idx, noise_variance=tau)
+    edged = dim.local_pca_dimension(noisy, idx, noise_variance=tau, noise_edge=ratio * tau)
+    assert mean_only > 2.0 and abs(edged - 1.0) < 0.1
+    # without noise the edge changes nothing; with nothing above it there is no reading
+    clean_idx, _ = _knn(x)
+    assert dim.local_pca_dimension(x, clean_idx, noise_edge=0.0) == pytest.approx(
+        dim.local_pca_dimension(x, clean_idx)
+    )
+    assert np.isnan(dim.local_pca_dimension(noisy, idx, noise_edge=1e6))
+
+
+def test_estimate_dof_on_a_densely_filmed_noisy_joint() -> None:
+    # 3000 sightings of one joint at 32 px lie far closer than 1 grey level of noise: local
+    # PCA read 2.9 with the noise's mean taken off, and 1 with only directions above it
+    images = robots.sensor_noise(robots.trajectory_arm(3000, 32)[0], 1.0, seed=5)
+    est = dim.estimate_dof(images)
+    assert est.dof == 1, est.evidence
+    for name in dim.LOCAL_ESTIMATORS:
+        assert abs(est.estimates[name] - 1.0) < 0.25, est.evidence
+    assert est.confidence > 0.7
+
+
 def test_estimate_dof_with_known_noise_on_features() -> None:
     x = _sphere(1500, 2, seed=8) * 0.3
     noisy = x + 0.004 * np.random.default_rng(8).normal(size=x.shape)

@@ -22,8 +22,9 @@ nearest neighbours, as extra dimensions: noise of a few grey levels adds a floor
 to every distance between sightings that is larger than the distance between neighbouring
 poses of a robot whose motion covers few pixels. :func:`estimate_dof` therefore measures the
 pixel noise (:func:`estimate_noise_std`), turns it into that floor in feature space, removes
-it from the distances and the neighbourhood spectra, and reads the two ratio estimators at
-the smallest neighbour rank that stands clear of it.
+it from the distances, counts only the neighbourhood directions that stand above the noise's
+own spectrum, and reads the two ratio estimators at the smallest neighbour rank that stands
+clear of the floor.
 
 The combination rule is documented in :data:`RULE` and in :func:`estimate_dof`.
 """
@@ -32,6 +33,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -76,11 +78,14 @@ RULE = (
     "estimators of max(0, 1 - |calibrated - dof|), times that factor. Sensor noise: the pixel "
     "noise sigma is measured on the images (Immerkaer's Laplacian-difference mask, robust "
     "spread); its contribution delta^2 = 2 E|L n|^2 to every squared distance, L the "
-    "preprocessing, is subtracted from the k-NN distances, and delta^2 / 2 from each "
-    "eigenvalue of the local PCA Gram matrices. TwoNN and the MLE are then read at the "
-    "smallest neighbour rank n1 in 1, 2, 4, .., 32 whose median distance is at least 1.5 "
-    "delta: GRIDE on r_{2 n1} / r_{n1} in place of TwoNN, and the MLE censored below rank "
-    "n1 over n_neighbors ranks. If no rank clears the floor, the confidence is halved."
+    "preprocessing, is subtracted from the k-NN distances; local PCA counts only the "
+    "eigenvalues of its Gram matrices above the 99% quantile of the largest eigenvalue of "
+    "pure-noise neighbourhoods (measured on noise probes), each less delta^2 / 2, and leaves "
+    "out neighbourhoods with none (no vote if none is left). TwoNN and the MLE are then "
+    "read at the smallest neighbour rank n1 in 1, 2, 4, .., 32 whose median distance is at "
+    "least 1.5 delta: GRIDE on r_{2 n1} / r_{n1} in place of TwoNN, and the MLE censored "
+    "below rank n1 over n_neighbors ranks. If no rank clears the floor, the confidence is "
+    "halved."
 )
 
 
@@ -272,6 +277,7 @@ def local_pca_dimension(
     batch: int = 512,
     *,
     noise_variance: float = 0.0,
+    noise_edge: float = 0.0,
 ) -> float:
     """Mean number of principal components explaining ``threshold`` of each neighbourhood.
 
@@ -287,12 +293,17 @@ def local_pca_dimension(
     noise_variance : float, default=0.0
         Expected squared norm ``E|n|^2`` of the noise of one sample, subtracted from every
         eigenvalue of the Gram matrix before counting.
+    noise_edge : float, default=0.0
+        Eigenvalues at or below it are taken for noise and dropped before counting; it is
+        the largest eigenvalue pure noise reaches (see Notes). A neighbourhood with none
+        above it carries no information and is left out of the mean.
 
     Returns
     -------
     float
         The mean over samples of the per-neighbourhood count, a continuous value so that
-        calibration and the median can see how close it is to the next integer.
+        calibration and the median can see how close it is to the next integer; ``nan``
+        when no neighbourhood rises above ``noise_edge``.
 
     Notes
     -----
@@ -301,30 +312,48 @@ def local_pca_dimension(
     ``n_features`` is large (image pixels). Independent noise of squared norm ``tau`` adds
     ``tau C`` to that Gram matrix in expectation, ``C`` the centring projector, so it raises
     each of its ``k`` non-trivial eigenvalues by ``tau``: ``noise_variance`` takes it off.
+    That is right on average only. The noise eigenvalues spread about ``tau`` by a factor of
+    order ``(1 +- sqrt(k / D_eff))^2`` (Marchenko-Pastur, ``D_eff`` the effective number of
+    independent noise features: ~70 for blurred 64 x 64 images), and those above it survive
+    the subtraction as extra directions: a densely filmed 1-DOF arm under 2 grey levels of
+    noise read 3.3. With ``noise_edge`` set to the largest eigenvalue that pure noise
+    reaches, only the directions standing above the noise are counted.
     """
     X = np.asarray(X, dtype=np.float64)
     idx = np.asarray(knn_indices, dtype=np.int64)
     hood = np.concatenate([np.arange(len(X))[:, None], idx], axis=1)
     return _mean_pca_count(
-        lambda rows: X[hood[rows]], len(X), threshold, batch, float(noise_variance)
+        lambda rows: X[hood[rows]],
+        len(X),
+        threshold,
+        batch,
+        float(noise_variance),
+        float(noise_edge),
     )
 
 
 def _mean_pca_count(
-    neighbourhoods, n: int, threshold: float, batch: int, noise_variance: float = 0.0
+    neighbourhoods,
+    n: int,
+    threshold: float,
+    batch: int,
+    noise_variance: float = 0.0,
+    noise_edge: float = 0.0,
 ) -> float:
-    """Mean component count; ``neighbourhoods(rows)`` gives their points, (len(rows), k+1, D)."""
-    counts = np.empty(n)
+    """Mean component count over the neighbourhoods with a direction above ``noise_edge``;
+    ``neighbourhoods(rows)`` gives their points, (len(rows), k+1, D)."""
+    counts = np.full(n, np.nan)
     for start in range(0, n, batch):
         rows = np.arange(start, min(start + batch, n))
         p = neighbourhoods(rows)
         p = p - p.mean(axis=1, keepdims=True)
         ev = np.linalg.eigvalsh(p @ p.transpose(0, 2, 1))[:, ::-1]
-        ev = (ev - noise_variance).clip(min=0.0)
+        ev = np.where(ev > noise_edge, ev - noise_variance, 0.0).clip(min=0.0)
         total = ev.sum(axis=1, keepdims=True)
         frac = np.cumsum(ev, axis=1) / np.where(total > 0, total, 1.0)
-        counts[rows] = (frac < threshold - 1e-12).sum(axis=1) + 1
-    return float(counts.mean())
+        informative = total[:, 0] > 0
+        counts[rows[informative]] = (frac[informative] < threshold - 1e-12).sum(axis=1) + 1
+    return float(np.nanmean(counts)) if np.isfinite(counts).any() else float("nan")
 
 
 # --------------------------------------------------------------------------------------------
@@ -505,6 +534,28 @@ def estimate_noise_std(images: ArrayLike, max_images: int = 64) -> float:
     return spread / 6.0
 
 
+def _noise_features(
+    shape: tuple[int, ...],
+    sigma: float,
+    blur: float,
+    downsample: bool,
+    mask: ArrayLike | None,
+    n_probes: int,
+    seed: int = 0,
+) -> NDArray[np.float64]:
+    """``n_probes`` pictures of pure i.i.d. Gaussian noise of std ``sigma``, shaped like one
+    sighting of ``shape`` and pushed through :func:`preprocess_images`: the sensor's noise as
+    the estimators see it. Per-sample masks are taken by the probes in turn."""
+    rng = np.random.default_rng(seed)
+    probes = rng.standard_normal((n_probes, *shape[1:]), dtype=np.float32) * np.float32(sigma)
+    m = None
+    if mask is not None:
+        m = np.asarray(mask, dtype=bool)
+        if m.ndim == 3:
+            m = m[np.arange(n_probes) % len(m)]
+    return preprocess_images(probes, blur, downsample=downsample, mask=m).astype(np.float64)
+
+
 def _noise_floor(
     shape: tuple[int, ...],
     sigma: float,
@@ -523,15 +574,30 @@ def _noise_floor(
     """
     if sigma <= 0.0:
         return 0.0
-    rng = np.random.default_rng(0)
-    probes = rng.standard_normal((n_probes, *shape[1:]), dtype=np.float32) * np.float32(sigma)
-    m = None
-    if mask is not None:
-        m = np.asarray(mask, dtype=bool)
-        if m.ndim == 3:  # per-sample masks: the probes take the first ones, in turn
-            m = m[np.arange(n_probes) % len(m)]
-    feats = preprocess_images(probes, blur, downsample=downsample, mask=m).astype(np.float64)
+    feats = _noise_features(shape, sigma, blur, downsample, mask, n_probes)
     return math.sqrt(2.0 * float(np.einsum("ij,ij->", feats, feats)) / n_probes)
+
+
+NOISE_EDGE_QUANTILE = 0.99  # a pure-noise neighbourhood shows a direction 1% of the time
+
+
+def _noise_edge_ratio(noise: Callable[[int, int], NDArray[np.float64]], size: int) -> float:
+    """How far the largest eigenvalue of a pure-noise neighbourhood rises above the noise's
+    mean squared norm ``tau``: the :data:`NOISE_EDGE_QUANTILE` quantile of that eigenvalue
+    of the centred Gram matrix of ``size`` noise samples, over 256 such neighbourhoods, in
+    units of ``tau``. ``noise(count, seed)`` draws the samples, shape (count, D).
+
+    Measured rather than taken from the Marchenko-Pastur edge because the preprocessing
+    correlates the noise (blur, area resize), whose spectrum is then far from white.
+    """
+    top, norms = [], []
+    for seed in range(8):  # 8 x 32 neighbourhoods bound the probes to ~20 MB at 64 x 64
+        f = noise(32 * size, seed + 1).reshape(32, size, -1)
+        norms.append(np.einsum("ijk,ijk->", f, f) / (32 * size))
+        f = f - f.mean(axis=1, keepdims=True)
+        top.append(np.linalg.eigvalsh(f @ f.transpose(0, 2, 1))[:, -1])
+    tau = float(np.mean(norms))
+    return float(np.quantile(np.concatenate(top), NOISE_EDGE_QUANTILE)) / tau
 
 
 def _noise_rank(median_distance: NDArray[np.float64], delta: float, max_rank: int) -> int:
@@ -605,16 +671,22 @@ def _local_estimates(
     n_neighbors: int,
     delta: float = 0.0,
     n1: int = 1,
+    edge_ratio: float = 0.0,
 ) -> dict[str, float]:
     """The three local estimators; with a noise floor ``delta``, on the distances with
-    ``delta^2`` removed, TwoNN and the MLE read at rank ``n1`` (GRIDE and censoring)."""
+    ``delta^2`` removed, TwoNN and the MLE read at rank ``n1`` (GRIDE and censoring), and
+    local PCA counting only the directions above ``edge_ratio`` times the noise's
+    ``tau = delta^2 / 2`` (:func:`_noise_edge_ratio`)."""
     k = int(n_neighbors)
+    tau = 0.5 * delta * delta
     if delta > 0.0:
         dist = np.sqrt(np.maximum(dist * dist - delta * delta, 0.0))
     return {
         "twonn": twonn_dimension(dist[:, :2]) if n1 == 1 else gride_dimension(dist, n1, 2 * n1),
         "mle": mle_dimension(dist, n1 + k - 1, min_rank=n1),
-        "local_pca": local_pca_dimension(X, idx[:, :k], noise_variance=0.5 * delta * delta),
+        "local_pca": local_pca_dimension(
+            X, idx[:, :k], noise_variance=tau, noise_edge=edge_ratio * tau
+        ),
     }
 
 
@@ -754,9 +826,12 @@ def estimate_dof(
     (the world carrier at 64 x 64 and 2000 sightings: nearest neighbours 0.6 delta apart at
     2 grey levels of noise), so every neighbourhood looks like a ball of noise and TwoNN read
     6.8 for a 2-manifold. With ``delta > 0`` the estimators see ``sqrt(r^2 - delta^2)`` for
-    every k-NN distance ``r`` and ``delta^2 / 2`` is taken off every local PCA eigenvalue
-    (:func:`local_pca_dimension`); that removes the bias but not the spread of the noise,
-    which still scrambles the nearest ranks, so TwoNN and the MLE are read at the smallest
+    every k-NN distance ``r``. Local PCA (:func:`local_pca_dimension`) counts only the
+    eigenvalues that stand above the largest one pure noise reaches in 99% of neighbourhoods
+    (measured on noise probes through the same preprocessing), less ``delta^2 / 2``: taking
+    the mean off every eigenvalue left the spread of the noise spectrum in, and a densely
+    filmed 1-DOF arm read 3.3 at 2 grey levels. The spread of the noise still scrambles the
+    nearest ranks of the distances, so TwoNN and the MLE are read at the smallest
     rank ``n1`` whose median distance is ``1.5 delta`` or more: GRIDE on ``r_2n1 / r_n1``
     (:func:`gride_dimension`) and the MLE censored below ``n1``. A larger ``n1`` is a
     coarser scale, where curvature biases the estimate down; when rank 32 does not clear the
@@ -777,13 +852,22 @@ def estimate_dof(
     else:
         sigma = estimate_noise_std(arr) if arr.ndim > 2 and min(arr.shape[1:3]) >= 3 else 0.0
     feats: NDArray[np.floating]
+    noise: Callable[[int, int], NDArray[np.float64]]
     if arr.ndim == 2:
         feats = arr.astype(np.float64)
         delta = math.sqrt(2.0 * arr.shape[1]) * sigma
+
+        def noise(count: int, seed: int) -> NDArray[np.float64]:
+            return np.random.default_rng(seed).standard_normal((count, arr.shape[1])) * sigma
+
     else:
         feats = preprocess_images(arr, blur, downsample=downsample, mask=mask)
         unit = 1.0 / 255.0 if arr.dtype == np.uint8 else 1.0  # as preprocess_images scales
         delta = _noise_floor(arr.shape, sigma * unit, blur, downsample, mask)
+
+        def noise(count: int, seed: int) -> NDArray[np.float64]:
+            return _noise_features(arr.shape, sigma * unit, blur, downsample, mask, count, seed)
+
     notes: list[str] = []
     try:
         rv = _isomap(feats, n_neighbors, max_dim)[0]
@@ -832,11 +916,21 @@ def estimate_dof(
             )
     else:
         idx, dist = _knn(distinct, k)
-    raw = _local_estimates(distinct, idx, dist, k, delta, n1)
+    edge_ratio = _noise_edge_ratio(noise, k + 1) if delta > 0.0 else 0.0
+    raw = _local_estimates(distinct, idx, dist, k, delta, n1, edge_ratio)
     seed = 0 if random_state is None else int(random_state)
     ref = _torus_reference(len(distinct), n_neighbors, max_dim + 1, seed)
     cal = {name: _calibrate(raw[name], ref[name]) for name in LOCAL_ESTIMATORS}
-    median = float(np.median(list(cal.values())))
+    # an estimator with nothing to read (every neighbourhood within the noise) has no vote
+    usable = {name: v for name, v in cal.items() if np.isfinite(v)}
+    for name in cal.keys() - usable.keys():
+        notes.append(f"{name} read nothing above the noise ({raw[name]}); it has no vote")
+    if not usable:
+        raise InputError(
+            "X: no local estimator could read a dimension; the sightings are lost in their "
+            f"noise (sigma {sigma:.3g}). Pass noise_std=0 to read them as they are"
+        )
+    median = float(np.median(list(usable.values())))
     elbow = residual_variance_elbow(rv) if np.isfinite(rv).all() else None
 
     # Near a half-integer the lower dimension wins: what bias is left after calibration on
@@ -854,17 +948,18 @@ def estimate_dof(
         notes.append(f"median {median:.2f} is near a half-integer; rounded {way}")
     dof = int(np.clip(dof, 1, max_dim))
 
-    confidence = float(np.mean([max(0.0, 1.0 - abs(v - dof)) for v in cal.values()]))
+    # an estimator without a reading counts as one that disagrees completely
+    confidence = float(np.mean([max(0.0, 1.0 - abs(usable.get(n, np.inf) - dof)) for n in cal]))
     if elbow is not None and elbow != dof:
         confidence *= 0.8
     if not cleared:
         confidence *= 0.5
-    votes = {name: int(np.clip(np.floor(v + 0.5), 1, max_dim)) for name, v in cal.items()}
+    votes = {name: int(np.clip(np.floor(v + 0.5), 1, max_dim)) for name, v in usable.items()}
     if elbow is not None:
         votes["residual_variance"] = elbow
     dissent = {name: v for name, v in votes.items() if v != dof}
     parts = [
-        f"{name} {raw[name]:.2f} -> {cal[name]:.2f} (votes {votes[name]})"
+        f"{name} {raw[name]:.2f} -> {cal[name]:.2f} (votes {votes.get(name, 'none')})"
         for name in LOCAL_ESTIMATORS
     ]
     if n1 > 1:
