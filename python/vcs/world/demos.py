@@ -33,8 +33,8 @@ def demo_scene(
     resolution : tuple of int
         ``(height, width)`` of the camera.
     **scene_kwargs
-        Passed to :class:`Scene` (``noise_std``, ``brightness``, ...); the carrier defaults
-        to ``supersample=8``.
+        Passed to :class:`Scene` (``noise_std``, ``brightness``, ...); the carrier and the
+        trajectory arm default to ``supersample=8``, which their small or dense motions need.
 
     Returns
     -------
@@ -51,6 +51,11 @@ def demo_scene(
     elif name == "trajectory":
         robot = TrajectoryArm()
         obs = [Box(center=(0.75, 0.55), size=(0.2, 0.2), colour=(90, 60, 30))]
+        # One joint filmed densely: the arm's centroid travels 31 px in all, so 4000
+        # sightings lie about a hundredth of a pixel apart, finer than the coverage errors
+        # of 4x supersampling, which then read as a second dimension (estimate_dof gave 2
+        # at 1 grey level of noise); 8x gives 1.
+        scene_kwargs.setdefault("supersample", 8)
     elif name == "scara":
         robot = Scara()
         obs = [
