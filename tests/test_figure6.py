@@ -55,3 +55,5 @@ def test_bad_arguments_are_named(disk):
         figure6(images, q, q, epochs=1, learning_rates=())
     with pytest.raises(InputError, match="learning_rates"):
         figure6(images, q, q, epochs=1, learning_rates=(-1.0,))
+    with pytest.raises(InputError, match="learning_rates must be a finite number > 0"):
+        figure6(images, q, q, epochs=1, learning_rates=(1e-3, np.nan))

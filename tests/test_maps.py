@@ -148,5 +148,13 @@ def test_bad_input_is_named(fitted, data):
         SensorimotorMap(validation_fraction=1.0).fit(q, v)
     with pytest.raises(InputError, match="activation"):
         SensorimotorMap(activation="sigmoid").fit(q, v)
+    # an infinite step used to be accepted and trained without a word; a string or a bool
+    # is not a step size either
+    for rate in (np.inf, 0.0, -1e-3, "0.01", True):
+        with pytest.raises(InputError, match="learning_rate must be a finite number > 0"):
+            SensorimotorMap(learning_rate=rate).fit(q, v)
+    for decay in (-1.0, np.nan):
+        with pytest.raises(InputError, match="weight_decay must be a finite number >= 0"):
+            SensorimotorMap(weight_decay=decay).fit(q, v)
     with pytest.raises(InputError, match="at least 2"):
         SensorimotorMap().fit(q[:2], v[:2])

@@ -74,6 +74,12 @@ def test_a_pose_on_the_table_is_refused_and_the_roadmap_stays_usable(disk, roadm
     roadmap.plan(a, scene.observe(a + [0.02, 0.0] if a[0] < 0.8 else a - [0.02, 0.0], "both"))
 
 
+def test_an_unknown_edge_interpolation_is_named(disk):
+    irep, scene = disk
+    with pytest.raises(vcs.InputError, match="interpolate must be 'q' or 'v', got 'joint'"):
+        irep.roadmap(scene.observe(None, "obstacles"), observe=None, interpolate="joint")
+
+
 def test_obstacle_pictures_may_show_the_robot(disk):
     """A robot that cannot leave the scene: the obstacle is what stays in every picture."""
     irep, scene = disk

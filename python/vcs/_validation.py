@@ -7,12 +7,14 @@ image stacks to rows is a view, not a copy, wherever the input is C-contiguous.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
 
 from vcs.errors import InputError
 
-__all__ = ["flatten_samples"]
+__all__ = ["check_choice", "check_number", "flatten_samples"]
 
 
 def _check_dtype(arr: np.ndarray, name: str) -> None:
@@ -43,3 +45,25 @@ def flatten_samples(X: ArrayLike, name: str = "X") -> tuple[np.ndarray, tuple[in
         raise InputError(f"{name} is empty (shape {arr.shape})")
     sample_shape = tuple(int(s) for s in arr.shape[1:])
     return arr.reshape(arr.shape[0], -1), sample_shape
+
+
+def check_choice(name: str, value: object, choices: tuple[str, ...]) -> None:
+    """Raise :class:`~vcs.errors.InputError` naming ``name`` unless ``value`` is one of
+    ``choices``."""
+    if value not in choices:
+        listed = " or ".join(repr(c) for c in choices)
+        raise InputError(f"{name} must be {listed}, got {value!r}")
+
+
+def check_number(name: str, value: object, *, minimum: float, inclusive: bool = True) -> float:
+    """``value`` as a float, or :class:`~vcs.errors.InputError` naming ``name`` unless it is
+    a finite real number at least (``inclusive``) or above ``minimum``. Booleans and strings
+    are refused rather than read as numbers."""
+    real = isinstance(value, int | float | np.integer | np.floating) and not isinstance(
+        value, bool | np.bool_
+    )
+    x = float(value) if real else math.nan  # type: ignore[arg-type]
+    if not (math.isfinite(x) and (x >= minimum if inclusive else x > minimum)):
+        bound = f"{'>=' if inclusive else '>'} {minimum:g}"
+        raise InputError(f"{name} must be a finite number {bound}, got {value!r}")
+    return x

@@ -28,8 +28,9 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from vcs import _core
+from vcs._validation import check_choice
 from vcs.errors import InputError, InputTypeError
-from vcs.manifold import KnnGraph, check_choice, graph_from_neighbours
+from vcs.manifold import KnnGraph, graph_from_neighbours
 
 __all__ = ["approximate_knn", "approximate_knn_graph", "knn_recall"]
 

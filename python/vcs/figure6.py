@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from sklearn.neighbors import NearestNeighbors
 from tqdm import tqdm
 
+from vcs._validation import check_number
 from vcs.errors import InputError
 from vcs.maps import SensorimotorMap
 
@@ -134,9 +135,11 @@ def figure6(
         raise InputError(f"images ({n}), q ({len(Q)}) and v ({len(V)}) must have one row each")
     if not 0 < test_fraction < 1:
         raise InputError(f"test_fraction must be in (0, 1), got {test_fraction}")
-    rates = [float(r) for r in learning_rates]
-    if not rates or not all(np.isfinite(r) and r > 0 for r in rates):
-        raise InputError(f"learning_rates must be positive numbers, got {list(learning_rates)}")
+    rates = [
+        check_number("learning_rates", r, minimum=0.0, inclusive=False) for r in learning_rates
+    ]
+    if not rates:
+        raise InputError("learning_rates must name at least one step size")
     order = np.random.default_rng(random_state).permutation(n)
     n_test = max(1, int(round(test_fraction * n)))
     test, train = order[:n_test], order[n_test:]

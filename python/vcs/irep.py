@@ -37,9 +37,10 @@ from numpy.typing import ArrayLike, NDArray
 from tqdm import tqdm
 
 from vcs._files import atomic_write
+from vcs._validation import check_choice, check_number
 from vcs.dimension import estimate_dof
 from vcs.errors import FileFormatError, InputError
-from vcs.manifold import Geodesics, Isomap, NeighbourhoodGraph, check_choice
+from vcs.manifold import Geodesics, Isomap, NeighbourhoodGraph
 from vcs.maps import SensorimotorMap
 from vcs.query import (
     DistinguishabilityReport,
@@ -943,12 +944,9 @@ def discover(
     if len(names) != qa.shape[1]:
         raise InputError(f"{len(names)} joint_names for {qa.shape[1]} joints")
     check_choice("geodesics", geodesics, ("triangles", "edges"))
-    if not (isinstance(smoothing, (int, float)) and np.isfinite(smoothing) and smoothing >= 0):
-        raise InputError(f"smoothing must be a finite number >= 0, got {smoothing!r}")
-    if not (isinstance(learning_rate, (int, float)) and np.isfinite(learning_rate)) or not (
-        learning_rate > 0
-    ):
-        raise InputError(f"learning_rate must be a finite number > 0, got {learning_rate!r}")
+    # checked here, not only where they are used, so that a bad one fails before the Isomap
+    check_number("smoothing", smoothing, minimum=0.0)
+    check_number("learning_rate", learning_rate, minimum=0.0, inclusive=False)
     check_choice("disconnected", disconnected, ("raise", "connect"))
     if dof is not None and (
         isinstance(dof, bool) or not isinstance(dof, int | np.integer) or dof < 1

@@ -19,7 +19,7 @@ from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import validate_data
 
 from vcs import _core
-from vcs._validation import flatten_samples
+from vcs._validation import check_choice, flatten_samples
 from vcs.errors import DisconnectedGraphError, InputError, InputTypeError, NotFittedError
 
 __all__ = [
@@ -42,14 +42,6 @@ _CORE_DTYPES = (np.uint8, np.float32, np.float64)
 
 #: How geodesics travel on the neighbourhood graph (:meth:`NeighbourhoodGraph.shortest_paths`).
 Geodesics = Literal["edges", "triangles"]
-
-
-def check_choice(name: str, value: object, choices: tuple[str, ...]) -> None:
-    """Raise :class:`~vcs.errors.InputError` naming ``name`` unless ``value`` is one of
-    ``choices``."""
-    if value not in choices:
-        listed = " or ".join(repr(c) for c in choices)
-        raise InputError(f"{name} must be {listed}, got {value!r}")
 
 
 #: Centred varying columns, the mean of all columns, the kept columns (None: all).

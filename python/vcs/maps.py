@@ -24,6 +24,7 @@ import torch
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, RegressorMixin
 
+from vcs._validation import check_number
 from vcs.errors import InputError, NotFittedError
 
 __all__ = ["SensorimotorMap", "pick_device"]
@@ -221,11 +222,8 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
             raise InputError(
                 f"validation_fraction must be in [0, 1), got {self.validation_fraction!r}"
             )
-        if not float(self.learning_rate) > 0 or not float(self.weight_decay) >= 0:
-            raise InputError(
-                f"need learning_rate > 0 and weight_decay >= 0, got {self.learning_rate!r}, "
-                f"{self.weight_decay!r}"
-            )
+        check_number("learning_rate", self.learning_rate, minimum=0.0, inclusive=False)
+        check_number("weight_decay", self.weight_decay, minimum=0.0)
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "model_"):

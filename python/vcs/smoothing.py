@@ -35,7 +35,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.linalg import splu
 
-from vcs._validation import flatten_samples
+from vcs._validation import check_number, flatten_samples
 from vcs.errors import InputError
 
 __all__ = [
@@ -186,9 +186,7 @@ def smooth_embedding(
         raise InputError(f"embedding must have shape (n_samples, dim), got {Y.shape}")
     if not np.all(np.isfinite(Y2)):
         raise InputError("embedding contains NaN or infinite values")
-    s = float(strength)
-    if not np.isfinite(s) or s < 0:
-        raise InputError(f"strength must be a finite number >= 0, got {strength}")
+    s = check_number("strength", strength, minimum=0.0)
     n_feat = np.shape(X)[0] if np.ndim(X) else 0
     if n_feat != len(Y2):
         raise InputError(f"X ({n_feat} samples) and embedding ({len(Y2)}) must have one row each")

@@ -26,6 +26,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from vcs._validation import check_choice
 from vcs.errors import InputError, PlanningError
 from vcs.roadmap import Observe, Reach, RoadmapPath, VisualRoadmap
 from vcs.sensing import (
@@ -83,8 +84,7 @@ class PictureRoadmap(VisualRoadmap):
         margin: int = 1,
         interpolate: Literal["q", "v"] = "q",
     ) -> None:
-        if interpolate not in ("q", "v"):
-            raise InputError(f"interpolate must be 'q' or 'v', got {interpolate!r}")
+        check_choice("interpolate", interpolate, ("q", "v"))
         self.irep = irep
         self._segmentation: dict[str, Any] = irep.segmentation()
         view_images = [irep.images, *(self._view(v, irep, c + 1) for c, v in enumerate(views))]
