@@ -335,6 +335,14 @@ def test_local_pca_noise_edge_counts_only_directions_above_the_noise() -> None:
     assert np.isnan(dim.local_pca_dimension(noisy, idx, noise_edge=1e6))
 
 
+def test_estimate_dof_refuses_sightings_lost_in_their_noise() -> None:
+    # a noise floor 100x the distances between the samples leaves no distance, no direction
+    x = np.random.default_rng(0).normal(size=(300, 50)) * 0.01
+    with pytest.raises(InputError, match="lost in their noise"):
+        dim.estimate_dof(x, noise_std=1.0)
+    assert np.isnan(dim.mle_dimension(np.zeros((5, 4))))
+
+
 def test_estimate_dof_on_a_densely_filmed_noisy_joint() -> None:
     # 3000 sightings of one joint at 32 px lie far closer than 1 grey level of noise: local
     # PCA read 2.9 with the noise's mean taken off, and 1 with only directions above it

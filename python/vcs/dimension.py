@@ -243,7 +243,7 @@ def mle_dimension(
     Returns
     -------
     float
-        ``1 / mean_x(1 / m_k(x))``.
+        ``1 / mean_x(1 / m_k(x))``; ``nan`` when no sample has ``T_min_rank > 0``.
 
     Notes
     -----
@@ -264,6 +264,8 @@ def mle_dimension(
         raise InputError(f"min_rank: need 1 <= min_rank < n_neighbors = {k}, got {min_rank}")
     t = d[:, :k]
     t = t[t[:, r - 1] > 0]
+    if len(t) == 0:
+        return float("nan")  # every sample's first ranks are duplicates or under the noise
     y = np.log(t[:, -1:] / t[:, r - 1 : -1])  # ranks r..k-1
     inv = ((r - 1) * y[:, 0] + y.sum(axis=1)) / (k - r)
     mean_inv = float(inv.mean())
