@@ -13,6 +13,11 @@ magnitude). Writes the convergence curves as a PNG.
 With several ``--learning-rates`` each learner keeps the step size with its lowest
 validation error. ``local fit from v`` is the learner-free yardstick
 (:func:`vcs.figure6.local_linear_rmse`): how precisely v determines q.
+
+``--smooth-stand-in`` adds the learner's own limit on the VCS's shape: v is replaced by a
+degree-9 polynomial of q fitted to it (its shape without its jitter), and the learner on v
+is trained again on that, at its chosen step. If it does no better there than on v, what
+holds it back is how v is warped against q, not the noise of v.
 """
 
 from __future__ import annotations
@@ -20,13 +25,35 @@ from __future__ import annotations
 import argparse
 import time
 
+import numpy as np
 import torch
+from sklearn.preprocessing import PolynomialFeatures
 
 from vcs.figure6 import figure6, plot_figure6
 from vcs.irep import discover
+from vcs.maps import SensorimotorMap
 from vcs.world import demo_scene, sample
 
 UNITS = {"disk": "m", "arm2": "rad"}
+
+
+def smooth_stand_in_rmse(q, v, result, degree: int = 9) -> float:
+    """Test RMS error of the learner on v retrained on a degree-``degree`` polynomial of q
+    fitted to v, over the same split as :func:`figure6` (``random_state=0``)."""
+    lo, hi = q.min(axis=0), q.max(axis=0)
+    # monomials of q scaled to [-1, 1], solved by SVD: well enough conditioned at degree 9
+    features = PolynomialFeatures(degree).fit_transform(2 * (q - lo) / (hi - lo) - 1)
+    stand_in = features @ np.linalg.lstsq(features, v, rcond=None)[0]
+    order = np.random.default_rng(0).permutation(len(q))
+    test, train = order[: result.n_test], order[result.n_test :]
+    learner = SensorimotorMap(
+        hidden=result.hidden,
+        max_epochs=len(result.vcs_curve),
+        patience=None,
+        learning_rate=result.vcs_learning_rate,
+        random_state=0,
+    ).fit(stand_in[train], q[train], eval_set=(stand_in[test], q[test]))
+    return float(np.sqrt(np.mean((learner.predict(stand_in[test]) - q[test]) ** 2)))
 
 
 def main() -> None:
@@ -41,6 +68,11 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     parser.add_argument("--out", default="bench-results/figure6.png")
     parser.add_argument("--robots", nargs="+", default=["disk", "arm2"])
+    parser.add_argument(
+        "--smooth-stand-in",
+        action="store_true",
+        help="also train the learner on v's shape without its jitter (see above)",
+    )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
 
@@ -49,7 +81,9 @@ def main() -> None:
         f"{'robot':<6} {'n':>5} {'dof':>3} {'epochs':>6} {'unit':>4} "
         f"{'RMS from images':>15} {'RMS from v':>11} {'ratio':>7} "
         f"{'images %range':>13} {'v %range':>9} {'steps (img, v)':>15} "
-        f"{'local fit from v':>16} {'seconds':>8}"
+        f"{'local fit from v':>16}"
+        + (f" {'MLP on smooth v':>15}" if args.smooth_stand_in else "")
+        + f" {'seconds':>8}"
     )
     rows = []
     for name in args.robots:
@@ -65,6 +99,7 @@ def main() -> None:
             epochs=args.epochs,
             learning_rates=args.learning_rates,
         )
+        stand_in = f" {smooth_stand_in_rmse(s.q, irep.v, r):15.4g}" if args.smooth_stand_in else ""
         elapsed = time.perf_counter() - start
         span = scene.robot.joint_limits[:, 1] - scene.robot.joint_limits[:, 0]
         pct_img = 100 * (r.image_rmse_per_joint / span).max()
@@ -73,7 +108,7 @@ def main() -> None:
             f"{name:<6} {args.n:>5} {irep.dof:>3} {args.epochs:>6} {UNITS.get(name, ''):>4} "
             f"{r.image_rmse:15.4g} {r.vcs_rmse:11.4g} {r.ratio:7.1f} {pct_img:13.2f} "
             f"{pct_v:9.2f} {f'{r.image_learning_rate:g}, {r.vcs_learning_rate:g}':>15} "
-            f"{r.vcs_local_rmse:16.4g} {elapsed:8.1f}"
+            f"{r.vcs_local_rmse:16.4g}{stand_in} {elapsed:8.1f}"
         )
         results[name] = r
     print(

@@ -101,7 +101,8 @@ class DofEstimate:
         Isomap residual variance ``1 - R^2`` for target dimensions ``1..max_dim``.
     estimates : dict of str to float
         Calibrated value of every estimator: ``"twonn"``, ``"mle"``, ``"local_pca"`` and the
-        residual-variance elbow ``"residual_variance"`` (an integer, stored as float).
+        residual-variance elbow ``"residual_variance"`` (an integer, stored as float); not
+        finite for one that found nothing to read above the noise.
     raw_estimates : dict of str to float
         The local estimators before calibration.
     confidence : float
@@ -925,8 +926,11 @@ def estimate_dof(
     cal = {name: _calibrate(raw[name], ref[name]) for name in LOCAL_ESTIMATORS}
     # an estimator with nothing to read (every neighbourhood within the noise) has no vote
     usable = {name: v for name, v in cal.items() if np.isfinite(v)}
-    for name in cal.keys() - usable.keys():
-        notes.append(f"{name} read nothing above the noise ({raw[name]}); it has no vote")
+    notes += [
+        f"{name} read nothing above the noise ({raw[name]}); it has no vote"
+        for name in LOCAL_ESTIMATORS
+        if name not in usable
+    ]
     if not usable:
         raise InputError(
             "X: no local estimator could read a dimension; the sightings are lost in their "
