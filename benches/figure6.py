@@ -29,7 +29,7 @@ import numpy as np
 import torch
 from sklearn.preprocessing import PolynomialFeatures
 
-from vcs.figure6 import figure6, plot_figure6
+from vcs.figure6 import Figure6Result, figure6, plot_figure6
 from vcs.irep import discover
 from vcs.maps import SensorimotorMap
 from vcs.world import demo_scene, sample
@@ -37,15 +37,16 @@ from vcs.world import demo_scene, sample
 UNITS = {"disk": "m", "arm2": "rad"}
 
 
-def smooth_stand_in_rmse(q, v, result, degree: int = 9) -> float:
+def smooth_stand_in_rmse(
+    q: np.ndarray, v: np.ndarray, result: Figure6Result, degree: int = 9
+) -> float:
     """Test RMS error of the learner on v retrained on a degree-``degree`` polynomial of q
-    fitted to v, over the same split as :func:`figure6` (``random_state=0``)."""
+    fitted to v, held out on the same sightings as ``result``."""
     lo, hi = q.min(axis=0), q.max(axis=0)
     # monomials of q scaled to [-1, 1], solved by SVD: well enough conditioned at degree 9
     features = PolynomialFeatures(degree).fit_transform(2 * (q - lo) / (hi - lo) - 1)
     stand_in = features @ np.linalg.lstsq(features, v, rcond=None)[0]
-    order = np.random.default_rng(0).permutation(len(q))
-    test, train = order[: result.n_test], order[result.n_test :]
+    train, test = result.train_index, result.test_index
     learner = SensorimotorMap(
         hidden=result.hidden,
         max_epochs=len(result.vcs_curve),

@@ -39,6 +39,8 @@ def test_v_that_is_q_beats_the_pixels_and_rates_are_chosen_on_validation(disk):
     assert r.vcs_rmse < r.image_rmse and r.ratio == pytest.approx(r.image_rmse / r.vcs_rmse)
     assert r.image_curve.shape == r.vcs_curve.shape == (100,)
     assert r.n_train + r.n_test == len(q) and r.n_test == 80
+    assert len(r.test_index) == r.n_test and len(r.train_index) == r.n_train
+    assert np.array_equal(np.sort(np.concatenate([r.train_index, r.test_index])), np.arange(len(q)))
     assert r.vcs_local_rmse < 1e-10  # v is q itself
     np.testing.assert_allclose(r.joint_range, np.ptp(q, axis=0))
     # The final errors are the per-joint errors combined.

@@ -51,6 +51,9 @@ class Figure6Result:
         Test RMS error of ``q`` predicted from ``v`` by a linear fit on each test sighting's
         nearest training sightings in ``v`` (:func:`local_linear_rmse`): how precisely ``v``
         determines ``q``, whatever a learner makes of it.
+    train_index, test_index : ndarray of shape (n_train,) and (n_test,)
+        Which sightings trained the learners (in the order they were given) and which were
+        held out, so that other learners can be trained and judged on the same ones.
     """
 
     image_curve: NDArray[np.float64]
@@ -66,6 +69,8 @@ class Figure6Result:
     image_learning_rate: float
     vcs_learning_rate: float
     vcs_local_rmse: float
+    train_index: NDArray[np.int64]
+    test_index: NDArray[np.int64]
 
     @property
     def ratio(self) -> float:
@@ -187,6 +192,8 @@ def figure6(
         image_learning_rate=results["image"][3],
         vcs_learning_rate=results["vcs"][3],
         vcs_local_rmse=local_linear_rmse(V[train], Q[train], V[test], Q[test]),
+        train_index=train,
+        test_index=test,
     )
 
 
