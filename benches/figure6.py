@@ -1,7 +1,8 @@
 """Figure 6 of the paper: an MLP learning q from the images versus from the VCS coordinates v.
 
-    python benches/figure6.py [--n 2000] [--epochs 200] [--learning-rates 3e-3 ...]
-                              [--smoothing 100] [--out bench-results/figure6.png]
+    python benches/figure6.py [--n 2000] [--epochs 200] [--learning-rates 3e-4 3e-2 ...]
+                              [--smoothing 100] [--image-input-scale shared]
+                              [--out bench-results/figure6.png]
 
 For the disk robot and the 2-link arm: babble ``n`` sightings, discover the VCS (``v`` at the
 estimated DOF; the embedding never sees q), then train two MLPs of the same hidden sizes for
@@ -10,9 +11,12 @@ report their held-out RMS error in q units (metres for the disk, radians for the
 issue's target: the error from ``v`` at least 10x lower (the paper reports two orders of
 magnitude). Writes the convergence curves as a PNG.
 
-With several ``--learning-rates`` each learner keeps the step size with its lowest
-validation error. ``local fit from v`` is the learner-free yardstick
-(:func:`vcs.figure6.local_linear_rmse`): how precisely v determines q.
+Each learner keeps the step size of ``--learning-rates`` with its lowest validation error
+(default: :func:`vcs.figure6.figure6`'s, one step that suits pixels and one that suits v).
+The pixels share one input scale; ``--image-input-scale per_input`` scales each pixel by its
+own spread instead, which handicaps the learner on images (see :mod:`vcs.figure6`).
+``local fit from v`` is the learner-free yardstick (:func:`vcs.figure6.local_linear_rmse`):
+how precisely v determines q.
 
 ``--smooth-stand-in`` adds the learner's own limit on the VCS's shape: v is replaced by a
 degree-9 polynomial of q fitted to it (its shape without its jitter), and the learner on v
@@ -62,9 +66,15 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=2000, help="sightings per robot")
     parser.add_argument("--epochs", type=int, default=200)
     parser.add_argument("--hidden", type=int, nargs="+", default=[64, 64])
-    parser.add_argument("--learning-rates", type=float, nargs="+", default=[3e-3])
+    parser.add_argument("--learning-rates", type=float, nargs="+", help="step sizes to choose from")
     parser.add_argument(
         "--smoothing", type=float, default=100.0, help="discover's tangent smoothing; 0 for none"
+    )
+    parser.add_argument(
+        "--image-input-scale",
+        choices=["shared", "per_input"],
+        default="shared",
+        help="input scaling of the learner on images",
     )
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     parser.add_argument("--out", default="bench-results/figure6.png")
@@ -98,7 +108,8 @@ def main() -> None:
             irep.v,
             hidden=args.hidden,
             epochs=args.epochs,
-            learning_rates=args.learning_rates,
+            **({"learning_rates": args.learning_rates} if args.learning_rates else {}),
+            image_input_scale=args.image_input_scale,
         )
         stand_in = f" {smooth_stand_in_rmse(s.q, irep.v, r):15.4g}" if args.smooth_stand_in else ""
         elapsed = time.perf_counter() - start
@@ -115,7 +126,7 @@ def main() -> None:
     print(
         f"MLP hidden {args.hidden}, same epochs and seed for both; held-out test split 20%; "
         f"%range = worst joint's RMS as % of its range; VCS smoothing {args.smoothing:g}; "
-        f"torch threads {args.threads}"
+        f"pixels scaled {args.image_input_scale}; torch threads {args.threads}"
     )
     print(header)
     print("\n".join(rows))

@@ -8,6 +8,7 @@ import synthetic_robots as robots
 
 from vcs.errors import InputError
 from vcs.figure6 import figure6, local_linear_rmse
+from vcs.maps import SensorimotorMap
 
 
 @pytest.fixture(scope="module")
@@ -47,6 +48,24 @@ def test_v_that_is_q_beats_the_pixels_and_rates_are_chosen_on_validation(disk):
     assert r.vcs_rmse == pytest.approx(np.sqrt(np.mean(r.vcs_rmse_per_joint**2)))
 
 
+@pytest.mark.parametrize("scale", ["shared", "per_input"])
+def test_the_image_learner_is_the_map_it_is_said_to_be(disk, scale):
+    images, q = disk
+    r = figure6(
+        images, q, q, epochs=12, learning_rates=(3e-3,), random_state=2, image_input_scale=scale
+    )
+    assert r.image_input_scale == scale
+    pixels = images.reshape(len(images), -1) / 255.0
+    train, test = r.train_index, r.test_index
+    by_hand = SensorimotorMap(
+        max_epochs=12, patience=None, learning_rate=3e-3, input_scale=scale, random_state=2
+    ).fit(pixels[train], q[train])
+    err = by_hand.predict(pixels[test]) - q[test]
+    assert r.image_rmse == pytest.approx(np.sqrt(np.mean(err**2)), rel=1e-6)
+    if scale == "shared":
+        assert np.ptp(by_hand.x_scale_) == 0
+
+
 def test_bad_arguments_are_named(disk):
     images, q = disk
     with pytest.raises(InputError, match="one row each"):
@@ -59,3 +78,5 @@ def test_bad_arguments_are_named(disk):
         figure6(images, q, q, epochs=1, learning_rates=(-1.0,))
     with pytest.raises(InputError, match="learning_rates must be a finite number > 0"):
         figure6(images, q, q, epochs=1, learning_rates=(1e-3, np.nan))
+    with pytest.raises(InputError, match="image_input_scale"):
+        figure6(images, q, q, epochs=1, image_input_scale="per_pixel")

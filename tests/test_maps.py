@@ -94,6 +94,43 @@ def test_standardisation_makes_scale_irrelevant(data):
     )
 
 
+def test_shared_input_scale_keeps_a_seldom_lit_pixel_in_range():
+    rng = np.random.default_rng(1)
+    n = 400
+    X = rng.uniform(0.0, 1.0, size=(n, 6))
+    # The seed-0 split holds out order[:80] for validation; light column 0 in one training
+    # sample only, as a pixel the robot covers in one pose of hundreds.
+    train = np.random.default_rng(0).permutation(n)[80:]
+    X[:, 0] = 0.0
+    X[train[0], 0] = 1.0
+    y = 2.0 * X[:, 1:2] - X[:, 2:3]
+    per_input = SensorimotorMap(max_epochs=2).fit(X, y)
+    shared = SensorimotorMap(max_epochs=2, input_scale="shared").fit(X, y)
+    np.testing.assert_allclose(per_input.x_mean_, X[train].mean(axis=0))
+    np.testing.assert_allclose(per_input.x_scale_, X[train].std(axis=0))
+    root_mean_variance = np.sqrt(np.mean(X[train].var(axis=0)))
+    np.testing.assert_allclose(shared.x_scale_, np.full(6, root_mean_variance))
+    lit = X[train[0]]
+    # Scaled by its own spread the lit pixel stands sqrt(n_train - 1) deviations out, far
+    # beyond where tanh units respond; under the shared scale it stays within a few.
+    assert ((lit - per_input.x_mean_) / per_input.x_scale_)[0] > 17
+    assert ((lit - shared.x_mean_) / shared.x_scale_)[0] < 5
+
+
+def test_shared_input_scale_ignores_a_common_unit_and_survives_a_round_trip(data):
+    q, v, q_test, _ = data
+    a = SensorimotorMap(max_epochs=30, input_scale="shared").fit(q[:400], v[:400])
+    b = SensorimotorMap(max_epochs=30, input_scale="shared").fit(1e3 * q[:400], v[:400])
+    np.testing.assert_allclose(b.predict(1e3 * q_test), a.predict(q_test), rtol=1e-4, atol=1e-2)
+    config, arrays = a.to_arrays()
+    back = SensorimotorMap.from_arrays(config, arrays)
+    assert back.input_scale == "shared"
+    np.testing.assert_array_equal(back.predict(q_test), a.predict(q_test))
+    # Files written before the setting existed still load: their maps scaled per input.
+    del config["params"]["input_scale"]
+    assert SensorimotorMap.from_arrays(config, arrays).input_scale == "per_input"
+
+
 def test_plain_array_round_trip(fitted, data):
     _, _, q_test, _ = data
     config, arrays = fitted.to_arrays()
@@ -158,3 +195,5 @@ def test_bad_input_is_named(fitted, data):
             SensorimotorMap(weight_decay=decay).fit(q, v)
     with pytest.raises(InputError, match="at least 2"):
         SensorimotorMap().fit(q[:2], v[:2])
+    with pytest.raises(InputError, match="input_scale must be 'per_input' or 'shared'"):
+        SensorimotorMap(input_scale="per_pixel").fit(q, v)

@@ -234,6 +234,8 @@ def run_demo(
             "vcs_rmse": f6.vcs_rmse,
             "ratio": f6.ratio,
             "epochs": figure6_epochs,
+            "image_learning_rate": f6.image_learning_rate,
+            "vcs_learning_rate": f6.vcs_learning_rate,
         },
         "roadmap": {
             "nodes": int(len(truth_nodes)),

@@ -6,6 +6,11 @@ is two orders of magnitude lower and converges faster (section V-C). :func:`figu
 the experiment with two :class:`~vcs.maps.SensorimotorMap` learners of the same size, the same
 training budget and the same seeds, differing only in their input, and returns both held-out
 error curves in the units of ``q``.
+
+Each learner gets the input scaling its input calls for. ``v`` is scaled per axis, as the
+maps of :func:`vcs.discover` are. The pixels share one scale: scaled each by its own spread,
+the pixels a robot seldom covers become outliers, and the learner on images is then 1.7x
+(2-link arm) to 7x (disk) less accurate, which would credit the VCS with the difference.
 """
 
 from __future__ import annotations
@@ -13,15 +18,16 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import get_args
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.neighbors import NearestNeighbors
 from tqdm import tqdm
 
-from vcs._validation import check_number
+from vcs._validation import check_choice, check_number
 from vcs.errors import InputError
-from vcs.maps import SensorimotorMap
+from vcs.maps import InputScale, SensorimotorMap
 
 __all__ = ["Figure6Result", "figure6", "local_linear_rmse", "plot_figure6"]
 
@@ -54,6 +60,9 @@ class Figure6Result:
     train_index, test_index : ndarray of shape (n_train,) and (n_test,)
         Which sightings trained the learners (in the order they were given) and which were
         held out, so that other learners can be trained and judged on the same ones.
+    image_input_scale : {"shared", "per_input"}
+        How the learner on images scaled its pixels (:class:`~vcs.maps.SensorimotorMap`'s
+        ``input_scale``).
     """
 
     image_curve: NDArray[np.float64]
@@ -71,6 +80,7 @@ class Figure6Result:
     vcs_local_rmse: float
     train_index: NDArray[np.int64]
     test_index: NDArray[np.int64]
+    image_input_scale: InputScale
 
     @property
     def ratio(self) -> float:
@@ -85,9 +95,10 @@ def figure6(
     *,
     hidden: Sequence[int] = (64, 64),
     epochs: int = 200,
-    learning_rates: Sequence[float] = (3e-3,),
+    learning_rates: Sequence[float] = (3e-4, 3e-2),
     test_fraction: float = 0.2,
     random_state: int = 0,
+    image_input_scale: InputScale = "shared",
     device: str | None = None,
     progress: bool = False,
 ) -> Figure6Result:
@@ -97,7 +108,7 @@ def figure6(
     ----------
     images : array-like of shape (N, H, W[, C])
         The sightings; each is flattened and scaled to [0, 1] (uint8) before the learner's
-        per-input standardisation.
+        own standardisation (``image_input_scale``).
     q : array-like of shape (N, n_joints)
         Their commands, the target of both learners.
     v : array-like of shape (N, dof)
@@ -107,15 +118,22 @@ def figure6(
     epochs : int, default=200
         Training budget of both learners (no early stopping: the same number of epochs, the
         weights of the best validation epoch kept).
-    learning_rates : sequence of float, default=(3e-3,)
+    learning_rates : sequence of float, default=(3e-4, 3e-2)
         Adam step sizes to try; each learner keeps the one with the lowest validation error
         (on its own validation split, never the test sightings). The two inputs want
         different steps (a 2-D ``v`` takes far larger ones than 12288 pixels), so a single
-        shared step size favours whichever input it suits.
+        shared step size favours whichever input it suits. The default holds the steps the
+        pixels and ``v`` chose on the disk robot and the 2-link arm from 1e-4 … 1e-1
+        (``benches/figure6.py``); at the single step 3e-3 the learner on the disk's images
+        was 4.0x less accurate (0.0146 m against 0.0037).
     test_fraction : float, default=0.2
         Share of the sightings held out for the curves and the final errors.
     random_state : int, default=0
         Seed of the test split and of both learners (the same for both).
+    image_input_scale : {"shared", "per_input"}, default="shared"
+        Input scaling of the learner on images. ``"per_input"`` scales each pixel by its own
+        spread, which handicaps that learner (see the module's notes); it is here to
+        measure that. The learner on ``v`` always scales per axis.
     device : str, optional
         Torch device; default CUDA when available.
     progress : bool, default=False
@@ -140,6 +158,7 @@ def figure6(
         raise InputError(f"images ({n}), q ({len(Q)}) and v ({len(V)}) must have one row each")
     if not 0 < test_fraction < 1:
         raise InputError(f"test_fraction must be in (0, 1), got {test_fraction}")
+    check_choice("image_input_scale", image_input_scale, get_args(InputScale))
     rates = [
         check_number("learning_rates", r, minimum=0.0, inclusive=False) for r in learning_rates
     ]
@@ -149,15 +168,18 @@ def figure6(
     n_test = max(1, int(round(test_fraction * n)))
     test, train = order[:n_test], order[n_test:]
 
-    def learner(rate: float) -> SensorimotorMap:
+    def learner(rate: float, input_scale: InputScale) -> SensorimotorMap:
         return SensorimotorMap(
             hidden=tuple(hidden),
             max_epochs=int(epochs),
             patience=None,
             learning_rate=rate,
+            input_scale=input_scale,
             random_state=random_state,
             device=device,
         )
+
+    input_scales: dict[str, InputScale] = {"image": image_input_scale, "vcs": "per_input"}
 
     results = {}
     bar = tqdm(total=2 * len(rates), desc="figure 6", disable=not progress, leave=False)
@@ -165,7 +187,11 @@ def figure6(
         fitted = []
         for rate in rates:
             bar.set_postfix_str(f"q from {'images' if name == 'image' else 'v'}, step {rate:g}")
-            fitted.append(learner(rate).fit(X[train], Q[train], eval_set=(X[test], Q[test])))
+            fitted.append(
+                learner(rate, input_scales[name]).fit(
+                    X[train], Q[train], eval_set=(X[test], Q[test])
+                )
+            )
             bar.update()
         # Chosen on the learner's own validation split: the test sightings stay unseen.
         best = int(np.argmin([np.mean(m.validation_rmse_**2) for m in fitted]))
@@ -194,6 +220,7 @@ def figure6(
         vcs_local_rmse=local_linear_rmse(V[train], Q[train], V[test], Q[test]),
         train_index=train,
         test_index=test,
+        image_input_scale=image_input_scale,
     )
 
 

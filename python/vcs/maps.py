@@ -17,19 +17,20 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Sequence
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 import torch
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, RegressorMixin
 
-from vcs._validation import check_number
+from vcs._validation import check_choice, check_number
 from vcs.errors import InputError, NotFittedError
 
 __all__ = ["SensorimotorMap", "pick_device"]
 
 Activation = Literal["tanh", "relu", "silu"]
+InputScale = Literal["per_input", "shared"]
 _ACTIVATIONS: dict[str, type[torch.nn.Module]] = {
     "tanh": torch.nn.Tanh,
     "relu": torch.nn.ReLU,
@@ -70,9 +71,15 @@ def _as_matrix(X: ArrayLike, name: str, n_columns: int | None = None) -> NDArray
     return arr
 
 
-def _standardiser(arr: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _standardiser(
+    arr: NDArray[np.float64], *, shared: bool = False
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Each column's mean, and its scale: its own standard deviation, or with ``shared`` the
+    root mean variance of all columns for every one of them."""
     mean = arr.mean(axis=0)
     scale = arr.std(axis=0)
+    if shared:
+        scale = np.full_like(scale, math.sqrt(float(np.mean(scale**2))))
     tiny = _CONSTANT_SCALE * max(1.0, float(np.abs(mean).max()))
     return mean, np.where(scale > tiny, scale, 1.0)
 
@@ -80,14 +87,21 @@ def _standardiser(arr: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArra
 def _build_mlp(
     n_in: int, hidden: Sequence[int], n_out: int, activation: str, generator: torch.Generator | None
 ) -> torch.nn.Sequential:
-    """An MLP with weights uniform in ``±1 / sqrt(fan_in)`` (LeCun's scale, torch's default
-    for ``Linear``), drawn from ``generator``, and zero biases.
+    """An MLP with weights and biases uniform in ``±1 / sqrt(fan_in)`` (LeCun's scale,
+    torch's default for ``Linear``), drawn from ``generator``; without one (a map about to
+    be loaded) the biases are zero and the weights left unset.
 
     The scale keeps every unit's input at a standard deviation of about 0.6 whatever the
     number of inputs, inside tanh's linear range. Xavier's tanh gain (5/3, averaged with
     fan-out) puts it near 2.3 on a 12288-pixel image: the units start saturated, and the
     figure-6 learner on images came out less accurate (2-link arm 0.23 rad against 0.18,
-    disk 0.047 m against 0.032). On 2 to 6 inputs the two are alike.
+    disk 0.047 m against 0.032, measured with each pixel scaled by its own spread, at the
+    step 3e-3). On 2 to 6 inputs the two are alike.
+
+    The biases are drawn too: zero biases put every first-layer unit's boundary through the
+    centre of the standardised inputs, and on a 2-D ``v`` that left figure 6's learner on the
+    disk robot at 0.0014 m against 0.00058 m, and the 2-link arm at 0.0164 rad against
+    0.0140 (``benches/figure6.py``, each learner at its chosen step).
 
     ``skip_init`` builds the layers without touching torch's global random state, so fitting a
     map neither depends on nor disturbs what the caller seeded.
@@ -101,7 +115,9 @@ def _build_mlp(
             if generator is not None:
                 bound = 1.0 / math.sqrt(a)
                 torch.nn.init.uniform_(lin.weight, -bound, bound, generator=generator)
-            lin.bias.zero_()
+                torch.nn.init.uniform_(lin.bias, -bound, bound, generator=generator)
+            else:
+                lin.bias.zero_()
         layers.append(lin)
         if not last:
             layers.append(_ACTIVATIONS[activation]())
@@ -134,6 +150,14 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         ``max(5, patience // 4)`` epochs (20 without early stopping), down to 1e-3 of it.
     weight_decay : float, default=0.0
         Adam's L2 penalty.
+    input_scale : {"per_input", "shared"}, default="per_input"
+        How the inputs are standardised. ``"per_input"``: each to zero mean and unit
+        variance, for inputs in different units (joints, VCS axes). ``"shared"``: each to zero
+        mean, then all divided by one scale, the root mean variance of the inputs; for inputs
+        in one unit, such as pixels. Scaling each pixel by its own spread inflates the pixels
+        a robot seldom covers into outliers: a pixel lit in one sighting of ``n`` stands
+        about ``sqrt(n)`` deviations out, and figure 6's learner on images was 1.7x (2-link
+        arm) to 7x (disk) less accurate for it.
     validation_fraction : float, default=0.2
         Share of the samples held out (a seeded random split) for early stopping and for
         :attr:`validation_rmse_`; 0 trains on everything, without early stopping.
@@ -151,7 +175,8 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
     n_outputs_ : int
         Outputs per sample.
     x_mean_, x_scale_ : ndarray of shape (n_features_in_,)
-        Input standardisation (a constant input column has scale 1).
+        Input standardisation (a constant input column has scale 1; with
+        ``input_scale="shared"`` every column has the same scale).
     y_mean_, y_scale_ : ndarray of shape (n_outputs_,)
         Output standardisation.
     history_ : dict of str to list of float
@@ -185,6 +210,7 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         batch_size: int = 128,
         learning_rate: float = 3e-3,
         weight_decay: float = 0.0,
+        input_scale: InputScale = "per_input",
         validation_fraction: float = 0.2,
         random_state: int = 0,
         device: str | torch.device | None = None,
@@ -196,6 +222,7 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         self.batch_size = batch_size
         self.learning_rate = learning_rate
         self.weight_decay = weight_decay
+        self.input_scale = input_scale
         self.validation_fraction = validation_fraction
         self.random_state = random_state
         self.device = device
@@ -224,6 +251,7 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
             )
         check_number("learning_rate", self.learning_rate, minimum=0.0, inclusive=False)
         check_number("weight_decay", self.weight_decay, minimum=0.0)
+        check_choice("input_scale", self.input_scale, get_args(InputScale))
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "model_"):
@@ -291,7 +319,9 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         order = split_rng.permutation(n)
         val_idx, train_idx = order[:n_val], order[n_val:]
         # Standardise with the training split only: the held-out error must not have seen it.
-        self.x_mean_, self.x_scale_ = _standardiser(Xa[train_idx])
+        self.x_mean_, self.x_scale_ = _standardiser(
+            Xa[train_idx], shared=self.input_scale == "shared"
+        )
         self.y_mean_, self.y_scale_ = _standardiser(ya[train_idx])
         self.n_features_in_ = Xa.shape[1]
         self.n_outputs_ = ya.shape[1]
@@ -444,6 +474,7 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
                 "batch_size": int(self.batch_size),
                 "learning_rate": float(self.learning_rate),
                 "weight_decay": float(self.weight_decay),
+                "input_scale": str(self.input_scale),
                 "validation_fraction": float(self.validation_fraction),
                 "random_state": int(self.random_state),
             },
