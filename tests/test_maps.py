@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from vcs.errors import InputError, NotFittedError
-from vcs.maps import SensorimotorMap, pick_device
+from vcs.maps import SensorimotorMap, _build_mlp, pick_device
 
 
 def _smooth(q: np.ndarray) -> np.ndarray:
@@ -129,6 +129,19 @@ def test_shared_input_scale_ignores_a_common_unit_and_survives_a_round_trip(data
     # Files written before the setting existed still load: their maps scaled per input.
     del config["params"]["input_scale"]
     assert SensorimotorMap.from_arrays(config, arrays).input_scale == "per_input"
+
+
+def test_initial_biases_are_drawn_like_the_weights():
+    # Zero biases would put every first-layer boundary through the centre of the inputs;
+    # torch's default draws them uniform in +-1/sqrt(fan_in), as the weights.
+    model = _build_mlp(2, (64, 64), 2, "tanh", torch.Generator().manual_seed(0))
+    for layer in (m for m in model if isinstance(m, torch.nn.Linear)):
+        bound = 1.0 / np.sqrt(layer.in_features)
+        for values in (layer.weight.detach().numpy(), layer.bias.detach().numpy()):
+            assert np.abs(values).max() <= bound
+            assert np.abs(values).max() > 0.7 * bound  # spread over the interval, not zero
+    again = _build_mlp(2, (64, 64), 2, "tanh", torch.Generator().manual_seed(0))
+    np.testing.assert_array_equal(again[0].bias.detach().numpy(), model[0].bias.detach().numpy())
 
 
 def test_plain_array_round_trip(fitted, data):
