@@ -1,6 +1,7 @@
 """Figure 6 of the paper: an MLP learning q from the images versus from the VCS coordinates v.
 
     python benches/figure6.py [--n 2000] [--epochs 200] [--learning-rates 3e-4 3e-2 ...]
+                              [--batch-sizes 32 128 ...]
                               [--smoothing 100] [--image-input-scale shared]
                               [--out bench-results/figure6.png]
 
@@ -11,8 +12,9 @@ report their held-out RMS error in q units (metres for the disk, radians for the
 issue's target: the error from ``v`` at least 10x lower (the paper reports two orders of
 magnitude). Writes the convergence curves as a PNG.
 
-Each learner keeps the step size of ``--learning-rates`` with its lowest validation error
-(default: :func:`vcs.figure6.figure6`'s, one step that suits pixels and one that suits v).
+Each learner keeps the pair of step size (``--learning-rates``) and batch size
+(``--batch-sizes``) with its lowest validation error (default: :func:`vcs.figure6.figure6`'s,
+one step that suits pixels and one that suits v, each at batch 32 and 128).
 The pixels share one input scale; ``--image-input-scale per_input`` scales each pixel by its
 own spread instead, which handicaps the learner on images (see :mod:`vcs.figure6`).
 ``local fit from v`` is the learner-free yardstick (:func:`vcs.figure6.local_linear_rmse`):
@@ -20,8 +22,8 @@ how precisely v determines q.
 
 ``--smooth-stand-in`` adds the learner's own limit on the VCS's shape: v is replaced by a
 degree-9 polynomial of q fitted to it (its shape without its jitter), and the learner on v
-is trained again on that, at its chosen step. If it does no better there than on v, what
-holds it back is how v is warped against q, not the noise of v.
+is trained again on that, at its chosen step and batch size. If it does no better there than
+on v, what holds it back is how v is warped against q, not the noise of v.
 """
 
 from __future__ import annotations
@@ -56,9 +58,14 @@ def smooth_stand_in_rmse(
         max_epochs=len(result.vcs_curve),
         patience=None,
         learning_rate=result.vcs_learning_rate,
+        batch_size=result.vcs_batch_size,
         random_state=0,
     ).fit(stand_in[train], q[train], eval_set=(stand_in[test], q[test]))
     return float(np.sqrt(np.mean((learner.predict(stand_in[test]) - q[test]) ** 2)))
+
+
+def chosen(step: float, batch: int) -> str:
+    return f"{step:g}/{batch}"
 
 
 def main() -> None:
@@ -67,6 +74,7 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, default=200)
     parser.add_argument("--hidden", type=int, nargs="+", default=[64, 64])
     parser.add_argument("--learning-rates", type=float, nargs="+", help="step sizes to choose from")
+    parser.add_argument("--batch-sizes", type=int, nargs="+", help="batch sizes to choose from")
     parser.add_argument(
         "--smoothing", type=float, default=100.0, help="discover's tangent smoothing; 0 for none"
     )
@@ -91,7 +99,7 @@ def main() -> None:
     header = (
         f"{'robot':<6} {'n':>5} {'dof':>3} {'epochs':>6} {'unit':>4} "
         f"{'RMS from images':>15} {'RMS from v':>11} {'ratio':>7} "
-        f"{'images %range':>13} {'v %range':>9} {'steps (img, v)':>15} "
+        f"{'images %range':>13} {'v %range':>9} {'images step/batch':>18} {'v step/batch':>13} "
         f"{'local fit from v':>16}"
         + (f" {'MLP on smooth v':>15}" if args.smooth_stand_in else "")
         + f" {'seconds':>8}"
@@ -109,6 +117,7 @@ def main() -> None:
             hidden=args.hidden,
             epochs=args.epochs,
             **({"learning_rates": args.learning_rates} if args.learning_rates else {}),
+            **({"batch_sizes": args.batch_sizes} if args.batch_sizes else {}),
             image_input_scale=args.image_input_scale,
         )
         stand_in = f" {smooth_stand_in_rmse(s.q, irep.v, r):15.4g}" if args.smooth_stand_in else ""
@@ -119,7 +128,8 @@ def main() -> None:
         rows.append(
             f"{name:<6} {args.n:>5} {irep.dof:>3} {args.epochs:>6} {UNITS.get(name, ''):>4} "
             f"{r.image_rmse:15.4g} {r.vcs_rmse:11.4g} {r.ratio:7.1f} {pct_img:13.2f} "
-            f"{pct_v:9.2f} {f'{r.image_learning_rate:g}, {r.vcs_learning_rate:g}':>15} "
+            f"{pct_v:9.2f} {chosen(r.image_learning_rate, r.image_batch_size):>18} "
+            f"{chosen(r.vcs_learning_rate, r.vcs_batch_size):>13} "
             f"{r.vcs_local_rmse:16.4g}{stand_in} {elapsed:8.1f}"
         )
         results[name] = r

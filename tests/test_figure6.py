@@ -35,7 +35,15 @@ def test_local_linear_rmse_is_zero_for_an_affine_vcs_and_the_noise_otherwise():
 def test_v_that_is_q_beats_the_pixels_and_rates_are_chosen_on_validation(disk):
     images, q = disk
     # A step of 30 wrecks Adam on either input: the choice must never fall on it.
-    r = figure6(images, q, q, epochs=100, learning_rates=(30.0, 3e-3, 3e-2), random_state=1)
+    r = figure6(
+        images,
+        q,
+        q,
+        epochs=100,
+        learning_rates=(30.0, 3e-3, 3e-2),
+        batch_sizes=(128,),
+        random_state=1,
+    )
     assert r.image_learning_rate != 30.0 and r.vcs_learning_rate != 30.0
     assert r.vcs_rmse < r.image_rmse and r.ratio == pytest.approx(r.image_rmse / r.vcs_rmse)
     assert r.image_curve.shape == r.vcs_curve.shape == (100,)
@@ -52,18 +60,61 @@ def test_v_that_is_q_beats_the_pixels_and_rates_are_chosen_on_validation(disk):
 def test_the_image_learner_is_the_map_it_is_said_to_be(disk, scale):
     images, q = disk
     r = figure6(
-        images, q, q, epochs=12, learning_rates=(3e-3,), random_state=2, image_input_scale=scale
+        images,
+        q,
+        q,
+        epochs=12,
+        learning_rates=(3e-3,),
+        batch_sizes=(64,),
+        random_state=2,
+        image_input_scale=scale,
     )
     assert r.image_input_scale == scale
+    assert r.image_batch_size == r.vcs_batch_size == 64
     pixels = images.reshape(len(images), -1) / 255.0
     train, test = r.train_index, r.test_index
     by_hand = SensorimotorMap(
-        max_epochs=12, patience=None, learning_rate=3e-3, input_scale=scale, random_state=2
+        max_epochs=12,
+        patience=None,
+        batch_size=64,
+        learning_rate=3e-3,
+        input_scale=scale,
+        random_state=2,
     ).fit(pixels[train], q[train])
     err = by_hand.predict(pixels[test]) - q[test]
     assert r.image_rmse == pytest.approx(np.sqrt(np.mean(err**2)), rel=1e-6)
     if scale == "shared":
         assert np.ptp(by_hand.x_scale_) == 0
+
+
+def test_each_learner_keeps_the_step_and_batch_with_its_lowest_validation_error(disk):
+    images, q = disk
+    rates, batches = (3e-3, 3e-2), (16, 128)
+    r = figure6(images, q, q, epochs=15, learning_rates=rates, batch_sizes=batches, random_state=4)
+    pixels = images.reshape(len(images), -1) / 255.0
+    train = r.train_index
+    for X, scale, chosen in (
+        (pixels, "shared", (r.image_learning_rate, r.image_batch_size)),
+        (q, "per_input", (r.vcs_learning_rate, r.vcs_batch_size)),
+    ):
+        validation = {
+            (rate, batch): np.mean(
+                SensorimotorMap(
+                    max_epochs=15,
+                    patience=None,
+                    batch_size=batch,
+                    learning_rate=rate,
+                    input_scale=scale,
+                    random_state=4,
+                )
+                .fit(X[train], q[train])
+                .validation_rmse_
+                ** 2
+            )
+            for rate in rates
+            for batch in batches
+        }
+        assert chosen == min(validation, key=validation.__getitem__)
 
 
 def test_bad_arguments_are_named(disk):
@@ -78,5 +129,8 @@ def test_bad_arguments_are_named(disk):
         figure6(images, q, q, epochs=1, learning_rates=(-1.0,))
     with pytest.raises(InputError, match="learning_rates must be a finite number > 0"):
         figure6(images, q, q, epochs=1, learning_rates=(1e-3, np.nan))
+    for bad in ((), (0,), (2.5,), (True,)):
+        with pytest.raises(InputError, match="batch_sizes"):
+            figure6(images, q, q, epochs=1, batch_sizes=bad)
     with pytest.raises(InputError, match="image_input_scale"):
         figure6(images, q, q, epochs=1, image_input_scale="per_pixel")

@@ -236,6 +236,8 @@ def run_demo(
             "epochs": figure6_epochs,
             "image_learning_rate": f6.image_learning_rate,
             "vcs_learning_rate": f6.vcs_learning_rate,
+            "image_batch_size": f6.image_batch_size,
+            "vcs_batch_size": f6.vcs_batch_size,
         },
         "roadmap": {
             "nodes": int(len(truth_nodes)),

@@ -51,8 +51,10 @@ class Figure6Result:
     hidden : tuple of int
         Hidden layers of both learners.
     image_learning_rate, vcs_learning_rate : float
-        The Adam step size each learner trained with: the one of ``learning_rates`` with
-        the lowest validation error.
+        The Adam step size each learner trained with: with its batch size, the pair of
+        ``learning_rates`` and ``batch_sizes`` with the lowest validation error.
+    image_batch_size, vcs_batch_size : int
+        The batch size each learner trained with, chosen with its step size.
     vcs_local_rmse : float
         Test RMS error of ``q`` predicted from ``v`` by a linear fit on each test sighting's
         nearest training sightings in ``v`` (:func:`local_linear_rmse`): how precisely ``v``
@@ -81,6 +83,8 @@ class Figure6Result:
     train_index: NDArray[np.int64]
     test_index: NDArray[np.int64]
     image_input_scale: InputScale
+    image_batch_size: int
+    vcs_batch_size: int
 
     @property
     def ratio(self) -> float:
@@ -96,6 +100,7 @@ def figure6(
     hidden: Sequence[int] = (64, 64),
     epochs: int = 200,
     learning_rates: Sequence[float] = (3e-4, 3e-2),
+    batch_sizes: Sequence[int] = (32, 128),
     test_fraction: float = 0.2,
     random_state: int = 0,
     image_input_scale: InputScale = "shared",
@@ -126,6 +131,12 @@ def figure6(
         pixels and ``v`` chose on the disk robot and the 2-link arm from 1e-4 … 1e-1
         (``benches/figure6.py``); at the single step 3e-3 the learner on the disk's images
         was 4.0x less accurate (0.0146 m against 0.0037).
+    batch_sizes : sequence of int, default=(32, 128)
+        Batch sizes to try with each step size; each learner keeps the pair with the lowest
+        validation error. Within the same epochs a smaller batch takes more steps: a 2-D
+        ``v`` uses them (on the disk robot 0.00041 m at 32 against 0.00057 m at 128, both
+        at step 3e-2). The learner on images, whose held-out error bottoms out within
+        about 80 epochs, is worse at 32 at its own step 3e-4 (0.0053 m against 0.0037).
     test_fraction : float, default=0.2
         Share of the sightings held out for the curves and the final errors.
     random_state : int, default=0
@@ -164,15 +175,20 @@ def figure6(
     ]
     if not rates:
         raise InputError("learning_rates must name at least one step size")
+    batches = [_check_batch_size(b) for b in batch_sizes]
+    if not batches:
+        raise InputError("batch_sizes must name at least one batch size")
+    settings = [(rate, batch) for rate in rates for batch in batches]
     order = np.random.default_rng(random_state).permutation(n)
     n_test = max(1, int(round(test_fraction * n)))
     test, train = order[:n_test], order[n_test:]
 
-    def learner(rate: float, input_scale: InputScale) -> SensorimotorMap:
+    def learner(rate: float, batch: int, input_scale: InputScale) -> SensorimotorMap:
         return SensorimotorMap(
             hidden=tuple(hidden),
             max_epochs=int(epochs),
             patience=None,
+            batch_size=batch,
             learning_rate=rate,
             input_scale=input_scale,
             random_state=random_state,
@@ -182,13 +198,14 @@ def figure6(
     input_scales: dict[str, InputScale] = {"image": image_input_scale, "vcs": "per_input"}
 
     results = {}
-    bar = tqdm(total=2 * len(rates), desc="figure 6", disable=not progress, leave=False)
+    bar = tqdm(total=2 * len(settings), desc="figure 6", disable=not progress, leave=False)
     for name, X in (("image", X_img), ("vcs", V)):
         fitted = []
-        for rate in rates:
-            bar.set_postfix_str(f"q from {'images' if name == 'image' else 'v'}, step {rate:g}")
+        for rate, batch in settings:
+            source = "images" if name == "image" else "v"
+            bar.set_postfix_str(f"q from {source}, step {rate:g}, batch {batch}")
             fitted.append(
-                learner(rate, input_scales[name]).fit(
+                learner(rate, batch, input_scales[name]).fit(
                     X[train], Q[train], eval_set=(X[test], Q[test])
                 )
             )
@@ -201,7 +218,7 @@ def figure6(
             np.asarray(m.history_["eval_rmse"]),
             float(np.sqrt(np.mean(err**2))),
             np.sqrt(np.mean(err**2, axis=0)),
-            rates[best],
+            settings[best],
         )
     bar.close()
     return Figure6Result(
@@ -215,13 +232,21 @@ def figure6(
         n_train=len(train),
         n_test=n_test,
         hidden=tuple(int(h) for h in hidden),
-        image_learning_rate=results["image"][3],
-        vcs_learning_rate=results["vcs"][3],
+        image_learning_rate=results["image"][3][0],
+        vcs_learning_rate=results["vcs"][3][0],
         vcs_local_rmse=local_linear_rmse(V[train], Q[train], V[test], Q[test]),
         train_index=train,
         test_index=test,
         image_input_scale=image_input_scale,
+        image_batch_size=results["image"][3][1],
+        vcs_batch_size=results["vcs"][3][1],
     )
+
+
+def _check_batch_size(value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise InputError(f"batch_sizes must hold positive integers, got {value!r}")
+    return int(value)
 
 
 def local_linear_rmse(
