@@ -1,7 +1,7 @@
 """Figure 6 of the paper: an MLP learning q from the images versus from the VCS coordinates v.
 
     python benches/figure6.py [--n 2000] [--epochs 200] [--learning-rates 3e-4 3e-2 ...]
-                              [--batch-sizes 32 128 ...]
+                              [--batch-sizes 32 128 ...] [--supersample 16]
                               [--smoothing 100] [--image-input-scale shared]
                               [--out bench-results/figure6.png]
 
@@ -84,6 +84,9 @@ def main() -> None:
         default="shared",
         help="input scaling of the learner on images",
     )
+    parser.add_argument(
+        "--supersample", type=int, help="the camera's antialiasing factor (default the scene's)"
+    )
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     parser.add_argument("--out", default="bench-results/figure6.png")
     parser.add_argument("--robots", nargs="+", default=["disk", "arm2"])
@@ -107,7 +110,11 @@ def main() -> None:
     rows = []
     for name in args.robots:
         start = time.perf_counter()
-        scene = demo_scene(name, obstacles=False)
+        scene = demo_scene(
+            name,
+            obstacles=False,
+            **({"supersample": args.supersample} if args.supersample else {}),
+        )
         s = sample(scene, args.n, seed=0, progress=False)
         irep = discover(s.images, s.q, smoothing=args.smoothing, progress=False)
         r = figure6(
@@ -136,7 +143,8 @@ def main() -> None:
     print(
         f"MLP hidden {args.hidden}, same epochs and seed for both; held-out test split 20%; "
         f"%range = worst joint's RMS as % of its range; VCS smoothing {args.smoothing:g}; "
-        f"pixels scaled {args.image_input_scale}; torch threads {args.threads}"
+        f"pixels scaled {args.image_input_scale}; camera supersampling {scene.supersample}; "
+        f"torch threads {args.threads}"
     )
     print(header)
     print("\n".join(rows))
