@@ -140,10 +140,11 @@ def main() -> None:
             f"{r.vcs_local_rmse:16.4g}{stand_in} {elapsed:8.1f}"
         )
         results[name] = r
+    supersampling = args.supersample or "each scene's default"
     print(
         f"MLP hidden {args.hidden}, same epochs and seed for both; held-out test split 20%; "
         f"%range = worst joint's RMS as % of its range; VCS smoothing {args.smoothing:g}; "
-        f"pixels scaled {args.image_input_scale}; camera supersampling {scene.supersample}; "
+        f"pixels scaled {args.image_input_scale}; camera supersampling {supersampling}; "
         f"torch threads {args.threads}"
     )
     print(header)
