@@ -124,8 +124,9 @@ def figure6(
         Training budget of both learners (no early stopping: the same number of epochs, the
         weights of the best validation epoch kept).
     learning_rates : sequence of float, default=(3e-4, 3e-2)
-        Adam step sizes to try; each learner keeps the one with the lowest validation error
-        (on its own validation split, never the test sightings). The two inputs want
+        Adam step sizes to try, each with every one of ``batch_sizes``; each learner keeps
+        the pair with the lowest validation error (on its own validation split, never the
+        test sightings). The two inputs want
         different steps (a 2-D ``v`` takes far larger ones than 12288 pixels), so a single
         shared step size favours whichever input it suits. The default holds the steps the
         pixels and ``v`` chose on the disk robot and the 2-link arm from 1e-4 … 1e-1
