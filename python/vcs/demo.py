@@ -68,6 +68,9 @@ DEMO_SETTINGS = {
 #: Random start/goal pairs planned to measure success and safety.
 N_TRIALS = 20
 
+#: Batch size of both figure-6 learners in the demo (each still chooses its step).
+DEMO_FIGURE6_BATCH_SIZES = (128,)
+
 
 def _route_free(scene: Scene, route: NDArray[np.float64]) -> bool:
     """Ground truth along the whole route: every via-point and the midpoint of each step."""
@@ -164,7 +167,18 @@ def run_demo(
         )
     )
 
-    f6 = figure6(sightings.images, sightings.q, irep.v, epochs=figure6_epochs, random_state=seed)
+    # One batch size keeps the demo quick: choosing between 32 and 128 as well (figure6's
+    # default, which benches/figure6.py measures) made `vcs demo all` 3x slower (the disk
+    # 130 s instead of 43 s), almost all of it the learner on images at batch 32, for a
+    # ratio of 8.3 instead of 5.7 on the disk.
+    f6 = figure6(
+        sightings.images,
+        sightings.q,
+        irep.v,
+        epochs=figure6_epochs,
+        batch_sizes=DEMO_FIGURE6_BATCH_SIZES,
+        random_state=seed,
+    )
     figures.append(
         (
             "Learning q from the images vs from the VCS (paper, fig. 6)",
