@@ -168,8 +168,8 @@ def run_demo(
     )
 
     # One batch size keeps the demo quick: choosing between 32 and 128 as well (figure6's
-    # default, which benches/figure6.py measures) made `vcs demo all` 3x slower (the disk
-    # 130 s instead of 43 s), almost all of it the learner on images at batch 32, for a
+    # default, which benches/figure6.py measures) made `vcs demo all` 2.3x slower (1427 s
+    # against 616 s on 2 cores), almost all of it the learner on images at batch 32, for a
     # ratio of 8.3 instead of 5.7 on the disk.
     f6 = figure6(
         sightings.images,
