@@ -239,8 +239,9 @@ pub fn knn(x: &[f32], n: usize, d: usize, k: usize, block: usize) -> Result<Neig
 /// Columns that never vary are dropped (they add nothing to any distance). Where the CPU
 /// has AVX-512 VNNI the distances are exact integer products ([`crate::gram_u8`]), with no
 /// candidates to re-rank; elsewhere, and for rows over [`crate::gram_u8::MAX_ROW_BYTES`]
-/// varying bytes, the samples are centred into f32 and searched by [`knn`]. Both give the
-/// same neighbours.
+/// varying bytes, the samples are shifted by whole numbers into f32
+/// ([`crate::prepare::shift_byte_columns`]) and searched by [`knn`], whose re-ranking then
+/// computes the same exact distances. Both give the same neighbours and distances.
 ///
 /// # Errors
 /// As [`knn`]; [`Error::InvalidArgument`] if all samples are identical.
@@ -252,8 +253,8 @@ pub fn knn_u8(x: &[u8], n: usize, d: usize, k: usize, block: usize) -> Result<Ne
     check_k(n, k)?;
     let columns = crate::prepare::varying_byte_columns(x, n, d)?;
     let Some(packed) = PackedBytes::new(x, n, d, &columns) else {
-        let prepared = crate::prepare::centre_varying(x, n, d)?;
-        return knn(&prepared.data, n, prepared.columns.len(), k, block);
+        let shifted = crate::prepare::shift_byte_columns(x, n, d, &columns);
+        return knn(&shifted, n, columns.len(), k, block);
     };
     // Blocks of whole panels: the kernel's column ranges start on a panel.
     let block = block.max(1).div_ceil(PANEL) * PANEL;
@@ -646,14 +647,8 @@ mod tests {
         let d = crate::gram_u8::MAX_ROW_BYTES * 7 / 6 + 100;
         let x = random_bytes(n, d, 9);
         let xf: Vec<f32> = x.iter().map(|&v| v as f32).collect();
-        let got = knn_u8(&x, n, d, k, 384).unwrap();
-        let want = brute_knn(&xf, n, d, k);
-        for i in 0..n {
-            for t in 0..k {
-                assert_eq!(got.indices[i * k + t], want[i][t].1);
-                assert!((got.distances[i * k + t] - want[i][t].0.sqrt()).abs() < 1e-6 * want[i][t].0.sqrt());
-            }
-        }
+        // Shifted by whole numbers, the fallback's distances are the exact ones too.
+        check_against_brute_force(&knn_u8(&x, n, d, k, 384).unwrap(), &xf, n, d, k);
     }
 
     #[test]

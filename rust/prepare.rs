@@ -99,6 +99,46 @@ where
     Ok(Prepared { data, mean: mean64, columns })
 }
 
+/// The columns `columns` of the byte matrix `x` (`n x d`), each less its mean rounded to an
+/// integer, as f32 (row-major `n x columns.len()`).
+///
+/// Centring removes most of each row's norm, as [`centre_varying`] does, but by a whole
+/// number: every value stays an integer in `[-255, 255]`, exact in f32, so distances
+/// recomputed from these rows are the exact integer distances of the bytes (the fallback of
+/// [`crate::knn::knn_u8`] on CPUs without AVX-512 VNNI). The mean is off by at most 0.5 grey
+/// levels, which costs the Gram identity nothing measurable.
+pub fn shift_byte_columns(x: &[u8], n: usize, d: usize, columns: &[u32]) -> Vec<f32> {
+    let sums = x
+        .par_chunks(ROWS_PER_TASK * d.max(1))
+        .fold(
+            || vec![0u64; columns.len()],
+            |mut acc, rows| {
+                for row in rows.chunks_exact(d) {
+                    for (a, &c) in acc.iter_mut().zip(columns) {
+                        *a += u64::from(row[c as usize]);
+                    }
+                }
+                acc
+            },
+        )
+        .reduce(
+            || vec![0u64; columns.len()],
+            |mut a, b| {
+                a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
+                a
+            },
+        );
+    let shift: Vec<f32> = sums.iter().map(|&s| (s as f64 / n.max(1) as f64).round() as f32).collect();
+    let kept = columns.len();
+    let mut data = vec![0.0f32; n * kept];
+    data.par_chunks_mut(kept.max(1)).zip(x.par_chunks(d.max(1))).for_each(|(out, row)| {
+        for ((o, &c), &m) in out.iter_mut().zip(columns).zip(&shift) {
+            *o = f32::from(row[c as usize]) - m;
+        }
+    });
+    data
+}
+
 /// Indices of the columns of the byte matrix `x` (`n x d`) that take more than one value.
 ///
 /// # Errors
