@@ -57,12 +57,12 @@ class Clock:
 
 def run_vcs(x: np.ndarray, clock: Clock, sweep: bool) -> None:
     from vcs import _core
-    from vcs.manifold import NeighbourhoodGraph
+    from vcs.space.graph import NeighbourhoodGraph
 
     m = SWEEP if sweep else M
     with clock("knn"):
         # The estimator's path for bytes: exact integer distances (AVX-512 VNNI).
-        idx, dist = _core.knn_u8(x, K)
+        idx, dist = _core.knn(x, K)
         n = len(x)
         graph = NeighbourhoodGraph.from_edges(
             n, np.repeat(np.arange(n), K), idx.ravel(), dist.ravel()

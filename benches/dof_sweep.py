@@ -20,7 +20,7 @@ from collections.abc import Callable
 import numpy as np
 import synthetic_robots as sr
 
-from vcs.dimension import estimate_dof
+from vcs.space.dimension import estimate_dof
 
 Case = tuple[str, int, Callable[[], np.ndarray]]
 

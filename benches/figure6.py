@@ -13,11 +13,11 @@ issue's target: the error from ``v`` at least 10x lower (the paper reports two o
 magnitude). Writes the convergence curves as a PNG.
 
 Each learner keeps the pair of step size (``--learning-rates``) and batch size
-(``--batch-sizes``) with its lowest validation error (default: :func:`vcs.figure6.figure6`'s,
+(``--batch-sizes``) with its lowest validation error (default: :func:`vcs.maps.figure6.figure6`'s,
 one step that suits pixels and one that suits v, each at batch 32 and 128).
 The pixels share one input scale; ``--image-input-scale per_input`` scales each pixel by its
-own spread instead, which handicaps the learner on images (see :mod:`vcs.figure6`).
-``local fit from v`` is the learner-free yardstick (:func:`vcs.figure6.local_linear_rmse`):
+own spread instead, which handicaps the learner on images (see :mod:`vcs.maps.figure6`).
+``local fit from v`` is the learner-free yardstick (:func:`vcs.maps.figure6.local_linear_rmse`):
 how precisely v determines q.
 
 ``--smooth-stand-in`` adds the learner's own limit on the VCS's shape: v is replaced by a
@@ -35,9 +35,9 @@ import numpy as np
 import torch
 from sklearn.preprocessing import PolynomialFeatures
 
-from vcs.figure6 import Figure6Result, figure6, plot_figure6
-from vcs.irep import discover
-from vcs.maps import SensorimotorMap
+from vcs.irep import DiscoverSettings, discover
+from vcs.maps.figure6 import Figure6Result, figure6, plot_figure6
+from vcs.maps.sensorimotor import SensorimotorMap
 from vcs.world import demo_scene, sample
 
 UNITS = {"disk": "m", "arm2": "rad"}
@@ -76,7 +76,10 @@ def main() -> None:
     parser.add_argument("--learning-rates", type=float, nargs="+", help="step sizes to choose from")
     parser.add_argument("--batch-sizes", type=int, nargs="+", help="batch sizes to choose from")
     parser.add_argument(
-        "--smoothing", type=float, default=100.0, help="discover's tangent smoothing; 0 for none"
+        "--smoothing",
+        type=float,
+        default=DiscoverSettings().smoothing,
+        help="discover's tangent smoothing; 0 for none",
     )
     parser.add_argument(
         "--image-input-scale",

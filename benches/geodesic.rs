@@ -3,7 +3,8 @@
 
 mod common;
 
-use _core::knn::{knn, Graph, DEFAULT_BLOCK};
+use _core::graph::Graph;
+use _core::knn::{knn, DEFAULT_BLOCK};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
 fn bench(c: &mut Criterion) {

@@ -18,7 +18,7 @@ import time
 import numpy as np
 import torch
 
-from vcs.irep import discover
+from vcs.irep.discovery import discover
 from vcs.world import demo_scene, sample
 
 

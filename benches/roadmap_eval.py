@@ -258,8 +258,8 @@ def evaluate(case: Case, n_pairs: int, runs: int) -> dict:
     pictures = obstacle_pictures(scene)
     observe = lambda q: scene.observe(q, "both")  # noqa: E731
     kwargs = dict(observe=observe, resolution=RESOLUTION, interpolate=case.interpolate)
-    roadmap = irep.roadmap(pictures, **kwargs)
-    no_margin = irep.roadmap(pictures, margin=0, **kwargs)
+    roadmap = vcs.PictureRoadmap(irep, pictures, **kwargs)
+    no_margin = vcs.PictureRoadmap(irep, pictures, margin=0, **kwargs)
     t_build = time.perf_counter() - t0
 
     truth = Truth(scene, np.ptp(irep.q, axis=0))
@@ -362,9 +362,14 @@ def scara_views() -> dict:
     both = Scene(robot, scene.obstacles, cameras)
     s = sample(Scene(robot, (), cameras), 3000, seed=0, progress=False)
     irep = vcs.discover(s.view(0), s.q, progress=False, dof=4)
-    single = irep.roadmap(obstacle_pictures(scene), observe=lambda q: scene.observe(q, "both"))
-    double = irep.roadmap(
-        obstacle_pictures(both), observe=lambda q: both.observe(q, "both"), views=[s.view(1)]
+    single = vcs.PictureRoadmap(
+        irep, obstacle_pictures(scene), observe=lambda q: scene.observe(q, "both")
+    )
+    double = vcs.PictureRoadmap(
+        irep,
+        obstacle_pictures(both),
+        observe=lambda q: both.observe(q, "both"),
+        views=[s.view(1)],
     )
     collide = np.array([scene.collides(q) for q in s.q])
     out = {"n": len(s.q), "truly_free": int((~collide).sum())}

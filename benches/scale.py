@@ -4,10 +4,10 @@
 
 For each N, in a fresh process, on the 3-link arm (64x64 RGB, k = 10):
 
-1. babble N sightings chunk by chunk into a memory-mapped :class:`vcs.store.SightingStore`
+1. babble N sightings chunk by chunk into a memory-mapped :class:`vcs.io.store.SightingStore`
    with their packed silhouettes (the images never sit in memory at once);
 2. the approximate k-NN graph straight from the memmap
-   (:func:`vcs.approx_knn.approximate_knn_graph`), its recall against exact k-NN on a random
+   (:func:`vcs.space.approx_knn.approximate_knn_graph`), its recall against exact k-NN on a random
    sample of rows (exact neighbours by brute force over the memmap in chunks);
 3. Landmark Isomap on that graph (max-min landmarks), the residual variance on a sample of
    pairs with its standard error; where exact Isomap fits (N = 16000) its residual variance
@@ -90,12 +90,13 @@ def exact_neighbours(images: np.ndarray, rows: np.ndarray, k: int, chunk: int = 
 def run_one(n: int, n_landmarks: int, n_pairs: int, folder: Path) -> dict:
     import torch
 
-    from vcs.approx_knn import approximate_knn_graph, knn_recall
-    from vcs.landmark import LandmarkIsomap
-    from vcs.roadmap import VisualRoadmap
-    from vcs.sensing import BackgroundSubtractor, segment_obstacle
-    from vcs.store import sample_to_store
+    from vcs.plan.roadmap import MaskRoadmap
+    from vcs.plan.senses import CameraSenses
+    from vcs.sense.segmentation import BackgroundSubtractor, segment_obstacle
+    from vcs.space.approx_knn import approximate_knn_graph, knn_recall
+    from vcs.space.landmark import LandmarkIsomap
     from vcs.world import demo_scene
+    from vcs.world.sampling import sample_to_store
 
     torch.set_num_threads(1)
     peak = PeakMemory()
@@ -134,7 +135,7 @@ def run_one(n: int, n_landmarks: int, n_pairs: int, folder: Path) -> dict:
     stage("landmark Isomap", t0)
 
     if n <= 16000:
-        from vcs.manifold import Isomap
+        from vcs.space.isomap import Isomap
 
         t0 = time.perf_counter()
         iso = Isomap(n_neighbors=K, n_components=3).fit(np.asarray(store.images))
@@ -148,13 +149,17 @@ def run_one(n: int, n_landmarks: int, n_pairs: int, folder: Path) -> dict:
     obstacle_picture = scene.observe(None, "obstacles")
     with_obstacle = BackgroundSubtractor(threshold=40.0, min_area=4).fit(obstacle_picture)
     assert store.masks is not None
-    roadmap = VisualRoadmap(
+    mask_shape = empty.image_shape[:2]
+    roadmap = MaskRoadmap(
         store.q,
         store.masks,
         knn.graph,
-        observe=lambda q: scene.observe(q, "both"),
-        segment=lambda images: np.stack([with_obstacle.transform(i) for i in images]),
-        mask_shape=empty.image_shape[:2],
+        senses=CameraSenses(
+            lambda q: scene.observe(q, "both"),
+            lambda images: np.stack([with_obstacle.transform(i) for i in images]),
+            mask_shape=mask_shape,
+        ),
+        mask_shape=mask_shape,
     )
     roadmap.add_obstacle(segment_obstacle(obstacle_picture, background))
     stage("roadmap (node tests)", t0)

@@ -9,7 +9,7 @@
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::knn::Graph;
+use crate::graph::Graph;
 
 const ABSENT: u32 = u32::MAX;
 const ARITY: usize = 4;
@@ -212,7 +212,7 @@ fn derived_rows(graph: &Graph, sources: &[usize]) -> Vec<bool> {
 ///
 /// # Example
 /// ```
-/// use _core::knn::Graph;
+/// use _core::graph::Graph;
 /// let g = Graph::from_edges(3, [(0u32, 1u32, 1.0f64), (1, 2, 2.0)].into_iter());
 /// let d = _core::geodesic::shortest_paths(&g, &[0, 2]).unwrap();
 /// assert_eq!(d, vec![0.0, 1.0, 3.0, 3.0, 2.0, 0.0]);
@@ -286,7 +286,7 @@ pub(crate) fn check_connected(graph: &Graph) -> Result<()> {
     graph.validate()?;
     let labels = graph.components();
     if labels.iter().any(|&l| l != 0) {
-        return Err(Error::Disconnected { component_sizes: crate::knn::component_sizes(&labels) });
+        return Err(Error::Disconnected { component_sizes: crate::graph::component_sizes(&labels) });
     }
     Ok(())
 }

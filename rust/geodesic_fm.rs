@@ -15,7 +15,7 @@ use rayon::prelude::*;
 
 use crate::error::Result;
 use crate::geodesic::{check_connected, check_sources, IndexedHeap, Relabelled};
-use crate::knn::Graph;
+use crate::graph::Graph;
 
 /// A node `w` closing a triangle with a directed edge `u -> x`, with the triangle's shape
 /// as the update through the segment `w u` needs it.
@@ -47,8 +47,8 @@ impl Corner {
     /// Crossing at `s` from `w` arrives at `tw + (tu - tw) s / l + |x - p(s)|`. With
     /// `slope = (tw - tu) / l`, its minimum lies at `s = foot + slope h / c`, `c = sqrt(1 -
     /// slope^2)`, and is `tw - slope foot + h c`: one square root, no division. The tests
-    /// are combined into one select rather than branches (which corners cross is as good
-    /// as random): 12% faster at n = 2000 than testing first.
+    /// are combined into one select rather than branches, since which corner a front crosses
+    /// is as good as random (measured in `docs/design-notes.md`).
     #[inline]
     fn arrival(&self, tu: f64, tw: f64) -> f64 {
         let slope = (tw - tu) * self.inv_len;

@@ -12,6 +12,7 @@ pub mod error;
 pub mod geodesic;
 pub mod geodesic_fm;
 pub mod gram_u8;
+pub mod graph;
 pub mod knn;
 pub mod mds;
 pub mod overlap;

@@ -9,9 +9,9 @@ import scipy.sparse as sp
 from sklearn.neighbors import NearestNeighbors
 
 from vcs import _core
-from vcs.approx_knn import approximate_knn, approximate_knn_graph, knn_recall
 from vcs.errors import DisconnectedGraphError, InputError
-from vcs.manifold import _centre_varying, knn_graph
+from vcs.space.approx_knn import approximate_knn, approximate_knn_graph, knn_recall
+from vcs.space.graph import centre_varying, knn_graph
 from vcs.world import demo_scene, sample
 
 K = 10
@@ -21,7 +21,7 @@ K = 10
 def arm2():
     """3000 64x64 renders of the two-link arm and their exact 10-NN (Rust, exact)."""
     images = sample(demo_scene("arm2", obstacles=False), 3000, seed=0, progress=False).images
-    centred, _, _ = _centre_varying(images.reshape(len(images), -1))
+    centred, _, _ = centre_varying(images.reshape(len(images), -1))
     exact = knn_graph(centred, K)
     return images, exact.indices, exact.distances, exact
 
@@ -70,7 +70,7 @@ def test_forest_recall(arm2):
 def test_recall_grows_with_candidates_and_projections(arm2):
     images, exact_idx, _, _ = arm2
     sub = images[:1500]
-    centred, _, _ = _centre_varying(sub.reshape(len(sub), -1))
+    centred, _, _ = centre_varying(sub.reshape(len(sub), -1))
     exact, _ = _core.knn(centred, K, 384)
     # Measured on these 1500 renders (p = 8): about 0.55, 0.72, 0.86 for c = 10, 20, 40;
     # the candidate sets of one projection are nested, so recall cannot fall with c.

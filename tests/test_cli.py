@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
-from vcs.cli import EXIT_BAD_INPUT, EXIT_NO_PATH, main
+from vcs.app.cli import EXIT_BAD_INPUT, EXIT_NO_PATH, main
 from vcs.world import demo_scene, obstacle_pictures, sample
 
 
@@ -62,8 +62,8 @@ def test_discover_writes_the_i_representation_and_its_scree_plot(irep_file, caps
 
     irep = vcs.IRepresentation.load(irep_file)
     assert irep.dof == 2 and irep.joint_names == ("x", "y") and irep.n_sightings == 700
-    assert irep.settings["geodesics"] == "triangles" and irep.settings["disconnected"] == "raise"
-    assert irep.settings["smoothing"] == 100.0
+    assert irep.settings.geodesics == "triangles" and irep.settings.disconnected == "raise"
+    assert irep.settings.smoothing == 100.0
     scree = irep_file.with_name("disk-scree.png")
     assert cv2.imread(str(scree)) is not None
 
@@ -76,8 +76,8 @@ def test_discover_passes_the_vcs_settings_on(robot_data):
     args = ["discover", "--images", str(images), "--q", str(q_csv), "--out", str(out)]
     assert main([*args, "--dof", "2", "--smoothing", "0", "--geodesics", "edges", "--quiet"]) == 0
     settings = vcs.IRepresentation.load(out).settings
-    assert settings["smoothing"] == 0.0 and settings["geodesics"] == "edges"
-    assert settings["dof"] == 2
+    assert settings.smoothing == 0.0 and settings.geodesics == "edges"
+    assert settings.dof == 2
     assert not out.with_name("raw-scree.png").exists()  # a given DOF has no curve
 
 
@@ -174,7 +174,7 @@ def test_demo_runs_the_paper_end_to_end(tmp_path, capsys):
 
 
 def test_a_scree_plot_without_a_curve_still_marks_the_dof(tmp_path):
-    from vcs.plots import scree_plot
+    from vcs.app.plots import scree_plot
 
     png = scree_plot(np.full(6, np.nan), 3, tmp_path / "given.png")
     assert cv2.imread(str(png)) is not None

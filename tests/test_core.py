@@ -11,21 +11,12 @@ from sklearn.neighbors import NearestNeighbors
 
 import vcs
 from vcs import _core
-from vcs.manifold import NeighbourhoodGraph
+from vcs.space.graph import NeighbourhoodGraph
 
 
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
-
-
-def test_pairwise_sq_distances_match_scipy(rng):
-    x = rng.normal(size=(300, 77)).astype(np.float32)
-    got = _core.pairwise_sq_distances(x)
-    want = cdist(x.astype(np.float64), x.astype(np.float64), "sqeuclidean")
-    np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-3)
-    assert np.all(np.diag(got) == 0.0)
-    np.testing.assert_array_equal(got, got.T)
 
 
 @pytest.mark.parametrize("block", [7, 64, 512])
@@ -62,7 +53,7 @@ def test_byte_knn_is_exact_integer_arithmetic(rng, block):
     x[:, ::5] = 17
     x[0, 1], x[1, 1] = 0, 255
     x[7] = x[3]
-    idx, dist = _core.knn_u8(x, 8, block)
+    idx, dist = _core.knn(x, 8, block)
     sq = cdist(x.astype(np.float64), x.astype(np.float64), "sqeuclidean")  # exact integers
     np.fill_diagonal(sq, np.inf)
     columns = np.broadcast_to(np.arange(300), sq.shape)
@@ -77,9 +68,9 @@ def test_byte_knn_is_exact_integer_arithmetic(rng, block):
 
 def test_byte_knn_errors_are_typed(rng):
     with pytest.raises(vcs.InputError, match="identical"):
-        _core.knn_u8(np.full((5, 4), 9, dtype=np.uint8), 2)
+        _core.knn(np.full((5, 4), 9, dtype=np.uint8), 2)
     with pytest.raises(vcs.InputError, match="samples"):
-        _core.knn_u8(rng.integers(0, 256, size=(3, 4), dtype=np.uint8), 3)
+        _core.knn(rng.integers(0, 256, size=(3, 4), dtype=np.uint8), 3)
 
 
 def test_knn_query_matches_sklearn(rng):
@@ -170,7 +161,6 @@ def test_pack_masks_and_overlaps_match_numpy(rng):
     want = np.einsum(
         "np,kp->nk", masks.reshape(50, -1).astype(int), obstacles.reshape(4, -1).astype(int)
     )
-    np.testing.assert_array_equal(_core.overlap_counts(bits, obits), want)
     np.testing.assert_array_equal(_core.overlap_any(bits, obits), want > 0)
 
 
@@ -184,8 +174,14 @@ def test_kernel_errors_are_typed_python_exceptions(rng):
         _core.knn(bad, 3)
     with pytest.raises(vcs.InputError, match="C-contiguous"):
         _core.knn(np.asfortranarray(x), 3)
+    with pytest.raises(vcs.InputError, match="uint8 or float32 array, got dtype float64"):
+        _core.knn(x.astype(np.float64), 3)
+    with pytest.raises(vcs.InputError, match="2-D"):
+        _core.knn(x[0], 3)
+    with pytest.raises(vcs.InputTypeError, match="numpy array, got list"):
+        _core.knn(x.tolist(), 3)
     with pytest.raises(vcs.InputError, match="differ in size"):
-        _core.overlap_counts(np.zeros((2, 3), np.uint64), np.zeros((2, 4), np.uint64))
+        _core.overlap_any(np.zeros((2, 3), np.uint64), np.zeros((2, 4), np.uint64))
     with pytest.raises(vcs.InputError, match="out of range"):
         _core.shortest_paths(np.array([0, 1, 1]), np.array([5]), np.array([1.0]))
     with pytest.raises(vcs.InputError, match="non-negative"):

@@ -1,4 +1,4 @@
-"""Tests of vcs.dimension: the DOF estimate on rendered robots, the estimators on point clouds
+"""Tests of vcs.space.dimension: the DOF estimate on rendered robots, the estimators on point clouds
 of known dimension, the residual variance against brute force, and input validation."""
 
 from __future__ import annotations
@@ -11,9 +11,11 @@ import synthetic_robots as robots
 from scipy.sparse.csgraph import shortest_path
 from scipy.spatial.distance import cdist, pdist, squareform
 
-from vcs import dimension as dim
 from vcs import world
 from vcs.errors import InputError
+from vcs.sense import features
+from vcs.space import dimension as dim
+from vcs.space.graph import exact_neighbours
 
 # ------------------------------------------------------------------------------------------
 # Robots of the required list. Sizes are the smallest at which the estimate is reliable here;
@@ -254,13 +256,13 @@ def test_gride_and_censored_mle_on_point_clouds(d: int) -> None:
 
 def test_noise_std_is_measured_on_images() -> None:
     clean, _ = robots.planar_arm(40, 2, 32)
-    assert dim.estimate_noise_std(clean) == 0.0
-    assert dim.estimate_noise_std(robots.sensor_noise(clean, 0.0)) == 0.0
+    assert features.estimate_noise_std(clean) == 0.0
+    assert features.estimate_noise_std(robots.sensor_noise(clean, 0.0)) == 0.0
     for sigma in (1.0, 2.0, 5.0):
         # rounding to uint8 adds 1/12 grey level^2 of its own; the antialiased edges of
         # these thin links at 32 px add up to ~7% (an upper bound, as documented)
         want = np.sqrt(sigma**2 + 1 / 12)
-        got = dim.estimate_noise_std(robots.sensor_noise(clean, sigma, seed=1))
+        got = features.estimate_noise_std(robots.sensor_noise(clean, sigma, seed=1))
         assert want * 0.97 < got < want * 1.1
 
 
@@ -268,7 +270,7 @@ def test_noise_floor_matches_distances_of_pure_noise() -> None:
     # two noisy renders of the same pose lie delta apart
     clean, _ = robots.disk_robot(1, 32)
     pair = robots.sensor_noise(np.repeat(clean, 400, axis=0), 5.0, seed=2)
-    f = dim.preprocess_images(pair).astype(np.float64)
+    f = features.preprocess_images(pair).astype(np.float64)
     got = np.sqrt(np.mean(np.sum((f[::2] - f[1::2]) ** 2, axis=1)))
     want = dim._noise_floor(pair.shape, 5.0 / 255, 0.09, True, None)
     assert got == pytest.approx(want, rel=0.05)
@@ -393,7 +395,7 @@ def test_residual_variance_matches_corrcoef() -> None:
 
 
 def test_isomap_residual_variance_matches_brute_force() -> None:
-    # what estimate_dof reads from vcs.manifold.Isomap, against an independent computation
+    # what estimate_dof reads from vcs.space.isomap.Isomap, against an independent computation
     x = _sphere(300, 2, seed=5)
     k, m = 8, 4
     rv, idx, dist = dim._isomap(x, k, m)
@@ -421,10 +423,11 @@ def test_isomap_residual_variance_matches_brute_force() -> None:
 
 def test_knn_matches_brute_force() -> None:
     x = _cube(400, 3, seed=6) + 50.0  # an offset that float32 Gram distances would feel
-    idx, dist = dim._knn(x, 7)
+    found = exact_neighbours(x, 7)
     want_idx, want_dist = _knn(x, 7)
-    np.testing.assert_array_equal(idx, want_idx)
-    np.testing.assert_allclose(dist, want_dist, rtol=1e-4)
+    np.testing.assert_array_equal(found.indices, want_idx)
+    # re-ranked in float64: exact, where the core's float32 Gram distances are off by 1e-4
+    np.testing.assert_allclose(found.distances, want_dist, rtol=1e-12)
 
 
 def test_elbow_rule() -> None:
@@ -469,20 +472,22 @@ def test_preprocess_uint8_equals_scaled_float() -> None:
     images, _ = robots.disk_robot(5, 32)
     u8 = np.round(images * 255).astype(np.uint8)
     np.testing.assert_allclose(
-        dim.preprocess_images(u8), dim.preprocess_images(u8.astype(np.float64) / 255), atol=1e-6
+        features.preprocess_images(u8),
+        features.preprocess_images(u8.astype(np.float64) / 255),
+        atol=1e-6,
     )
 
 
 def test_preprocess_blur_downsample_and_mask() -> None:
     images, _ = robots.planar_arm(3, 2, 64)
-    assert dim.preprocess_images(images, blur=0.0).shape == (3, 64 * 64 * 3)
+    assert features.preprocess_images(images, blur=0.0).shape == (3, 64 * 64 * 3)
     # sigma = 0.09 * 64 = 5.76 px -> downsampled by 5 to 12 x 12
-    assert dim.preprocess_images(images).shape == (3, 12 * 12 * 3)
-    assert dim.preprocess_images(images, downsample=False).shape == (3, 64 * 64 * 3)
+    assert features.preprocess_images(images).shape == (3, 12 * 12 * 3)
+    assert features.preprocess_images(images, downsample=False).shape == (3, 64 * 64 * 3)
     gray = images.mean(axis=3)
     mask = np.zeros((64, 64), bool)
     mask[:, :32] = True
-    out = dim.preprocess_images(gray, blur=0.0, mask=mask).reshape(3, 64, 64)
+    out = features.preprocess_images(gray, blur=0.0, mask=mask).reshape(3, 64, 64)
     assert np.all(out[:, :, 32:] == 0) and np.all(out[:, :, :32] == gray[:, :, :32])
 
 

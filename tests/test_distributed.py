@@ -1,4 +1,4 @@
-"""vcs.distributed: every stage equal on a two-worker LocalCluster and in-process, equal to
+"""vcs.space.distributed: every stage equal on a two-worker LocalCluster and in-process, equal to
 the single-call kernels, and a worker killed mid-run survived with nothing lost."""
 
 from __future__ import annotations
@@ -13,16 +13,12 @@ import numpy as np
 import pytest
 
 from vcs import _core
-from vcs.distributed import (
-    SceneRecipe,
-    knn_blocks,
-    landmark_geodesics,
-    obstacle_hits,
-    sample_blocks,
-)
 from vcs.errors import InputError
-from vcs.manifold import knn_graph
+from vcs.plan.distributed import obstacle_hits
+from vcs.space.distributed import knn_blocks, landmark_geodesics
+from vcs.space.graph import knn_graph
 from vcs.world import demo_scene, sample
+from vcs.world.distributed import SceneRecipe, sample_blocks
 
 distributed = pytest.importorskip("distributed")
 

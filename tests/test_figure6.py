@@ -7,8 +7,8 @@ import pytest
 import synthetic_robots as robots
 
 from vcs.errors import InputError
-from vcs.figure6 import figure6, local_linear_rmse
-from vcs.maps import SensorimotorMap
+from vcs.maps.figure6 import figure6, local_linear_rmse
+from vcs.maps.sensorimotor import SensorimotorMap
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ import stat
 
 import pytest
 
-from vcs._files import atomic_write
+from vcs.io.atomic import atomic_write
 
 
 def test_a_written_file_has_the_mode_of_a_plain_open(tmp_path):

@@ -10,11 +10,14 @@ import zipfile
 import numpy as np
 import pytest
 
-from vcs.dimension import preprocess_images
+from vcs import _core
 from vcs.errors import FileFormatError, InputError, NotFittedError
-from vcs.irep import FORMAT_VERSION, IRepresentation, discover
-from vcs.manifold import Isomap
-from vcs.maps import SensorimotorMap
+from vcs.irep import DiscoverSettings, discover, refit
+from vcs.irep.file_format import FORMAT_VERSION
+from vcs.irep.representation import IRepresentation
+from vcs.maps.sensorimotor import SensorimotorMap
+from vcs.sense.features import preprocess_images
+from vcs.space.isomap import Isomap
 from vcs.world import demo_scene, sample
 
 
@@ -54,8 +57,7 @@ def test_discover_builds_the_i_representation(irep, sightings, scene):
     assert irep.images.shape == (800, 64, 64, 3) and irep.masks.shape == (800, 64, 64)
     assert irep.graph.n_nodes == 800
     assert irep.residual_variance.shape == (6,) and "twonn" in irep.dof_evidence
-    assert irep.settings["geodesics"] == "triangles" and irep.settings["smoothing"] == 100.0
-    assert irep.settings["learning_rate"] == 3e-2
+    assert irep.settings == DiscoverSettings()  # the defaults, recorded
     # The masks are the robot: they agree with the renderer's ground truth.
     truth = np.stack([scene.robot_mask(q, conservative=False) for q in sightings.q[:50]])
     iou = (irep.masks[:50] & truth).sum() / (irep.masks[:50] | truth).sum()
@@ -186,7 +188,7 @@ def test_member_that_disagrees_with_the_header_is_refused(saved):
     members = _members(saved)
     members["q.npy"] = _npy(np.zeros((800, 3)))  # declared (800, 2)
     _write(saved, members)
-    with pytest.raises(FileFormatError, match="the header declares"):
+    with pytest.raises(FileFormatError, match=r"is <f8 \(800, 3\); expected \(800, 2\)"):
         IRepresentation.load(saved)
 
 
@@ -289,7 +291,7 @@ def test_sightings_in_two_apart_sets_are_refused_or_connected_on_request(sightin
     with pytest.raises(DisconnectedGraphError, match="disconnected='connect'"):
         discover(imgs, q, dof=2, progress=False, max_epochs=5)
     rep = discover(imgs, q, dof=2, progress=False, max_epochs=5, disconnected="connect")
-    assert rep.settings["disconnected"] == "connect"
+    assert rep.settings.disconnected == "connect"
     assert np.all(rep.graph.components() == 0) and np.isfinite(rep.v).all()
     with pytest.raises(InputError, match="masks"):
         discover(
@@ -314,10 +316,59 @@ def test_refit_is_explicit(sightings, scene):
     extra = sample(scene, 30, seed=9, progress=False)
     rep.add_sightings(extra.images, extra.q)
     assert rep.n_fitted == 300 and rep.n_sightings == 330
-    new = rep.refit()
+    new = refit(rep, progress=False)
     assert new.n_fitted == 330 and new.v.shape == (330, new.dof)
+    assert new.settings == rep.settings
     assert rep.n_fitted == 300  # the old one is untouched
-    # A file from before these settings existed refits the way it was built.
-    del rep.settings["smoothing"], rep.settings["learning_rate"]
-    old = rep.refit(max_epochs=5).settings
-    assert old["smoothing"] == 0.0 and old["learning_rate"] == 3e-3
+    assert refit(rep, progress=False, dof=1, max_epochs=5).settings.dof == 1
+
+
+def test_settings_are_checked_and_files_from_before_them_refit_as_built():
+    with pytest.raises(InputError, match="unknown discover settings"):
+        DiscoverSettings().replace(n_neighbours=5)
+    with pytest.raises(InputError, match="hidden"):
+        DiscoverSettings(hidden=(64, 0))
+    with pytest.raises(InputError, match="segmentation"):
+        DiscoverSettings(segmentation="none")  # type: ignore[arg-type]
+    s = DiscoverSettings(hidden=[32], segmentation={"threshold": 20})  # type: ignore[arg-type]
+    assert s.hidden == (32,) and s.segmentation.threshold == 20 and s.segmentation.min_area == 4
+    assert DiscoverSettings.from_dict(s.to_dict()) == s
+    # A file from before these settings existed was built without the smoothing and with the
+    # maps' old step; its stale keys (progress) are ignored.
+    old = DiscoverSettings.from_dict({"n_neighbors": 8, "progress": True})
+    assert old.smoothing == 0.0 and old.learning_rate == 3e-3 and old.n_neighbors == 8
+    with pytest.raises(InputError, match="n_neighbors"):
+        DiscoverSettings.from_dict({"n_neighbors": -1})
+
+
+@pytest.mark.parametrize("noise_std", [0.0, 2.0])
+def test_discover_makes_each_product_once(monkeypatch, noise_std):
+    """One feature computation, one exact k-NN search and one eigendecomposition serve the
+    graph, the DOF estimate, the VCS and visual querying, with or without camera noise (which
+    makes the DOF estimate read more neighbours)."""
+    import sys
+
+    s = sample(
+        demo_scene("disk", obstacles=False, noise_std=noise_std), 300, seed=1, progress=False
+    )
+    calls = {"features": 0, "knn": 0, "knn_query": 0, "classical_mds": 0}
+
+    def counted(key, fn, of=None):
+        def wrapper(*args, **kwargs):
+            # features of the sightings, not of the noise probes the DOF estimate draws
+            calls[key] += of is None or np.shares_memory(args[0], of)
+            return fn(*args, **kwargs)
+
+        return wrapper
+
+    for name in ("knn", "knn_query", "classical_mds"):
+        monkeypatch.setattr(_core, name, counted(name, getattr(_core, name)))
+    # every module that took the feature function by name
+    for module in [m for name, m in sys.modules.items() if name.startswith("vcs")]:
+        if getattr(module, "preprocess_images", None) is preprocess_images:
+            monkeypatch.setattr(
+                module, "preprocess_images", counted("features", preprocess_images, s.images)
+            )
+    rep = discover(s.images, s.q, progress=False, max_epochs=2)
+    assert rep.dof == 2
+    assert calls == {"features": 1, "knn": 1, "knn_query": 0, "classical_mds": 1}

@@ -1,4 +1,4 @@
-"""vcs.landmark.LandmarkIsomap against exact Isomap (vcs and scikit-learn), scipy's Dijkstra
+"""vcs.space.landmark.LandmarkIsomap against exact Isomap (vcs and scikit-learn), scipy's Dijkstra
 and brute force."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from sklearn.utils.estimator_checks import parametrize_with_checks
 
 import vcs
 from vcs import Isomap
-from vcs.landmark import LandmarkIsomap, _residual_variance_sample
+from vcs.space.landmark import LandmarkIsomap, _residual_variance_sample
 
 
 def _match_signs(got: np.ndarray, want: np.ndarray) -> np.ndarray:

@@ -221,8 +221,8 @@ def test_bad_geodesics_are_named():
 
 
 def test_triangle_geodesics_give_a_vcs_closer_to_the_arms_joints():
-    from vcs.dimension import preprocess_images
-    from vcs.figure6 import local_linear_rmse
+    from vcs.maps.figure6 import local_linear_rmse
+    from vcs.sense.features import preprocess_images
     from vcs.world import demo_scene, sample
 
     s = sample(demo_scene("arm2", obstacles=False), 2000, seed=0, progress=False)

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from vcs.errors import InputError, NotFittedError
-from vcs.maps import SensorimotorMap, _build_mlp, pick_device
+from vcs.maps.sensorimotor import SensorimotorMap, _build_mlp, pick_device
 
 
 def _smooth(q: np.ndarray) -> np.ndarray:

@@ -6,13 +6,9 @@ import numpy as np
 import pytest
 
 from vcs.errors import InputError, NotFittedError
-from vcs.irep import discover
-from vcs.query import (
-    VisualQuery,
-    distinguishability,
-    plot_pairs,
-    reconstruction_weights,
-)
+from vcs.irep.discovery import discover
+from vcs.maps.distinguishability import distinguishability, plot_pairs
+from vcs.maps.query import VisualQuery, reconstruction_weights
 from vcs.world import demo_scene, sample
 
 N_TRAIN = 1500

@@ -14,14 +14,14 @@ import numpy as np
 import pytest
 from PIL import Image, ImageSequence
 
-from vcs.errors import InputError
-from vcs.report import (
+from vcs.app.report import (
     animation,
     filmstrip,
     vcs_path_figure,
     write_index,
     write_summary,
 )
+from vcs.errors import InputError
 
 SEP = 2  # the separator width the report promises in its docstrings
 

@@ -6,13 +6,14 @@ import numpy as np
 import pytest
 
 import vcs
-from vcs.manifold import NeighbourhoodGraph
-from vcs.roadmap import VisualRoadmap
-from vcs.sensing import BackgroundSubtractor, segment_obstacle
+from vcs.plan.roadmap import MaskRoadmap, VisualRoadmap
+from vcs.plan.senses import CameraSenses, NearestSightingSenses
+from vcs.sense.segmentation import BackgroundSubtractor, segment_obstacle
+from vcs.space.graph import NeighbourhoodGraph
 from vcs.world import demo_scene, sample
 
 
-def _roadmap(name: str, n: int = 1200) -> tuple[VisualRoadmap, object, object]:
+def _roadmap(name: str, n: int = 1200) -> tuple[MaskRoadmap, object, object]:
     scene = demo_scene(name)
     sightings = sample(scene, n, seed=0, progress=False)
     empty = BackgroundSubtractor().fit(scene.observe(None, "empty")[None])
@@ -21,13 +22,12 @@ def _roadmap(name: str, n: int = 1200) -> tuple[VisualRoadmap, object, object]:
     # While planning, the camera sees robot and obstacle together: the robot is what differs
     # from the picture of the obstacle alone.
     with_obstacle = BackgroundSubtractor().fit(obstacle_image[None])
-    roadmap = VisualRoadmap(
-        sightings.q,
-        empty.transform(sightings.images),
-        iso.graph_,
-        observe=lambda q: scene.observe(q, "both"),
-        segment=lambda images: np.stack([with_obstacle.transform(i) for i in images]),
+    senses = CameraSenses(
+        lambda q: scene.observe(q, "both"),
+        lambda images: np.stack([with_obstacle.transform(i) for i in images]),
+        mask_shape=obstacle_image.shape[:2],
     )
+    roadmap = MaskRoadmap(sightings.q, empty.transform(sightings.images), iso.graph_, senses=senses)
     roadmap.add_obstacle(segment_obstacle(obstacle_image, empty))
     return roadmap, scene, sightings
 
@@ -126,6 +126,7 @@ def _toy(n_cameras: int):
         out[:, x, 2 * x : 2 * x + 2] = True
         return out
 
+    # The observe= and segment= convenience: the roadmap makes them a CameraSenses.
     return VisualRoadmap(q, masks, graph, observe=observe, segment=segment, margin=0)
 
 
@@ -191,7 +192,7 @@ def test_an_empty_roadmap_is_reported_and_recovers():
         out[0, 1, 1] = 1 <= x <= 2
         return out
 
-    roadmap.segment = segment
+    roadmap.senses = CameraSenses(roadmap.senses.observe, segment, mask_shape=(4, 8))
     with pytest.raises(vcs.PlanningError, match="roadmap is empty"):
         roadmap.plan([0.4], [2.6])
     roadmap.remove_obstacle(oid)
@@ -208,20 +209,14 @@ def test_reach_finds_the_touching_node_on_a_line():
 
 
 def test_packed_node_masks_give_the_same_roadmap():
-    from vcs.sensing import pack_masks
+    from vcs.sense.masks import pack_masks
 
     plain = _toy(1)
     masks = np.zeros((4, 4, 8), bool)
     for i in range(4):
         masks[i, i, 2 * i : 2 * i + 2] = True
-    packed = VisualRoadmap(
-        plain.q,
-        pack_masks(masks),
-        plain.graph,
-        observe=plain.observe,
-        segment=plain.segment,
-        margin=0,
-        mask_shape=(4, 8),
+    packed = MaskRoadmap(
+        plain.q, pack_masks(masks), plain.graph, senses=plain.senses, margin=0, mask_shape=(4, 8)
     )
     block = np.zeros((4, 8), bool)
     block[2, 4:6] = True
@@ -229,13 +224,8 @@ def test_packed_node_masks_give_the_same_roadmap():
         r.add_obstacle(block)
     np.testing.assert_array_equal(packed.node_free, plain.node_free)
     with pytest.raises(vcs.InputError, match="packed robot_masks"):
-        VisualRoadmap(
-            plain.q,
-            pack_masks(masks),
-            plain.graph,
-            observe=plain.observe,
-            segment=plain.segment,
-            mask_shape=(16, 8),
+        MaskRoadmap(
+            plain.q, pack_masks(masks), plain.graph, senses=plain.senses, mask_shape=(16, 8)
         )
 
 
@@ -253,3 +243,181 @@ def test_shortcutting_shortens_and_stays_free(disk):
         assert not any(scene.collides(q) for q in cut.q)
         shorter += cut.length < 0.95 * raw.length
     assert shorter >= 2
+
+
+# -- the senses ----------------------------------------------------------------------------------
+
+
+def test_the_mask_roadmap_keeps_its_old_name():
+    assert VisualRoadmap is MaskRoadmap
+    assert vcs.VisualRoadmap is MaskRoadmap and vcs.plan.MaskRoadmap is MaskRoadmap
+
+
+def test_nearest_sighting_senses_give_the_nearest_sightings_grown_silhouettes():
+    import cv2
+
+    rng = np.random.default_rng(0)
+    # Joints of very different ranges: the nearest sighting is found with them scaled alike.
+    q = rng.uniform(0, 1, size=(300, 3)) * [1.0, 10.0, 0.1]
+    masks = rng.random((300, 2, 12, 16)) > 0.9
+    senses = NearestSightingSenses(q, masks)
+    assert (senses.n_cameras, senses.mask_shape) == (2, (12, 16))
+    span = np.ptp(q, axis=0)
+    kernel = np.ones((3, 3), np.uint8)
+    for x in rng.uniform(0, 1, size=(25, 3)) * [1.0, 10.0, 0.1]:
+        d = [np.sum(((q[i] - x) / span) ** 2) for i in range(len(q))]  # brute force
+        i = int(np.argmin(d))
+        assert senses.nearest(x) == i
+        want = np.stack([cv2.dilate(m.astype(np.uint8), kernel) > 0 for m in masks[i]])
+        got = senses.silhouettes(x)
+        assert got.dtype == bool
+        np.testing.assert_array_equal(got, want)
+        assert (got >= masks[i]).all() and got.sum() > masks[i].sum()
+    as_is = NearestSightingSenses(q, masks, grow=0)
+    np.testing.assert_array_equal(as_is.silhouettes(q[7]), masks[7])
+    one_camera = NearestSightingSenses(q, masks[:, 0])
+    assert one_camera.silhouettes(q[3]).shape == (1, 12, 16)
+    with pytest.raises(vcs.InputError, match="masks must be"):
+        NearestSightingSenses(q, masks[:10])
+
+
+# A disk of radius _R on the unit square, seen from above on a _G x _G raster, among a box: the
+# ground truth is geometry. Both shapes are drawn generously (every pixel whose centre lies
+# within 0.75 pixel of the shape), so a pixel holding a point of both is set in both.
+_G, _R = 48, 0.08
+_BOX = ((0.42, 0.0), (0.58, 0.65))
+_CENTRES = (np.arange(_G) + 0.5) / _G
+
+
+def _disk_mask(q):
+    x, y = np.meshgrid(_CENTRES, _CENTRES)
+    return np.hypot(x - q[0], y - q[1]) <= _R + 0.75 / _G
+
+
+def _box_mask():
+    x, y = np.meshgrid(_CENTRES, _CENTRES)
+    (x0, y0), (x1, y1) = _BOX
+    grow = 0.75 / _G
+    return (x >= x0 - grow) & (x <= x1 + grow) & (y >= y0 - grow) & (y <= y1 + grow)
+
+
+def _disk_hits_box(q, clearance=0.0):
+    (x0, y0), (x1, y1) = _BOX
+    gap = np.hypot(max(x0 - q[0], 0, q[0] - x1), max(y0 - q[1], 0, q[1] - y1))
+    return gap <= _R + clearance
+
+
+class _DiskSenses:
+    """A custom senses object: renders the disk, and counts how often it was asked."""
+
+    n_cameras = 1
+    mask_shape = (_G, _G)
+
+    def __init__(self):
+        self.calls = 0
+
+    def silhouettes(self, q):
+        self.calls += 1
+        return _disk_mask(q)[None]
+
+
+def _disk_world(n=700, k=8):
+    rng = np.random.default_rng(1)
+    q = rng.uniform(0, 1, size=(n, 2))
+    d = np.linalg.norm(q[:, None] - q[None], axis=2)
+    nearest = np.argsort(d, axis=1)[:, 1 : k + 1]
+    rows = np.repeat(np.arange(n), k)
+    graph = NeighbourhoodGraph.from_edges(n, rows, nearest.ravel(), d[rows, nearest.ravel()])
+    masks = np.stack([_disk_mask(x) for x in q])
+    senses = _DiskSenses()
+    return MaskRoadmap(q, masks, graph, senses=senses), senses, rng
+
+
+def test_a_custom_senses_object_is_what_the_planner_consults():
+    roadmap, senses, rng = _disk_world()
+    roadmap.add_obstacle(_box_mask())
+    truth = np.array([_disk_hits_box(x) for x in roadmap.q])
+    assert truth.any() and not (roadmap.node_free & truth).any()
+    assert senses.calls == 0  # node tests use the sightings' masks, not the senses
+    # Pairs clear of the box by more than the margins (a pixel each), and one that must go
+    # round it.
+    pairs = [(np.array([0.2, 0.3]), np.array([0.8, 0.3]))]
+    while len(pairs) < 10:
+        a, b = rng.uniform(0.05, 0.95, size=(2, 2))
+        if not _disk_hits_box(a, 3 / _G) and not _disk_hits_box(b, 3 / _G):
+            pairs.append((a, b))
+    for a, b in pairs:
+        before = senses.calls
+        path = roadmap.plan(a, b)
+        # Every picture the plan counts is one look of these senses, and nothing else looked.
+        assert path.observations == senses.calls - before > 0
+        assert not any(_disk_hits_box(x) for x in path.q)
+    round_the_box = roadmap.plan(*pairs[0])
+    assert round_the_box.q[:, 1].max() > _BOX[1][1] + _R  # over the top of the box
+    # The senses decide: senses that see the disk everywhere (on the box, too) find no pose
+    # free, not even one the roadmap has planned through.
+    everywhere = _DiskSenses()
+    everywhere.silhouettes = lambda q: np.ones((1, _G, _G), bool)
+    roadmap.senses = everywhere
+    assert not roadmap.pose_free(pairs[0][0])
+    with pytest.raises(vcs.PlanningError, match="start pose overlaps"):
+        roadmap.plan(*pairs[0])
+
+
+def test_senses_are_checked_against_the_roadmap():
+    roadmap, senses, _ = _disk_world(n=60)
+    q, graph = roadmap.q, roadmap.graph
+    masks = np.stack([_disk_mask(x) for x in q])
+    with pytest.raises(vcs.InputError, match="senses see 1 camera"):
+        MaskRoadmap(q, np.stack([masks, masks], axis=1), graph, senses=senses)
+    with pytest.raises(vcs.InputError, match="give the roadmap its senses"):
+        MaskRoadmap(q, masks, graph)
+    with pytest.raises(vcs.InputError, match="not both"):
+        MaskRoadmap(q, masks, graph, senses=senses, observe=lambda x: x, segment=lambda x: x)
+    wrong = _DiskSenses()
+    wrong.mask_shape = (_G, _G + 1)
+    with pytest.raises(vcs.InputError, match="senses see"):
+        roadmap.senses = wrong
+    assert roadmap.senses is senses
+    # Senses that cannot read pictures: a picture as start is refused, naming why.
+    with pytest.raises(vcs.InputError, match="do not locate pictures"):
+        roadmap.plan(np.zeros((_G, _G, 3), np.uint8), [0.5, 0.9])
+
+
+def test_silhouettes_free_is_the_visual_collision_theorem():
+    roadmap = _toy(2)
+    obstacle = np.zeros((2, 4, 8), bool)
+    obstacle[0, 1, 2:4] = True
+    roadmap.add_obstacle(obstacle)
+    seen = np.zeros((2, 4, 8), bool)
+    seen[:, 1, 2:4] = True  # node 1's silhouettes: on the obstacle in camera 0 only
+    assert roadmap.silhouettes_free(seen)
+    assert not roadmap.silhouettes_free(seen, cameras=[0])
+    assert not roadmap.silhouettes_free(seen[:1])  # the first camera alone
+    hidden = seen.copy()
+    hidden[1] = False  # not seen in camera 1 at all: no evidence of freedom there
+    assert not roadmap.silhouettes_free(hidden)
+    with pytest.raises(vcs.InputError, match="silhouettes must be"):
+        roadmap.silhouettes_free(np.zeros((3, 4, 8), bool))
+
+
+def test_offline_senses_plug_into_the_mask_roadmap():
+    roadmap = _toy(1)
+    masks = np.zeros((4, 4, 8), bool)
+    for i in range(4):
+        masks[i, i, 2 * i : 2 * i + 2] = True
+    offline = MaskRoadmap(
+        roadmap.q,
+        masks,
+        roadmap.graph,
+        senses=NearestSightingSenses(roadmap.q, masks, grow=0),
+        margin=0,
+    )
+    block = np.zeros((4, 8), bool)
+    block[2, 4:6] = True
+    for r in (roadmap, offline):
+        r.add_obstacle(block)
+    assert offline.pose_free([0.9]) and not offline.pose_free([2.2])
+    with pytest.raises(vcs.PlanningError, match="cut off|no path|overlaps"):
+        offline.plan([0.0], [3.0])
+    assert offline.plan([0.0], [1.4]).length == pytest.approx(roadmap.plan([0.0], [1.4]).length)

@@ -6,13 +6,12 @@ import numpy as np
 import pytest
 
 from vcs.errors import InputError, NotFittedError
-from vcs.sensing import (
+from vcs.sense.masks import pack_masks, unpack_masks
+from vcs.sense.segmentation import (
     BackgroundSubtractor,
     median_background,
-    pack_masks,
     segment,
     segment_obstacle,
-    unpack_masks,
 )
 from vcs.world import DEMOS, demo_scene, sample
 from vcs.world.raster import project_parts, silhouette

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from vcs.errors import FileFormatError, InputError
+from vcs.io.sightings import FORMAT_VERSION
 from vcs.world import Sightings, demo_scene, read_q_csv, sample
-from vcs.world.sightings import FORMAT_VERSION
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +79,7 @@ def test_foreign_files_are_refused(tmp_path):
     plain_zip = tmp_path / "z.npz"
     with zipfile.ZipFile(plain_zip, "w") as z:
         z.writestr("hello.txt", "hi")
-    with pytest.raises(FileFormatError, match="marker"):
+    with pytest.raises(FileFormatError, match="not a vcs sightings file"):
         Sightings.load(plain_zip)
     with pytest.raises(FileNotFoundError):
         Sightings.load(tmp_path / "missing.npz")

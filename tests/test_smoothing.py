@@ -7,11 +7,11 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 from sklearn.neighbors import NearestNeighbors
 
-from vcs.dimension import preprocess_images
 from vcs.errors import InputError
-from vcs.figure6 import local_linear_rmse
-from vcs.manifold import Isomap
-from vcs.smoothing import smooth_embedding, tangent_alignment_matrix, tangent_confidence
+from vcs.maps.figure6 import local_linear_rmse
+from vcs.sense.features import preprocess_images
+from vcs.space.isomap import Isomap
+from vcs.space.smoothing import smooth_embedding, tangent_alignment_matrix, tangent_confidence
 from vcs.world import demo_scene, sample
 
 
@@ -65,7 +65,7 @@ def test_alignment_matrix_is_chunked_without_changing_it(monkeypatch):
     X = rng.normal(size=(90, 5))
     nb = _neighbours(X, 6)
     whole = tangent_alignment_matrix(X, nb, 2).toarray()
-    monkeypatch.setattr("vcs.smoothing._PATCH_BYTES", 8 * 7 * 5 * 4)  # four patches at a time
+    monkeypatch.setattr("vcs.space.smoothing._PATCH_BYTES", 8 * 7 * 5 * 4)  # four patches at a time
     np.testing.assert_allclose(tangent_alignment_matrix(X, nb, 2).toarray(), whole, atol=1e-12)
 
 
@@ -127,7 +127,8 @@ def test_neighbourhoods_dominated_by_noise_do_not_add_jitter(monkeypatch):
 
     smoothed = smooth_embedding(X, v, iso.knn_indices_)
     assert off_affine(smoothed) < 1.05 * off_affine(v)
-    monkeypatch.setattr("vcs.smoothing.CLEAR_TANGENT_RATIO", 1e-9)  # trust every neighbourhood
+    # trust every neighbourhood
+    monkeypatch.setattr("vcs.space.smoothing.CLEAR_TANGENT_RATIO", 1e-9)
     assert off_affine(smooth_embedding(X, v, iso.knn_indices_)) > 2 * off_affine(v)
 
 
@@ -194,7 +195,7 @@ def test_bad_input_is_named(kwargs, match):
 def test_the_docstring_example_runs():
     import doctest
 
-    import vcs.smoothing
+    import vcs.space.smoothing
 
-    failed, attempted = doctest.testmod(vcs.smoothing)
+    failed, attempted = doctest.testmod(vcs.space.smoothing)
     assert attempted > 0 and failed == 0

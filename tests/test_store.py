@@ -9,11 +9,12 @@ import numpy as np
 import psutil
 import pytest
 
-from vcs.approx_knn import approximate_knn
 from vcs.errors import FileFormatError, InputError
-from vcs.sensing import BackgroundSubtractor
-from vcs.store import STORE_VERSION, SightingStore, sample_to_store
+from vcs.io.store import STORE_VERSION, SightingStore
+from vcs.sense.segmentation import BackgroundSubtractor
+from vcs.space.approx_knn import approximate_knn
 from vcs.world import Scene, Sightings, demo_scene, sample
+from vcs.world.sampling import sample_to_store
 
 
 @pytest.fixture(scope="module")
@@ -85,7 +86,7 @@ def test_write_rules(tmp_path):
         store.write(0, imgs[:1], [[np.nan, 0.0]], masks[:1])
     store.write(0, imgs[:4], q[:4], masks[:4])
     # Packed masks are taken as they are.
-    from vcs.sensing import pack_masks
+    from vcs.sense.masks import pack_masks
 
     store.write(4, imgs[4:10], q[4:10], pack_masks(masks[4:10]))
     with pytest.raises(InputError, match="past"):

@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 
 import vcs
-from vcs.sensing import BackgroundSubtractor, segment_obstacle
+from vcs.plan.pictures import PictureRoadmap, PictureSenses
+from vcs.plan.senses import CameraSenses, NearestSightingSenses
+from vcs.sense.segmentation import BackgroundSubtractor, segment_obstacle
 from vcs.world import Box, Scene, demo_scene, obstacle_pictures, sample
 
 
@@ -23,8 +25,8 @@ def disk():
 @pytest.fixture()
 def roadmap(disk):
     irep, scene = disk
-    return irep.roadmap(
-        scene.observe(None, "obstacles"), observe=lambda q: scene.observe(q, "both")
+    return PictureRoadmap(
+        irep, scene.observe(None, "obstacles"), observe=lambda q: scene.observe(q, "both")
     )
 
 
@@ -77,7 +79,9 @@ def test_a_pose_on_the_table_is_refused_and_the_roadmap_stays_usable(disk, roadm
 def test_an_unknown_edge_interpolation_is_named(disk):
     irep, scene = disk
     with pytest.raises(vcs.InputError, match="interpolate must be 'q' or 'v', got 'joint'"):
-        irep.roadmap(scene.observe(None, "obstacles"), observe=None, interpolate="joint")
+        PictureRoadmap.offline(irep, scene.observe(None, "obstacles"), interpolate="joint")
+    with pytest.raises(vcs.InputError, match="interpolate must be 'q' or 'v', got 'joint'"):
+        PictureRoadmap(irep, observe=lambda q: scene.observe(q, "both"), interpolate="joint")
 
 
 def test_obstacle_pictures_may_show_the_robot(disk):
@@ -91,20 +95,23 @@ def test_obstacle_pictures_may_show_the_robot(disk):
     together = segment_obstacle(with_robot, empty)
     np.testing.assert_array_equal(together, alone)
     # And the roadmap built from them plans as the one built from the empty room.
-    roadmap = irep.roadmap(with_robot, observe=lambda q: scene.observe(q, "both"))
+    look = lambda q: scene.observe(q, "both")  # noqa: E731
+    roadmap = PictureRoadmap(irep, with_robot, observe=look)
     np.testing.assert_array_equal(
         roadmap.node_free,
-        irep.roadmap(
-            scene.observe(None, "obstacles"), observe=lambda q: scene.observe(q, "both")
-        ).node_free,
+        PictureRoadmap(irep, scene.observe(None, "obstacles"), observe=look).node_free,
     )
 
 
-def test_obstacles_from_pictures_come_and_go(disk, roadmap):
+def test_obstacles_from_pictures_come_and_go(disk):
     irep, scene = disk
+    world = {"now": scene}  # what the camera sees changes as the box is put in and taken out
+    roadmap = PictureRoadmap(
+        irep, scene.observe(None, "obstacles"), observe=lambda q: world["now"].observe(q, "both")
+    )
     box = Box(center=(0.2, 0.2), size=(0.15, 0.15), colour=(200, 40, 40))
     crowded = Scene(scene.robot, (*scene.obstacles, box))
-    roadmap.observe = lambda q: crowded.observe(q, "both")
+    world["now"] = crowded
     before = roadmap.node_free.copy()
     oid = roadmap.add_obstacle_picture(Scene(scene.robot, (box,)).observe(None, "obstacles"))
     truth = np.array([crowded.collides(q) for q in irep.q])
@@ -114,7 +121,7 @@ def test_obstacles_from_pictures_come_and_go(disk, roadmap):
     inside_box = np.array([0.2, 0.2])
     assert not roadmap.pose_free(inside_box)
     roadmap.remove_obstacle(oid)
-    roadmap.observe = lambda q: scene.observe(q, "both")
+    world["now"] = scene
     np.testing.assert_array_equal(roadmap.node_free, before)
     assert roadmap.pose_free(inside_box)
 
@@ -154,9 +161,11 @@ def test_a_second_camera_frees_poses_the_first_cannot_tell():
     s = sample(empty, 1500, seed=0, progress=False)
     irep = vcs.discover(s.view(0), s.q, progress=False, dof=4, max_epochs=100)
     # The SCARA's column cannot leave the scene: the obstacles are pictured with the robot.
-    single = irep.roadmap(obstacle_pictures(scene), observe=lambda q: scene.observe(q, "both"))
-    double = irep.roadmap(
-        obstacle_pictures(both), observe=lambda q: both.observe(q, "both"), views=[s.view(1)]
+    single = PictureRoadmap(
+        irep, obstacle_pictures(scene), observe=lambda q: scene.observe(q, "both")
+    )
+    double = PictureRoadmap(
+        irep, obstacle_pictures(both), observe=lambda q: both.observe(q, "both"), views=[s.view(1)]
     )
     truth = np.array([scene.collides(q) for q in s.q])
     for roadmap in (single, double):
@@ -168,8 +177,8 @@ def test_a_second_camera_frees_poses_the_first_cannot_tell():
 
 
 def test_pictures_are_located_as_if_the_obstacle_were_painted_out_of_everything():
-    from vcs.sensing import paint_out
-    from vcs.visual_planning import _LOCATE_CHUNK, _nearest_outside
+    from vcs.plan.pictures import _LOCATE_CHUNK, _nearest_outside
+    from vcs.sense.segmentation import paint_out
 
     rng = np.random.default_rng(3)
     n = _LOCATE_CHUNK + 77  # a second, partial chunk
@@ -186,3 +195,112 @@ def test_pictures_are_located_as_if_the_obstacle_were_painted_out_of_everything(
     want = np.argmin(sq, axis=1)
     np.testing.assert_array_equal(_nearest_outside(pictures, sightings, covered), want)
     assert list(want) == [4, n - 3, 31]
+
+
+def _brute_force_node_free(roadmap, obstacle_masks):
+    """Free nodes by the definition: a node is blocked in a view when its silhouette shares
+    a pixel with an obstacle's grown by the margin (one pixel), and deleted when blocked in
+    every view."""
+    import cv2
+
+    kernel = np.ones((3, 3), np.uint8)
+    node_masks = roadmap.workspace.masks
+    blocked = np.zeros((roadmap.n_nodes, roadmap.n_cameras), dtype=bool)
+    for masks in obstacle_masks:
+        for c in range(roadmap.n_cameras):
+            grown = cv2.dilate(masks[c].astype(np.uint8), kernel) > 0
+            blocked[:, c] |= (node_masks[:, c] & grown).any(axis=(1, 2))
+    return ~blocked.all(axis=1)
+
+
+def test_obstacle_pictures_come_and_go_as_a_brute_force_overlap_says(disk):
+    irep, scene = disk
+    roadmap = PictureRoadmap(irep, observe=lambda q: scene.observe(q, "both"))
+    assert roadmap.node_free.all() and not roadmap.workspace.obstacles
+
+    def picture(box):
+        return Scene(scene.robot, (box,)).observe(None, "obstacles")
+
+    boxes = [
+        Box(center=(0.25, 0.7), size=(0.1, 0.2), colour=(200, 40, 40)),
+        Box(center=(0.7, 0.3), size=(0.2, 0.1), colour=(40, 40, 200)),
+        Box(center=(0.75, 0.75), size=(0.12, 0.12), colour=(40, 160, 40)),
+    ]
+    unpictured = []  # silhouettes given without pictures
+
+    def check():
+        pictured = roadmap.workspace.obstacles
+        # One record per pictured obstacle, under the mask roadmap's id.
+        assert set(pictured) <= set(roadmap.mask_roadmap.obstacle_ids)
+        assert len(pictured) + len(unpictured) == len(roadmap.mask_roadmap.obstacle_ids)
+        masks = [o.masks for o in pictured.values()] + unpictured
+        np.testing.assert_array_equal(roadmap.node_free, _brute_force_node_free(roadmap, masks))
+
+    a = roadmap.add_obstacle_picture(picture(boxes[0]))
+    check()
+    free_a = roadmap.node_free.copy()
+    assert not free_a.all()
+    b = roadmap.add_obstacle_picture(picture(boxes[1]))
+    check()
+    assert roadmap.node_free.sum() < free_a.sum()
+    moved = roadmap.move_obstacle_picture(a, picture(boxes[2]))
+    check()
+    assert moved != a and a not in roadmap.workspace.obstacles
+    np.testing.assert_array_equal(
+        roadmap.workspace.obstacles[moved].masks[0],
+        segment_obstacle(picture(boxes[2]), irep.subtractor()),
+    )
+    roadmap.remove_obstacle(b)
+    check()
+    target = np.zeros(irep.image_shape[:2], dtype=bool)
+    target[5:9, 50:60] = True
+    unpictured.append(target[None])
+    m = roadmap.add_obstacle(target)
+    check()
+    assert m not in roadmap.workspace.obstacles
+    roadmap.remove_obstacle(m)
+    unpictured.clear()
+    check()
+    roadmap.remove_obstacle(moved)
+    assert roadmap.node_free.all() and not roadmap.workspace.obstacles
+    with pytest.raises(vcs.InputError, match=f"no obstacle {moved}"):
+        roadmap.remove_obstacle(moved)
+    # With the obstacles gone the robot is segmented against the empty room again.
+    q = np.array([0.75, 0.75])
+    np.testing.assert_array_equal(
+        roadmap.senses.silhouettes(q)[0], irep.subtractor().transform(scene.observe(q, "both"))
+    )
+
+
+def test_offline_planning_is_a_senses_object(disk):
+    import cv2
+
+    irep, scene = disk
+    pictures = scene.observe(None, "obstacles")
+    offline = PictureRoadmap.offline(irep, pictures)
+    online = PictureRoadmap(irep, pictures, observe=lambda q: scene.observe(q, "both"))
+    for r in (offline, online):
+        assert isinstance(r.senses, PictureSenses) and r.mask_roadmap.senses is r.senses
+    assert isinstance(offline.senses.look, NearestSightingSenses)
+    assert isinstance(online.senses.look, CameraSenses)
+    # The node tests do not look: both roadmaps delete the same nodes.
+    np.testing.assert_array_equal(offline.node_free, online.node_free)
+    # Offline, a pose looks like its nearest sighting (joint ranges scaled alike), grown.
+    span = np.ptp(irep.q, axis=0)
+    kernel = np.ones((3, 3), np.uint8)
+    for q in np.random.default_rng(6).uniform(0, 1, size=(5, 2)):
+        i = int(np.argmin((((irep.q - q) / span) ** 2).sum(axis=1)))
+        want = cv2.dilate(irep.masks[i].astype(np.uint8), kernel) > 0
+        np.testing.assert_array_equal(offline.senses.silhouettes(q)[0], want)
+    # It plans from commands and pictures without a robot to move (none was given).
+    poses = scene.free_poses(np.random.default_rng(7), 10)
+    planned = 0
+    for a, b in zip(poses[::2], poses[1::2], strict=True):
+        try:
+            path = offline.plan(scene.observe(a, "both"), b)
+        except vcs.PlanningError:
+            continue
+        planned += 1
+        np.testing.assert_allclose(path.v, irep.forward(path.q))
+        assert not any(scene.collides(x) for x in path.q)
+    assert planned >= 3

@@ -5,21 +5,31 @@ from an unordered set of images of a robot in random poses, with no knowledge of
 or geometry, discover its degrees of freedom and a low-dimensional Visual Configuration Space
 (VCS), learn maps between motor commands and that space, and plan motions on a Visual Roadmap.
 
-The modules follow the paper: :mod:`vcs.world` (the simulated robots and cameras),
-:mod:`vcs.sensing` (background subtraction, silhouettes), :mod:`vcs.manifold` (the VCS:
-k-NN graph and Isomap, algorithm 1 steps 1-3), :mod:`vcs.smoothing` (the VCS's tangent
-smoothing), :mod:`vcs.dimension` (degrees of freedom),
-:mod:`vcs.maps` (the sensorimotor maps f and f^-1, step 4), :mod:`vcs.query` (visual querying,
-step 5), :mod:`vcs.irep` (the i-representation: algorithm 1 end to end, saved and loaded),
-:mod:`vcs.figure6` (the paper's figure 6) and :mod:`vcs.roadmap` (the Visual Roadmap,
-algorithm 2).
+The folders follow the paper's pipeline, in the order data flows; a stage imports only the
+stages before it:
+
+=================  ==============================================================================
+``vcs.sense``      background subtraction and the image features (algorithm 2 step 1, the input
+                   of algorithm 1 step 1)
+``vcs.space``      the k-NN graph, Isomap, the DOF estimate, the VCS's smoothing (algorithm 1,
+                   steps 1-3), and their large-scale variants (landmarks, approximate k-NN, Dask)
+``vcs.maps``       the sensorimotor maps f and f^-1, visual querying, visual distinguishability
+                   and figure 6 (algorithm 1, steps 4-5)
+``vcs.irep``       the i-representation and :func:`discover`: algorithm 1 end to end, its
+                   settings and its file
+``vcs.plan``       the Visual Roadmap and the local planner (algorithm 2)
+``vcs.io``         sightings in and out, the sighting store, safe file reading and writing
+``vcs.app``        the command line, the demo of the case studies, the report
+``vcs.world``      the simulated robots and cameras: a source of sightings beside the pipeline,
+                   used only by ``vcs.app``
+=================  ==============================================================================
 """
 
 from typing import TYPE_CHECKING
 
-from vcs import sensing, world
+from vcs import sense, world
 from vcs._core import __version__
-from vcs.dimension import DofEstimate, estimate_dof
+from vcs._lazy import lazy_names
 from vcs.errors import (
     DisconnectedGraphError,
     FileFormatError,
@@ -30,14 +40,23 @@ from vcs.errors import (
     PlanningError,
     VcsError,
 )
-from vcs.landmark import LandmarkIsomap
-from vcs.manifold import Isomap, NeighbourhoodGraph
-from vcs.query import DistinguishabilityReport, QueryBatch, QueryResult, VisualQuery
-from vcs.roadmap import Reach, RoadmapPath, VisualRoadmap
-from vcs.sensing import BackgroundSubtractor, pack_masks, segment, segment_obstacle
-from vcs.smoothing import smooth_embedding
-from vcs.visual_planning import PictureRoadmap
-from vcs.world import Scene, Sightings, demo_scene, sample
+from vcs.io import Sightings
+from vcs.irep.settings import DiscoverSettings
+from vcs.maps import DistinguishabilityReport, QueryBatch, QueryResult, VisualQuery
+from vcs.plan import PictureRoadmap, Reach, RoadmapPath, VisualRoadmap
+from vcs.sense import BackgroundSubtractor, pack_masks, segment, segment_obstacle
+from vcs.space import (
+    DofEstimate,
+    Isomap,
+    LandmarkIsomap,
+    NeighbourhoodGraph,
+    estimate_dof,
+    smooth_embedding,
+)
+from vcs.world import Scene, demo_scene, sample
+
+#: The sensing stage under its earlier name (``vcs.sensing``), kept for existing code.
+sensing = sense
 
 __all__ = [
     "__version__",
@@ -50,6 +69,8 @@ __all__ = [
     "smooth_embedding",
     # the i-representation: maps, querying, figure 6
     "discover",
+    "refit",
+    "DiscoverSettings",
     "IRepresentation",
     "SensorimotorMap",
     "VisualQuery",
@@ -70,6 +91,7 @@ __all__ = [
     "demo_scene",
     "sample",
     # sensing
+    "sense",
     "sensing",
     "BackgroundSubtractor",
     "segment",
@@ -87,30 +109,21 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:  # what __getattr__ below provides, for type checkers and IDEs
-    from vcs.figure6 import Figure6Result, figure6
-    from vcs.irep import IRepresentation, discover
-    from vcs.maps import SensorimotorMap
+    from vcs.irep.discovery import discover, refit
+    from vcs.irep.representation import IRepresentation
+    from vcs.maps.figure6 import Figure6Result, figure6
+    from vcs.maps.sensorimotor import SensorimotorMap
 
 # The sensorimotor maps need torch, whose import alone costs about 1.3 s and 500 MB: those names
 # load on first use (PEP 562), so that `import vcs` stays light when only the VCS is wanted.
 _TORCH_BACKED = {
-    "discover": "vcs.irep",
-    "IRepresentation": "vcs.irep",
-    "SensorimotorMap": "vcs.maps",
-    "figure6": "vcs.figure6",
-    "Figure6Result": "vcs.figure6",
+    "discover": "vcs.irep.discovery",
+    "refit": "vcs.irep.discovery",
+    "IRepresentation": "vcs.irep.representation",
+    "SensorimotorMap": "vcs.maps.sensorimotor",
+    "figure6": "vcs.maps.figure6",
+    "Figure6Result": "vcs.maps.figure6",
 }
 
 
-def __getattr__(name: str) -> object:
-    if name in _TORCH_BACKED:
-        import importlib
-
-        value = getattr(importlib.import_module(_TORCH_BACKED[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'vcs' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_TORCH_BACKED))
+__getattr__, __dir__ = lazy_names("vcs", _TORCH_BACKED, globals())

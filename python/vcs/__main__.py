@@ -1,5 +1,5 @@
 """``python -m vcs``: the command line."""
 
-from vcs.cli import main
+from vcs.app.cli import main
 
 raise SystemExit(main())

@@ -1,7 +1,7 @@
 """Type stubs of the Rust extension ``vcs._core`` (kept honest by ``python -m mypy.stubtest``).
 
-Arrays must be C-contiguous and of the dtype shown; the Python layer (``vcs.manifold``,
-``vcs.sensing``) converts and validates before calling these.
+Arrays must be C-contiguous and of the dtype shown; the Python layer (``vcs.space.isomap``,
+``vcs.sense.segmentation``) converts and validates before calling these.
 """
 
 import numpy as np
@@ -19,24 +19,26 @@ __all__ = [
     "graph_from_edges",
     "knn",
     "knn_query",
-    "knn_u8",
     "overlap_any",
-    "overlap_counts",
     "pack_masks",
-    "pairwise_sq_distances",
     "residual_variance",
     "shortest_paths",
     "top_eigenpairs",
 ]
 
-def pairwise_sq_distances(x: NDArray[np.float32]) -> NDArray[np.float32]: ...
 def knn(
-    x: NDArray[np.float32], n_neighbors: int, block: int = 384
-) -> tuple[NDArray[np.int64], NDArray[np.float64]]: ...
-def knn_u8(
-    x: NDArray[np.uint8], n_neighbors: int, block: int = 384
-) -> tuple[NDArray[np.int64], NDArray[np.float64]]: ...
-def exact_byte_kernel() -> bool: ...
+    x: NDArray[np.uint8] | NDArray[np.float32], n_neighbors: int, block: int = 384
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """Exact k nearest neighbours of every row, itself excluded; uint8 rows take exact integer
+    distances where the CPU allows. Other dtypes raise InputError."""
+
+def exact_byte_kernel() -> bool:
+    """Whether the exact 8-bit kernel (AVX-512 VNNI) runs on this CPU.
+
+    Exposed so that the tests can tell which path ``knn`` takes on uint8 samples (the integer
+    kernel or the float32 fallback) and hold it to that path's tolerance.
+    """
+
 def knn_query(
     queries: NDArray[np.float32], data: NDArray[np.float32], n_neighbors: int, block: int = 384
 ) -> tuple[NDArray[np.int64], NDArray[np.float64]]: ...
@@ -58,10 +60,22 @@ def shortest_paths(
 ) -> NDArray[np.float64]: ...
 def double_centre(
     g: NDArray[np.float64],
-) -> tuple[NDArray[np.float64], NDArray[np.float64], float]: ...
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+    """Double centring of -1/2 G**2: (B, column means of K, grand mean of K).
+
+    Exposed so that the tests can compare the explicit B (the dense path of ``classical_mds``,
+    which returns only its eigenpairs) with scikit-learn's ``KernelCenterer`` entry by entry.
+    """
+
 def top_eigenpairs(
     b: NDArray[np.float64], n_components: int, seed: int = 0
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The ``n_components`` largest eigenpairs of a symmetric matrix (values descending).
+
+    Exposed so that the tests can compare the block Krylov eigensolver with
+    ``numpy.linalg.eigh`` directly, on matrices of both signs that no distance matrix gives.
+    """
+
 def classical_mds(
     g: NDArray[np.float64], n_components: int, seed: int = 0
 ) -> tuple[
@@ -74,7 +88,4 @@ def residual_variance(
     g: NDArray[np.float64], embedding: NDArray[np.float64]
 ) -> NDArray[np.float64]: ...
 def pack_masks(masks: NDArray[np.uint8]) -> NDArray[np.uint64]: ...
-def overlap_counts(
-    nodes: NDArray[np.uint64], obstacles: NDArray[np.uint64]
-) -> NDArray[np.uint32]: ...
 def overlap_any(nodes: NDArray[np.uint64], obstacles: NDArray[np.uint64]) -> NDArray[np.bool_]: ...

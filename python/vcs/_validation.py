@@ -10,11 +10,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from vcs.errors import InputError
 
-__all__ = ["check_choice", "check_number", "flatten_samples"]
+__all__ = ["check_choice", "check_images", "check_number", "check_q", "flatten_samples"]
 
 
 def _check_dtype(arr: np.ndarray, name: str) -> None:
@@ -67,3 +67,70 @@ def check_number(name: str, value: object, *, minimum: float, inclusive: bool = 
         bound = f"{'>=' if inclusive else '>'} {minimum:g}"
         raise InputError(f"{name} must be a finite number {bound}, got {value!r}")
     return x
+
+
+def check_images(
+    images: ArrayLike,
+    name: str = "images",
+    *,
+    shape: tuple[int, ...] | None = None,
+    single: bool = False,
+    cameras: bool = False,
+) -> NDArray[np.uint8]:
+    """``images`` as a C-contiguous stack of uint8 RGB images, or :class:`InputError` naming
+    ``name`` and what is wrong.
+
+    Parameters
+    ----------
+    shape : (H, W, 3), optional
+        The shape every image must have (the sightings', say).
+    single : bool, default=False
+        Also take one ``(H, W, 3)`` picture, returned as a stack of one.
+    cameras : bool, default=False
+        Also take ``(n, n_cameras, H, W, 3)``: one picture per camera per row.
+
+    Returns
+    -------
+    ndarray of shape (n, H, W, 3) or (n, n_cameras, H, W, 3), uint8
+    """
+    arr = np.asarray(images)
+    if arr.dtype != np.uint8:
+        # No silent rescaling: a float image in [0, 1] and one in [0, 255] look the same.
+        raise InputError(f"{name} must be uint8 RGB images, got dtype {arr.dtype}")
+    if single and arr.ndim == 3:
+        arr = arr[None]
+    layouts = ["(N, H, W, 3)"] + (["(H, W, 3)"] if single else [])
+    layouts += ["(N, n_cameras, H, W, 3)"] if cameras else []
+    if arr.ndim == 5 and not cameras:
+        raise InputError(
+            f"{name}: sightings of several cameras {arr.shape} are not supported here; "
+            "pass one camera's images (Sightings.view)"
+        )
+    if arr.ndim not in ((4, 5) if cameras else (4,)) or arr.shape[-1] != 3:
+        raise InputError(f"{name} must have shape {' or '.join(layouts)}, got {arr.shape}")
+    if 0 in arr.shape:
+        raise InputError(f"{name} is empty (shape {arr.shape})")
+    if shape is not None and arr.shape[-3:] != tuple(shape):
+        raise InputError(
+            f"{name} must be images of shape {tuple(shape)} like the sightings, got {arr.shape}"
+        )
+    return np.ascontiguousarray(arr)
+
+
+def check_q(q: ArrayLike, n: int, n_joints: int | None = None) -> NDArray[np.float64]:
+    try:
+        arr = np.asarray(q, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"q cannot be read as a real array ({exc})") from exc
+    if arr.ndim == 1 and n_joints is not None and arr.shape[0] == n_joints and n == 1:
+        arr = arr[None]
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.ndim != 2 or arr.shape[0] != n:
+        raise InputError(f"q must have one row per image, shape ({n}, n_joints); got {arr.shape}")
+    if n_joints is not None and arr.shape[1] != n_joints:
+        raise InputError(f"q has {arr.shape[1]} joints per row; the sightings have {n_joints}")
+    if not np.isfinite(arr).all():
+        row = int(np.argwhere(~np.isfinite(arr))[0, 0])
+        raise InputError(f"q must be finite; row {row} is {arr[row].tolist()}")
+    return np.ascontiguousarray(arr)

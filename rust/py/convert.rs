@@ -5,37 +5,34 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use numpy::ndarray::Array2;
 use numpy::{Element, IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
-use pyo3::types::PyType;
 
 use crate::error::Error;
-use crate::knn::Graph;
+use crate::graph::Graph;
 
-/// The exception class of `vcs.errors` named `name`, if that module can be imported.
-fn vcs_exception<'py>(py: Python<'py>, name: &str) -> Option<Bound<'py, PyType>> {
-    let module = py.import("vcs.errors").ok()?;
-    module.getattr(name).ok()?.cast_into::<PyType>().ok()
-}
+// The exception family of `vcs.errors`, imported once, when first raised. `vcs._core` lives
+// inside the `vcs` package, whose `__init__` imports `vcs.errors`, so the module is always there.
+pyo3::import_exception!(vcs.errors, InputError);
+pyo3::import_exception!(vcs.errors, InputTypeError);
+pyo3::import_exception!(vcs.errors, DisconnectedGraphError);
+pyo3::import_exception!(vcs.errors, KernelError);
 
-/// Maps each kernel error to the matching exception of the `vcs.errors` family (plain
-/// `ValueError`/`RuntimeError` if `vcs` itself is not importable).
-pub(crate) fn to_pyerr(py: Python<'_>, e: Error) -> PyErr {
-    let msg = e.to_string();
-    let (name, fallback_is_value) = match &e {
-        Error::Shape(_) | Error::NonFinite(_) | Error::TooFewSamples { .. } | Error::InvalidArgument(_) => {
-            ("InputError", true)
+/// Each kernel error as the matching exception of the `vcs.errors` family, with the kernel's
+/// message; a disconnected graph also carries its component sizes (`component_sizes`).
+impl From<Error> for PyErr {
+    fn from(e: Error) -> Self {
+        let msg = e.to_string();
+        match e {
+            Error::Shape(_)
+            | Error::NonFinite(_)
+            | Error::TooFewSamples { .. }
+            | Error::InvalidArgument(_) => InputError::new_err(msg),
+            Error::Disconnected { component_sizes } => {
+                DisconnectedGraphError::new_err((msg, component_sizes))
+            }
+            Error::Eigen(_) => KernelError::new_err(msg),
         }
-        Error::Disconnected { .. } => ("DisconnectedGraphError", true),
-        Error::Eigen(_) => ("KernelError", false),
-    };
-    match vcs_exception(py, name) {
-        Some(cls) => match &e {
-            Error::Disconnected { component_sizes } => PyErr::from_type(cls, (msg, component_sizes.clone())),
-            _ => PyErr::from_type(cls, msg),
-        },
-        None if fallback_is_value => PyValueError::new_err(msg),
-        None => PyRuntimeError::new_err(msg),
     }
 }
 
@@ -44,61 +41,54 @@ pub(crate) fn to_pyerr(py: Python<'_>, e: Error) -> PyErr {
 /// `BaseException`, which `except Exception` would not catch.
 pub(crate) fn run<T: Send>(py: Python<'_>, kernel: impl FnOnce() -> Result<T, Error> + Send) -> PyResult<T> {
     match py.detach(|| catch_unwind(AssertUnwindSafe(kernel))) {
-        Ok(Ok(value)) => Ok(value),
-        Ok(Err(e)) => Err(to_pyerr(py, e)),
+        Ok(result) => Ok(result?),
         Err(panic) => {
             let what = panic
                 .downcast_ref::<&str>()
                 .map(|s| s.to_string())
                 .or_else(|| panic.downcast_ref::<String>().cloned())
                 .unwrap_or_else(|| "unknown panic".into());
-            let msg = format!("internal error in a vcs kernel: {what}");
-            Err(match vcs_exception(py, "KernelError") {
-                Some(cls) => PyErr::from_type(cls, msg),
-                None => PyRuntimeError::new_err(msg),
-            })
+            Err(KernelError::new_err(format!("internal error in a vcs kernel: {what}")))
         }
     }
 }
 
 /// An input error raised before any kernel runs.
-pub(crate) fn input_error(py: Python<'_>, msg: String) -> PyErr {
-    to_pyerr(py, Error::InvalidArgument(msg))
+pub(crate) fn input_error(msg: String) -> PyErr {
+    Error::InvalidArgument(msg).into()
+}
+
+/// An argument of a type that cannot be used at all (`vcs.InputTypeError`, also a `TypeError`).
+pub(crate) fn input_type_error(msg: String) -> PyErr {
+    InputTypeError::new_err(Error::InvalidArgument(msg).to_string())
+}
+
+/// Contiguous but refused as a slice: the buffer is not aligned for its dtype (arrays that
+/// arrived over a socket, from shared memory or at an odd offset of a memmap).
+fn not_a_slice(name: &str) -> PyErr {
+    Error::Shape(format!(
+        "{name} must be a C-contiguous, aligned array (copy it with numpy.require(a, requirements='CA'))"
+    ))
+    .into()
 }
 
 /// The contiguous buffer of a 2-D array with its shape, without a copy.
-/// Contiguous but refused as a slice: the buffer is not aligned for its dtype (arrays that
-/// arrived over a socket, from shared memory or at an odd offset of a memmap).
-fn not_a_slice(py: Python<'_>, name: &str) -> PyErr {
-    to_pyerr(
-        py,
-        Error::Shape(format!(
-            "{name} must be a C-contiguous, aligned array (copy it with numpy.require(a, \
-             requirements='CA'))"
-        )),
-    )
-}
-
 pub(crate) fn slice2<'a, T: Element>(
-    py: Python<'_>,
     name: &str,
     a: &'a PyReadonlyArray2<'_, T>,
 ) -> PyResult<(&'a [T], usize, usize)> {
     let (r, c) = (a.shape()[0], a.shape()[1]);
     // `as_slice` also accepts Fortran order, whose buffer would be read transposed.
     if !a.is_c_contiguous() {
-        return Err(to_pyerr(py, Error::Shape(format!("{name} must be a C-contiguous array"))));
+        return Err(Error::Shape(format!("{name} must be a C-contiguous array")).into());
     }
-    let s = a.as_slice().map_err(|_| not_a_slice(py, name))?;
+    let s = a.as_slice().map_err(|_| not_a_slice(name))?;
     Ok((s, r, c))
 }
 
-pub(crate) fn slice1<'a, T: Element>(
-    py: Python<'_>,
-    name: &str,
-    a: &'a PyReadonlyArray1<'_, T>,
-) -> PyResult<&'a [T]> {
-    a.as_slice().map_err(|_| not_a_slice(py, name))
+/// The contiguous buffer of a 1-D array, without a copy.
+pub(crate) fn slice1<'a, T: Element>(name: &str, a: &'a PyReadonlyArray1<'_, T>) -> PyResult<&'a [T]> {
+    a.as_slice().map_err(|_| not_a_slice(name))
 }
 
 /// Moves a row-major buffer into a new `rows x cols` numpy array (no copy).
@@ -115,19 +105,18 @@ pub(crate) fn array2<T: Element>(
 
 /// A CSR graph handed in from Python as `(indptr, indices, weights)` int64/int64/float64.
 pub(crate) fn graph_from_arrays(
-    py: Python<'_>,
     indptr: &PyReadonlyArray1<'_, i64>,
     indices: &PyReadonlyArray1<'_, i64>,
     weights: &PyReadonlyArray1<'_, f64>,
 ) -> PyResult<Graph> {
-    let ip = slice1(py, "indptr", indptr)?;
-    let ix = slice1(py, "indices", indices)?;
-    let w = slice1(py, "weights", weights)?;
+    let ip = slice1("indptr", indptr)?;
+    let ix = slice1("indices", indices)?;
+    let w = slice1("weights", weights)?;
     if ip.is_empty() {
-        return Err(input_error(py, "indptr must have n + 1 >= 1 entries".into()));
+        return Err(input_error("indptr must have n + 1 >= 1 entries".into()));
     }
     if ip.iter().any(|&v| v < 0) || ix.iter().any(|&v| v < 0 || v > u32::MAX as i64) {
-        return Err(input_error(py, "indptr and indices must be non-negative".into()));
+        return Err(input_error("indptr and indices must be non-negative".into()));
     }
     let graph = Graph {
         n: ip.len() - 1,
@@ -135,6 +124,6 @@ pub(crate) fn graph_from_arrays(
         indices: ix.iter().map(|&v| v as u32).collect(),
         weights: w.to_vec(),
     };
-    graph.validate().map_err(|e| to_pyerr(py, e))?;
+    graph.validate()?;
     Ok(graph)
 }

@@ -3,23 +3,24 @@
 
 use numpy::ndarray::Array1;
 use numpy::{
-    IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn,
-    PyUntypedArrayMethods,
+    Element, IntoPyArray, PyArray1, PyArray2, PyArrayDescrMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
 
-use super::convert::{array2, graph_from_arrays, input_error, run, slice1, slice2};
-use crate::knn::{Graph, Neighbours};
-use crate::{distance, geodesic, geodesic_fm, knn, mds, overlap, prepare, residual};
+use super::convert::{array2, graph_from_arrays, input_error, input_type_error, run, slice1, slice2};
+use crate::graph::Graph;
+use crate::knn::Neighbours;
+use crate::{geodesic, geodesic_fm, knn, mds, overlap, prepare, residual};
 
 type Py2<'py, T> = Bound<'py, PyArray2<T>>;
 type Py1<'py, T> = Bound<'py, PyArray1<T>>;
 
 /// The buffer of a square float64 matrix and its size.
-fn square<'a>(py: Python<'_>, name: &str, a: &'a PyReadonlyArray2<'_, f64>) -> PyResult<(&'a [f64], usize)> {
-    let (s, n, c) = slice2(py, name, a)?;
+fn square<'a>(name: &str, a: &'a PyReadonlyArray2<'_, f64>) -> PyResult<(&'a [f64], usize)> {
+    let (s, n, c) = slice2(name, a)?;
     if n != c {
-        return Err(input_error(py, format!("{name} must be square, got {n} x {c}")));
+        return Err(input_error(format!("{name} must be square, got {n} x {c}")));
     }
     Ok((s, n))
 }
@@ -39,44 +40,42 @@ fn graph_out(py: Python<'_>, g: Graph) -> (Py1<'_, i64>, Py1<'_, i64>, Py1<'_, f
     )
 }
 
-/// All pairwise squared euclidean distances of the rows of a float32 (n, d) array.
-#[pyfunction(name = "pairwise_sq_distances")]
-fn pairwise_sq_distances_py<'py>(py: Python<'py>, x: PyReadonlyArray2<'py, f32>) -> PyResult<Py2<'py, f32>> {
-    let (xs, n, d) = slice2(py, "x", &x)?;
-    let out = run(py, || distance::pairwise_sq_distances(xs, n, d))?;
-    array2(py, out, n, n)
-}
-
-/// Exact k nearest neighbours of every row (itself excluded): (indices int64, distances float64).
+/// Exact k nearest neighbours of every row (itself excluded) of a uint8 or float32 (n, d)
+/// array: (indices int64, distances float64). Bytes take exact integer arithmetic where the
+/// CPU allows (AVX-512 VNNI), floats a float32 search with exact re-ranking; other dtypes are
+/// refused.
 #[pyfunction(name = "knn")]
 #[pyo3(signature = (x, n_neighbors, block = 384))]
 fn knn_py<'py>(
     py: Python<'py>,
-    x: PyReadonlyArray2<'py, f32>,
+    x: &Bound<'py, PyAny>,
     n_neighbors: usize,
     block: usize,
 ) -> PyResult<(Py2<'py, i64>, Py2<'py, f64>)> {
-    let (xs, n, d) = slice2(py, "x", &x)?;
-    let nb = run(py, || knn::knn(xs, n, d, n_neighbors, block))?;
+    let Ok(array) = x.cast::<PyUntypedArray>() else {
+        return Err(input_type_error(format!("x must be a numpy array, got {}", x.get_type().name()?)));
+    };
+    if array.ndim() != 2 {
+        return Err(input_error(format!("x must be a 2-D (n, d) array, got ndim {}", array.ndim())));
+    }
+    let dtype = array.dtype();
+    let nb = if dtype.is_equiv_to(&numpy::dtype::<u8>(py)) {
+        let a = x.extract::<PyReadonlyArray2<'py, u8>>()?;
+        let (xs, n, d) = slice2("x", &a)?;
+        run(py, || knn::knn_u8(xs, n, d, n_neighbors, block))?
+    } else if dtype.is_equiv_to(&numpy::dtype::<f32>(py)) {
+        let a = x.extract::<PyReadonlyArray2<'py, f32>>()?;
+        let (xs, n, d) = slice2("x", &a)?;
+        run(py, || knn::knn(xs, n, d, n_neighbors, block))?
+    } else {
+        return Err(input_error(format!("x must be a uint8 or float32 array, got dtype {dtype}")));
+    };
     neighbours_out(py, nb)
 }
 
-/// Exact k nearest neighbours of every row of a uint8 (n, d) array (itself excluded), in
-/// exact integer arithmetic where the CPU allows: (indices int64, distances float64).
-#[pyfunction(name = "knn_u8")]
-#[pyo3(signature = (x, n_neighbors, block = 384))]
-fn knn_u8_py<'py>(
-    py: Python<'py>,
-    x: PyReadonlyArray2<'py, u8>,
-    n_neighbors: usize,
-    block: usize,
-) -> PyResult<(Py2<'py, i64>, Py2<'py, f64>)> {
-    let (xs, n, d) = slice2(py, "x", &x)?;
-    let nb = run(py, || knn::knn_u8(xs, n, d, n_neighbors, block))?;
-    neighbours_out(py, nb)
-}
-
-/// Whether the exact 8-bit kernel runs on this CPU (AVX-512 VNNI).
+/// Whether the exact 8-bit kernel runs on this CPU (AVX-512 VNNI). Exposed so that the tests
+/// can tell which path `knn` takes on uint8 samples (the integer kernel or the float32
+/// fallback) and hold it to that path's tolerance.
 #[pyfunction(name = "exact_byte_kernel")]
 fn exact_byte_kernel_py() -> bool {
     crate::gram_u8::available()
@@ -92,10 +91,10 @@ fn knn_query_py<'py>(
     n_neighbors: usize,
     block: usize,
 ) -> PyResult<(Py2<'py, i64>, Py2<'py, f64>)> {
-    let (qs, m, dq) = slice2(py, "queries", &queries)?;
-    let (ds, n, d) = slice2(py, "data", &data)?;
+    let (qs, m, dq) = slice2("queries", &queries)?;
+    let (ds, n, d) = slice2("data", &data)?;
     if dq != d {
-        return Err(input_error(py, format!("queries have {dq} features, data has {d}")));
+        return Err(input_error(format!("queries have {dq} features, data has {d}")));
     }
     let nb = run(py, || knn::knn_query(qs, m, ds, n, d, n_neighbors, block))?;
     neighbours_out(py, nb)
@@ -110,16 +109,15 @@ fn graph_from_edges_py<'py>(
     cols: PyReadonlyArray1<'py, i64>,
     weights: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<(Py1<'py, i64>, Py1<'py, i64>, Py1<'py, f64>)> {
-    let (r, c, w) =
-        (slice1(py, "rows", &rows)?, slice1(py, "cols", &cols)?, slice1(py, "weights", &weights)?);
+    let (r, c, w) = (slice1("rows", &rows)?, slice1("cols", &cols)?, slice1("weights", &weights)?);
     if r.len() != c.len() || r.len() != w.len() {
-        return Err(input_error(py, "rows, cols and weights must have the same length".into()));
+        return Err(input_error("rows, cols and weights must have the same length".into()));
     }
     if r.iter().chain(c).any(|&v| v < 0 || v as u64 >= n as u64) {
-        return Err(input_error(py, format!("an edge endpoint is out of range 0..{n}")));
+        return Err(input_error(format!("an edge endpoint is out of range 0..{n}")));
     }
     if w.iter().any(|v| !v.is_finite() || *v < 0.0) {
-        return Err(input_error(py, "edge weights must be finite and non-negative".into()));
+        return Err(input_error("edge weights must be finite and non-negative".into()));
     }
     let g = run(py, || {
         let edges = r.iter().zip(c).zip(w).map(|((&i, &j), &wt)| (i as u32, j as u32, wt));
@@ -136,7 +134,7 @@ fn graph_components_py<'py>(
     indices: PyReadonlyArray1<'py, i64>,
     weights: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Py1<'py, i64>> {
-    let g = graph_from_arrays(py, &indptr, &indices, &weights)?;
+    let g = graph_from_arrays(&indptr, &indices, &weights)?;
     let labels = run(py, || Ok(g.components()))?;
     Ok(Array1::from(labels.iter().map(|&l| l as i64).collect::<Vec<_>>()).into_pyarray(py))
 }
@@ -150,10 +148,10 @@ fn closest_pairs_py<'py>(
     labels: PyReadonlyArray1<'py, i64>,
     block: usize,
 ) -> PyResult<(Py1<'py, i64>, Py1<'py, i64>, Py1<'py, f64>)> {
-    let (xs, n, d) = slice2(py, "x", &x)?;
-    let lab = slice1(py, "labels", &labels)?;
+    let (xs, n, d) = slice2("x", &x)?;
+    let lab = slice1("labels", &labels)?;
     if lab.iter().any(|&l| l < 0 || l as u64 >= n as u64) {
-        return Err(input_error(py, "labels must lie in 0..n".into()));
+        return Err(input_error("labels must lie in 0..n".into()));
     }
     let lab: Vec<u32> = lab.iter().map(|&l| l as u32).collect();
     let edges = run(py, || knn::closest_pairs_between_components(xs, n, d, &lab, block))?;
@@ -180,13 +178,13 @@ fn shortest_paths_py<'py>(
     sources: Option<PyReadonlyArray1<'py, i64>>,
     through_triangles: bool,
 ) -> PyResult<Py2<'py, f64>> {
-    let g = graph_from_arrays(py, &indptr, &indices, &weights)?;
+    let g = graph_from_arrays(&indptr, &indices, &weights)?;
     let src: Vec<usize> = match &sources {
         None => (0..g.n).collect(),
         Some(s) => {
-            let s = slice1(py, "sources", s)?;
+            let s = slice1("sources", s)?;
             if s.iter().any(|&v| v < 0) {
-                return Err(input_error(py, "sources must be non-negative".into()));
+                return Err(input_error("sources must be non-negative".into()));
             }
             s.iter().map(|&v| v as usize).collect()
         }
@@ -207,13 +205,15 @@ fn shortest_paths_py<'py>(
     array2(py, out, src.len(), n)
 }
 
-/// Double centring of -1/2 G^2: (B, column means of K, grand mean of K).
+/// Double centring of -1/2 G^2: (B, column means of K, grand mean of K). Exposed so that the
+/// tests can compare the explicit B (the dense path of classical_mds, which returns only its
+/// eigenpairs) with scikit-learn's KernelCenterer entry by entry.
 #[pyfunction(name = "double_centre")]
 fn double_centre_py<'py>(
     py: Python<'py>,
     g: PyReadonlyArray2<'py, f64>,
 ) -> PyResult<(Py2<'py, f64>, Py1<'py, f64>, f64)> {
-    let (gs, n) = square(py, "geodesic distances", &g)?;
+    let (gs, n) = square("geodesic distances", &g)?;
     let out = run(py, || mds::double_centre(gs, n))?;
     Ok((
         array2(py, out.b, n, n)?,
@@ -223,7 +223,9 @@ fn double_centre_py<'py>(
 }
 
 /// The `n_components` algebraically largest eigenpairs of a symmetric matrix:
-/// (values descending, vectors (n, n_components)).
+/// (values descending, vectors (n, n_components)). Exposed so that the tests can compare the
+/// block Krylov eigensolver with numpy.linalg.eigh directly, on matrices of both signs that
+/// no distance matrix gives.
 #[pyfunction(name = "top_eigenpairs")]
 #[pyo3(signature = (b, n_components, seed=0))]
 fn top_eigenpairs_py<'py>(
@@ -232,7 +234,7 @@ fn top_eigenpairs_py<'py>(
     n_components: usize,
     seed: u64,
 ) -> PyResult<(Py1<'py, f64>, Py2<'py, f64>)> {
-    let (bs, n) = square(py, "matrix", &b)?;
+    let (bs, n) = square("matrix", &b)?;
     let pairs = run(py, || mds::top_eigenpairs(bs, n, n_components, seed))?;
     Ok((Array1::from(pairs.values).into_pyarray(py), array2(py, pairs.vectors, n, n_components)?))
 }
@@ -248,7 +250,7 @@ fn classical_mds_py<'py>(
     n_components: usize,
     seed: u64,
 ) -> PyResult<(Py2<'py, f64>, Py1<'py, f64>, Py2<'py, f64>, Py1<'py, f64>, f64)> {
-    let (gs, n) = square(py, "geodesic distances", &g)?;
+    let (gs, n) = square("geodesic distances", &g)?;
     let (emb, pairs, centred) = run(py, || mds::classical_mds(gs, n, n_components, seed))?;
     Ok((
         array2(py, emb, n, n_components)?,
@@ -267,6 +269,15 @@ enum Samples<'py> {
     F64(PyReadonlyArray2<'py, f64>),
 }
 
+/// [`prepare::centre_varying`] of one dtype's samples, with their number of rows.
+fn centre<T: Element + Copy + Into<f64> + Sync>(
+    py: Python<'_>,
+    a: &PyReadonlyArray2<'_, T>,
+) -> PyResult<(prepare::Prepared, usize)> {
+    let (s, n, d) = slice2("x", a)?;
+    Ok((run(py, || prepare::centre_varying(s, n, d))?, n))
+}
+
 /// Centred float32 samples without their constant columns: (data (n, d_kept), mean (d,),
 /// kept column indices (d_kept,)). Accepts uint8, float32 or float64 (n, d).
 #[pyfunction(name = "centre_varying")]
@@ -276,18 +287,9 @@ fn centre_varying_py<'py>(
     x: Samples<'py>,
 ) -> PyResult<(Py2<'py, f32>, Py1<'py, f64>, Py1<'py, i64>)> {
     let (p, n) = match &x {
-        Samples::U8(a) => {
-            let (s, n, d) = slice2(py, "x", a)?;
-            (run(py, || prepare::centre_varying(s, n, d))?, n)
-        }
-        Samples::F32(a) => {
-            let (s, n, d) = slice2(py, "x", a)?;
-            (run(py, || prepare::centre_varying(s, n, d))?, n)
-        }
-        Samples::F64(a) => {
-            let (s, n, d) = slice2(py, "x", a)?;
-            (run(py, || prepare::centre_varying(s, n, d))?, n)
-        }
+        Samples::U8(a) => centre(py, a)?,
+        Samples::F32(a) => centre(py, a)?,
+        Samples::F64(a) => centre(py, a)?,
     };
     let kept = p.columns.len();
     let columns: Vec<i64> = p.columns.iter().map(|&c| c as i64).collect();
@@ -305,13 +307,12 @@ fn residual_variance_py<'py>(
     g: PyReadonlyArray2<'py, f64>,
     embedding: PyReadonlyArray2<'py, f64>,
 ) -> PyResult<Py1<'py, f64>> {
-    let (gs, n, c) = slice2(py, "geodesic distances", &g)?;
-    let (es, ne, m) = slice2(py, "embedding", &embedding)?;
+    let (gs, n, c) = slice2("geodesic distances", &g)?;
+    let (es, ne, m) = slice2("embedding", &embedding)?;
     if n != c || ne != n {
-        return Err(input_error(
-            py,
-            format!("geodesic distances ({n} x {c}) and embedding ({ne} x {m}) do not match"),
-        ));
+        return Err(input_error(format!(
+            "geodesic distances ({n} x {c}) and embedding ({ne} x {m}) do not match"
+        )));
     }
     let rv = run(py, || residual::residual_variance(gs, n, es, m))?;
     Ok(Array1::from(rv).into_pyarray(py))
@@ -322,48 +323,34 @@ fn residual_variance_py<'py>(
 fn pack_masks_py<'py>(py: Python<'py>, masks: PyReadonlyArrayDyn<'py, u8>) -> PyResult<Py2<'py, u64>> {
     let shape = masks.shape().to_vec();
     if shape.len() < 2 {
-        return Err(input_error(
-            py,
-            format!("masks must have shape (n, ...) with pixels, got ndim {}", shape.len()),
-        ));
+        return Err(input_error(format!(
+            "masks must have shape (n, ...) with pixels, got ndim {}",
+            shape.len()
+        )));
     }
     let n = shape[0];
     let pixels: usize = shape[1..].iter().product();
     if !masks.is_c_contiguous() {
-        return Err(input_error(py, "masks must be a C-contiguous array".into()));
+        return Err(input_error("masks must be a C-contiguous array".into()));
     }
-    let data = masks.as_slice().map_err(|_| input_error(py, "masks must be a C-contiguous array".into()))?;
+    let data = masks.as_slice().map_err(|_| input_error("masks must be a C-contiguous array".into()))?;
     let bits = run(py, || overlap::pack_masks(data, n, pixels))?;
     array2(py, bits, n, overlap::words_for(pixels))
 }
 
 #[allow(clippy::type_complexity)]
 fn word_args<'a>(
-    py: Python<'_>,
     a: &'a PyReadonlyArray2<'_, u64>,
     b: &'a PyReadonlyArray2<'_, u64>,
 ) -> PyResult<(&'a [u64], usize, &'a [u64], usize, usize)> {
-    let (sa, n, wa) = slice2(py, "node masks", a)?;
-    let (sb, k, wb) = slice2(py, "obstacle masks", b)?;
+    let (sa, n, wa) = slice2("node masks", a)?;
+    let (sb, k, wb) = slice2("obstacle masks", b)?;
     if wa != wb {
-        return Err(input_error(
-            py,
-            format!("node masks have {wa} words, obstacle masks {wb}: the masks differ in size"),
-        ));
+        return Err(input_error(format!(
+            "node masks have {wa} words, obstacle masks {wb}: the masks differ in size"
+        )));
     }
     Ok((sa, n, sb, k, wa))
-}
-
-/// Shared-pixel counts (uint32, (n, k)) between packed node masks and packed obstacle masks.
-#[pyfunction(name = "overlap_counts")]
-fn overlap_counts_py<'py>(
-    py: Python<'py>,
-    nodes: PyReadonlyArray2<'py, u64>,
-    obstacles: PyReadonlyArray2<'py, u64>,
-) -> PyResult<Py2<'py, u32>> {
-    let (a, n, b, k, w) = word_args(py, &nodes, &obstacles)?;
-    let out = run(py, || overlap::overlap_counts(a, n, b, k, w))?;
-    array2(py, out, n, k)
 }
 
 /// Whether each packed node mask shares any pixel with each packed obstacle mask (bool, (n, k)).
@@ -373,15 +360,13 @@ fn overlap_any_py<'py>(
     nodes: PyReadonlyArray2<'py, u64>,
     obstacles: PyReadonlyArray2<'py, u64>,
 ) -> PyResult<Py2<'py, bool>> {
-    let (a, n, b, k, w) = word_args(py, &nodes, &obstacles)?;
+    let (a, n, b, k, w) = word_args(&nodes, &obstacles)?;
     let out = run(py, || overlap::overlap_any(a, n, b, k, w))?;
     array2(py, out, n, k)
 }
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(pairwise_sq_distances_py, m)?)?;
     m.add_function(wrap_pyfunction!(knn_py, m)?)?;
-    m.add_function(wrap_pyfunction!(knn_u8_py, m)?)?;
     m.add_function(wrap_pyfunction!(exact_byte_kernel_py, m)?)?;
     m.add_function(wrap_pyfunction!(knn_query_py, m)?)?;
     m.add_function(wrap_pyfunction!(graph_from_edges_py, m)?)?;
@@ -394,7 +379,6 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(centre_varying_py, m)?)?;
     m.add_function(wrap_pyfunction!(residual_variance_py, m)?)?;
     m.add_function(wrap_pyfunction!(pack_masks_py, m)?)?;
-    m.add_function(wrap_pyfunction!(overlap_counts_py, m)?)?;
     m.add_function(wrap_pyfunction!(overlap_any_py, m)?)?;
     Ok(())
 }

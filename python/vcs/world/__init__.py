@@ -6,6 +6,7 @@ calls :meth:`Scene.observe` and reads :class:`Sightings`; :meth:`Scene.collides`
 exact masks are ground truth for tests and evaluation.
 """
 
+from vcs.io.sightings import Sightings, read_q_csv
 from vcs.world.camera import Camera, OrthographicCamera, PinholeCamera
 from vcs.world.carrier import TwoArmCarrier
 from vcs.world.demos import DEMOS, demo_scene
@@ -16,7 +17,6 @@ from vcs.world.robot import Robot
 from vcs.world.sampling import obstacle_pictures, sample
 from vcs.world.scara import Scara
 from vcs.world.scene import Scene
-from vcs.world.sightings import Sightings, read_q_csv
 
 __all__ = [
     "Robot",

@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 from tqdm import tqdm
 
 from vcs.errors import InputError, PlanningError
+from vcs.io.via_points import write_via_points
 from vcs.world import DEMOS, Scene, demo_scene, obstacle_pictures, sample
 
 __all__ = ["DemoSettings", "DEMO_SETTINGS", "run_demo"]
@@ -113,10 +114,11 @@ def run_demo(
     """
     import torch
 
-    from vcs.figure6 import figure6, plot_figure6
-    from vcs.irep import discover
-    from vcs.plots import scree_plot
-    from vcs.report import animation, filmstrip, roadmap_figure, write_index, write_summary
+    from vcs.app.plots import scree_plot
+    from vcs.app.report import animation, filmstrip, roadmap_figure, write_index, write_summary
+    from vcs.irep.discovery import discover
+    from vcs.maps.figure6 import figure6, plot_figure6
+    from vcs.plan.pictures import PictureRoadmap
 
     if name not in DEMO_SETTINGS:
         raise InputError(f"unknown demo {name!r}; choose one of {DEMOS}")
@@ -167,10 +169,8 @@ def run_demo(
         )
     )
 
-    # One batch size keeps the demo quick: choosing between 32 and 128 as well (figure6's
-    # default, which benches/figure6.py measures) made `vcs demo all` 2.3x slower (1427 s
-    # against 616 s on 2 cores), almost all of it the learner on images at batch 32, for a
-    # ratio of 8.3 instead of 5.7 on the disk.
+    # One batch size keeps the demo quick; choosing it too, as figure6 does by default, costs
+    # more than it shows (docs/design-notes.md).
     f6 = figure6(
         sightings.images,
         sightings.q,
@@ -189,7 +189,8 @@ def run_demo(
 
     # Algorithm 2: obstacle, roadmap, a plan between two pictures, its execution.
     observe = lambda q: scene.observe(q, "both")  # noqa: E731
-    roadmap = irep.roadmap(
+    roadmap = PictureRoadmap(
+        irep,
         obstacle_pictures(scene, seed=seed),
         observe=observe,
         views=[sightings.view(c) for c in range(1, sightings.n_cameras)],
@@ -290,7 +291,7 @@ def run_demo(
                 "the planned path in red (paper, figs. 1, 7, 8)",
                 roadmap_figure(
                     irep,
-                    roadmap,
+                    roadmap.mask_roadmap,
                     demo_path.q,
                     folder / "vcs.png",
                     title=f"{name}: the Visual Roadmap",
@@ -301,9 +302,7 @@ def run_demo(
         figures.append(
             ("The plan executed in the simulator", animation(frames, folder / "execution.gif"))
         )
-        with open(folder / "path.csv", "w") as fh:
-            fh.write(",".join(irep.joint_names) + "\n")
-            np.savetxt(fh, demo_path.q, delimiter=",", fmt="%.6f")
+        write_via_points(folder / "path.csv", demo_path.q, irep.joint_names)
         log(
             f"{name}: planned {len(demo_path.nodes)} nodes, {len(demo_path.q)} via-points, "
             f"{demo_path.observations} pictures; execution collision-free: {executed_free}"

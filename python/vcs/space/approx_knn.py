@@ -13,7 +13,7 @@ random-projection forest (``"forest"``, linear in ``N``). The distances returned
 euclidean image distances; only the neighbour sets can miss a true neighbour, which
 :func:`knn_recall` measures against an exact reference.
 
-Input may be a numpy memmap (for example :attr:`vcs.store.SightingStore.images`): it is read
+Input may be a numpy memmap (for example :attr:`vcs.io.store.SightingStore.images`): it is read
 in row chunks and never copied whole.
 """
 
@@ -30,13 +30,12 @@ from numpy.typing import ArrayLike, NDArray
 from vcs import _core
 from vcs._validation import check_choice
 from vcs.errors import InputError, InputTypeError
-from vcs.manifold import KnnGraph, graph_from_neighbours
+from vcs.space.graph import KnnGraph, graph_from_neighbours
 
 __all__ = ["approximate_knn", "approximate_knn_graph", "knn_recall"]
 
-# Bytes of the per-chunk temporaries (the gathered candidate rows and their differences).
-# 16 MiB keeps a chunk in the last-level cache of a small machine: measured on 3000 arm2
-# renders, chunks of 16-32 rows x 40 candidates re-rank twice as fast as chunks of 256.
+# Bytes of the per-chunk temporaries (the gathered candidate rows and their differences):
+# small enough to stay in the last-level cache of a small machine (docs/design-notes.md).
 _CHUNK_BYTES = 16 << 20
 
 # Above this many runs of consecutive varying columns, gathering the runs one by one costs
@@ -48,9 +47,8 @@ _MAX_RUNS = 256
 # 65025 * D; it fits int32 accumulation below this many columns.
 _INT32_MAX_COLUMNS = (2**31 - 1) // (255 * 255)
 
-# method="auto" searches candidates by brute force up to this many samples. Measured on arm2
-# renders (one core): at 20000 the brute search of 40 candidates takes 19 s, the forest 6 s
-# at a recall of 0.999; at 3000 both take a fraction of a second.
+# method="auto" searches candidates by brute force up to this many samples; beyond it the
+# forest is faster at the same recall (docs/design-notes.md).
 _BRUTE_MAX_SAMPLES = 10000
 
 
@@ -199,7 +197,7 @@ def _project(prep: _Prepared, basis: NDArray[np.float32], chunk: int | None) -> 
     step = _auto_chunk(chunk, 12 * cols.size)
     for s in range(0, n, step):
         block = _rows(prep.data, s, min(s + step, n))
-        # Centre in float64, then round to float32, as vcs.manifold._centre_varying does: the
+        # Centre in float64, then round to float32, as vcs.space.isomap.centre_varying does: the
         # mean sighting carries most of each image's norm, which float32 would lose.
         centred = (block[:, cols] - mean).astype(np.float32)
         out[s : s + len(block)] = centred @ basis
@@ -559,7 +557,7 @@ def approximate_knn_graph(
 ) -> KnnGraph:
     """The neighbourhood graph of step 1 from :func:`approximate_knn`, connected or refused.
 
-    Built as :func:`vcs.manifold.knn_graph` builds it from the exact neighbours: one
+    Built as :func:`vcs.space.isomap.knn_graph` builds it from the exact neighbours: one
     undirected edge per neighbour, weighted by its exact image distance.
 
     Parameters

@@ -8,8 +8,6 @@ residual-variance curve for every target dimension from one decomposition.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -21,247 +19,21 @@ from sklearn.utils.validation import validate_data
 from vcs import _core
 from vcs._validation import check_choice, flatten_samples
 from vcs.errors import DisconnectedGraphError, InputError, InputTypeError, NotFittedError
+from vcs.space.graph import (
+    Frame,
+    Geodesics,
+    KnnGraph,
+    NeighbourhoodGraph,
+    centre_varying,
+    graph_from_neighbours,
+    knn_graph,
+)
 
-__all__ = [
-    "Isomap",
-    "NeighbourhoodGraph",
-    "KnnGraph",
-    "knn_graph",
-    "graph_from_neighbours",
-    "GraphEmbedding",
-    "Geodesics",
-]
+__all__ = ["GraphEmbedding", "Isomap"]
 
 # Rows of new samples whose geodesics are assembled at once in ``transform``: bounds the
 # temporary (rows x k x n_fit) array to a few hundred MB.
 _TRANSFORM_CHUNK = 256
-
-
-_CORE_DTYPES = (np.uint8, np.float32, np.float64)
-
-
-#: How geodesics travel on the neighbourhood graph (:meth:`NeighbourhoodGraph.shortest_paths`).
-Geodesics = Literal["edges", "triangles"]
-
-
-#: Centred varying columns, the mean of all columns, the kept columns (None: all).
-_Frame = tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.int64] | None]
-
-
-def _centre_varying(data: NDArray) -> _Frame:
-    """Centre the samples and drop the columns that never vary (Rust, one parallel pass).
-
-    Subtracting the mean sighting removes the shared background, most of each image's norm,
-    which keeps the Gram identity of the k-NN search accurate in float32. A pixel that no
-    pose ever changes adds nothing to any distance, so dropping it is exact and saves its
-    share of the Gram flops (about 40% on the built-in arms).
-
-    Returns the centred varying columns, the mean of all columns, and the indices of the
-    varying columns (None when all vary).
-    """
-    if data.dtype not in _CORE_DTYPES:
-        data = data.astype(np.float32)
-    centred, mean, columns = _core.centre_varying(np.ascontiguousarray(data))
-    return centred, mean, (None if columns.size == data.shape[1] else columns)
-
-
-class NeighbourhoodGraph:
-    """The symmetric k-NN graph of the sightings, in CSR form (both directions stored).
-
-    Attributes
-    ----------
-    indptr, indices : ndarray of int64
-        CSR structure; the neighbours of node ``i`` are ``indices[indptr[i]:indptr[i + 1]]``.
-    weights : ndarray of float64
-        Euclidean image distance of each edge.
-    """
-
-    def __init__(
-        self, indptr: NDArray[np.int64], indices: NDArray[np.int64], weights: NDArray[np.float64]
-    ) -> None:
-        self.indptr = indptr
-        self.indices = indices
-        self.weights = weights
-
-    @classmethod
-    def from_edges(
-        cls, n: int, rows: ArrayLike, cols: ArrayLike, weights: ArrayLike
-    ) -> NeighbourhoodGraph:
-        """Symmetric graph of undirected edges; a repeated edge keeps its smaller weight."""
-        indptr, indices, w = _core.graph_from_edges(
-            n,
-            np.ascontiguousarray(rows, dtype=np.int64),
-            np.ascontiguousarray(cols, dtype=np.int64),
-            np.ascontiguousarray(weights, dtype=np.float64),
-        )
-        return cls(indptr, indices, w)
-
-    @property
-    def n_nodes(self) -> int:
-        return int(self.indptr.shape[0] - 1)
-
-    def neighbours(self, i: int) -> NDArray[np.int64]:
-        """Indices of the neighbours of node ``i``."""
-        return self.indices[self.indptr[i] : self.indptr[i + 1]]
-
-    def components(self) -> NDArray[np.int64]:
-        """Connected-component label of every node, 0 for the largest component."""
-        return _core.graph_components(self.indptr, self.indices, self.weights)
-
-    def shortest_paths(
-        self, sources: ArrayLike | None = None, *, paths: Geodesics = "edges"
-    ) -> NDArray[np.float64]:
-        """Geodesic distances from ``sources`` (all nodes if None), shape (n_sources, n_nodes);
-        ``inf`` where a node cannot be reached.
-
-        Parameters
-        ----------
-        sources : array-like of int, optional
-            Source nodes; default all, in order.
-        paths : {"edges", "triangles"}, default="edges"
-            ``"edges"``: Dijkstra along the edges, scikit-learn's geodesics. ``"triangles"``:
-            a node may also be reached through any point of the segment between two joined
-            neighbours, with the distance interpolated along it (fast marching on the graph's
-            triangles). Edge paths zigzag from sample to sample and overestimate the geodesic
-            by an amount that depends on how the samples happen to lie; crossing triangles
-            removes much of that error, at about seven times the cost. These distances are
-            one-way estimates; for all sources the matrix is made symmetric by keeping the
-            smaller of ``d(s, t)`` and ``d(t, s)``.
-        """
-        check_choice("paths", paths, ("edges", "triangles"))
-        src = None if sources is None else np.ascontiguousarray(sources, dtype=np.int64)
-        return _core.shortest_paths(
-            self.indptr, self.indices, self.weights, src, paths == "triangles"
-        )
-
-    def to_scipy(self) -> sp.csr_matrix:
-        """The graph as a ``scipy.sparse.csr_matrix`` of edge weights."""
-        n = self.n_nodes
-        return sp.csr_matrix((self.weights, self.indices, self.indptr), shape=(n, n))
-
-
-@dataclass(frozen=True)
-class KnnGraph:
-    """The neighbourhood graph of step 1 and what built it.
-
-    Attributes
-    ----------
-    graph : NeighbourhoodGraph
-        Symmetric k-NN graph, bridges included.
-    indices, distances : ndarray of shape (n, k)
-        Each sample's nearest neighbours (itself excluded), nearest first, and distances.
-    n_components : int
-        Connected components before bridging.
-    bridges : ndarray of shape (n_bridges, 3)
-        ``(i, j, distance)`` edges added to connect the components.
-    """
-
-    graph: NeighbourhoodGraph
-    indices: NDArray[np.int64]
-    distances: NDArray[np.float64]
-    n_components: int
-    bridges: NDArray[np.float64]
-
-
-#: Joins the components of a graph: ``labels -> (i, j, distance)`` of the added edges.
-Bridge = Callable[[NDArray[np.int64]], tuple[NDArray[np.int64], NDArray[np.int64], NDArray]]
-
-
-def graph_from_neighbours(
-    indices: NDArray[np.int64],
-    distances: NDArray[np.float64],
-    disconnected: Literal["raise", "connect"],
-    bridge: Bridge,
-    what: str = "k-NN graph",
-    advice: str = (
-        "raise n_neighbors or add sightings if they are sparse, or pass "
-        "disconnected='connect' if the pieces are one motion split by runs of near-identical "
-        "samples"
-    ),
-) -> KnnGraph:
-    """The symmetric graph of each sample's neighbours, connected by ``bridge`` or refused.
-
-    Raises
-    ------
-    DisconnectedGraphError
-        The graph falls apart and ``disconnected="raise"``; it carries the component sizes.
-    """
-    n, k = indices.shape
-    rows = np.repeat(np.arange(n, dtype=np.int64), k)
-    graph = NeighbourhoodGraph.from_edges(n, rows, indices.ravel(), distances.ravel())
-    labels = graph.components()
-    n_comp = int(labels.max()) + 1
-    bridges = np.empty((0, 3))
-    if n_comp > 1:
-        sizes = sorted(np.bincount(labels).tolist(), reverse=True)
-        if disconnected == "raise":
-            raise DisconnectedGraphError(
-                f"the {what} of {n} samples with n_neighbors = {k} has {n_comp} connected "
-                f"components of sizes {sizes[:10]}{'...' if n_comp > 10 else ''}; {advice}",
-                sizes,
-            )
-        bi, bj, bd = _spanning_bridges(labels, *bridge(labels))
-        bridges = np.column_stack([bi, bj, bd]).astype(np.float64)
-        graph = NeighbourhoodGraph.from_edges(
-            n,
-            np.concatenate([rows, bi]),
-            np.concatenate([indices.ravel(), bj]),
-            np.concatenate([distances.ravel(), bd]),
-        )
-    return KnnGraph(graph, indices, distances, n_comp, bridges)
-
-
-def _spanning_bridges(
-    labels: NDArray[np.int64], rows: NDArray, cols: NDArray, dist: NDArray
-) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
-    """Of the closest pairs between components, the shortest ones that join every component
-    (Kruskal's minimum spanning tree over the components).
-
-    Joining every pair of components, as scikit-learn does, adds an edge between pieces that
-    lie far apart on the manifold; where image distance saturates such an edge is shorter
-    than the way round, and geodesics take it. With two components the two rules agree.
-    """
-    rows, cols = np.asarray(rows, np.int64), np.asarray(cols, np.int64)
-    dist = np.asarray(dist, np.float64)
-    parent = np.arange(int(labels.max()) + 1)
-
-    def root(c: int) -> int:
-        while parent[c] != c:
-            parent[c] = parent[parent[c]]
-            c = int(parent[c])
-        return c
-
-    keep = []
-    for e in np.argsort(dist, kind="stable"):
-        a, b = root(int(labels[rows[e]])), root(int(labels[cols[e]]))
-        if a != b:
-            parent[a] = b
-            keep.append(e)
-    kept = np.asarray(keep, dtype=np.int64)
-    return rows[kept], cols[kept], dist[kept]
-
-
-def knn_graph(
-    centred: NDArray[np.float32],
-    n_neighbors: int,
-    disconnected: Literal["raise", "connect"] = "raise",
-    block_size: int = 384,
-) -> KnnGraph:
-    """Exact symmetric k-NN graph of centred samples (Rust), connected by the closest pair
-    between components (as scikit-learn does) or refused.
-
-    Raises
-    ------
-    DisconnectedGraphError
-        The graph falls apart and ``disconnected="raise"``; it carries the component sizes.
-    """
-    idx, dist = _core.knn(centred, int(n_neighbors), int(block_size))
-    return graph_from_neighbours(
-        idx,
-        dist,
-        disconnected,
-        lambda labels: _core.closest_pairs_between_components(centred, labels, int(block_size)),
-    )
 
 
 class GraphEmbedding(TransformerMixin, BaseEstimator):
@@ -309,7 +81,7 @@ class GraphEmbedding(TransformerMixin, BaseEstimator):
             # built when first needed; until then the estimator keeps a reference to X, as
             # scikit-learn's neighbour estimators do.
             self._keep_samples(data)
-            idx, dist = _core.knn_u8(data, k, block)
+            idx, dist = _core.knn(data, k, block)
             knn = graph_from_neighbours(
                 idx,
                 dist,
@@ -319,7 +91,7 @@ class GraphEmbedding(TransformerMixin, BaseEstimator):
                 ),
             )
         else:
-            frame = _centre_varying(data)
+            frame = centre_varying(data)
             self._keep_samples(None, frame)
             knn = knn_graph(frame[0], k, self.disconnected, block)
         self.graph_ = knn.graph
@@ -331,7 +103,7 @@ class GraphEmbedding(TransformerMixin, BaseEstimator):
         self.sample_shape_ = sample_shape
         return knn, n
 
-    def _keep_samples(self, samples: NDArray[np.uint8] | None, frame: _Frame | None = None) -> None:
+    def _keep_samples(self, samples: NDArray[np.uint8] | None, frame: Frame | None = None) -> None:
         """What new samples are searched against: uint8 training samples by reference (their
         float frame built when first asked for), or the float frame itself; neither after a
         fit on a graph."""
@@ -341,9 +113,9 @@ class GraphEmbedding(TransformerMixin, BaseEstimator):
         else:
             self._frame = frame
 
-    def _training_frame(self) -> _Frame:
+    def _training_frame(self) -> Frame:
         """The training samples centred, without their constant columns, the mean of all
-        columns and the kept columns' indices (:func:`_centre_varying`), built once."""
+        columns and the kept columns' indices (:func:`centre_varying`), built once."""
         if "_frame" not in self.__dict__:
             samples = getattr(self, "_fit_samples", None)
             if samples is None:
@@ -351,7 +123,7 @@ class GraphEmbedding(TransformerMixin, BaseEstimator):
                     f"this {type(self).__name__} was fitted on a graph, without its samples: "
                     "there is nothing to search new samples against; use fit(X)"
                 )
-            self._frame = _centre_varying(samples)
+            self._frame = centre_varying(samples)
         return self._frame
 
     def _check_fitted(self) -> None:
@@ -548,11 +320,43 @@ class Isomap(GraphEmbedding):
             The k-NN graph is disconnected and ``disconnected="raise"``.
         """
         self._check_params()
-        m = int(self.n_components)
-        knn, n = self._fit_graph(X)
+        knn, _ = self._fit_graph(X)
+        return self._embed(knn.graph)
+
+    def fit_graph(self, graph: NeighbourhoodGraph) -> Isomap:
+        """The embedding of a neighbourhood graph built elsewhere: :func:`vcs.discover`
+        builds the sightings' graph once, for the DOF estimate, this embedding and visual
+        querying.
+
+        Sets the same attributes as :meth:`fit` except those of the training samples, so
+        :meth:`transform` and :meth:`kneighbors` are unavailable (they raise
+        :class:`~vcs.errors.NotFittedError`).
+
+        Raises
+        ------
+        InputError
+            Not a :class:`NeighbourhoodGraph`, or fewer nodes than ``n_components``.
+        DisconnectedGraphError
+            The graph has several connected components.
+        """
+        self._check_params()
+        if not isinstance(graph, NeighbourhoodGraph):
+            raise InputError(f"graph must be a NeighbourhoodGraph, got {type(graph).__name__}")
+        labels = graph.components()
+        if labels.max() > 0:
+            sizes = sorted(np.bincount(labels).tolist(), reverse=True)
+            raise DisconnectedGraphError(
+                f"the graph has {len(sizes)} connected components of sizes {sizes[:10]}",
+                sizes,
+            )
+        self._keep_samples(None)
+        self.graph_ = graph
+        return self._embed(graph)
+
+    def _embed(self, graph: NeighbourhoodGraph) -> Isomap:
+        m, n = int(self.n_components), graph.n_nodes
         if m > n:
             raise InputError(f"n_components = {m} exceeds n_samples = {n}")
-        graph = knn.graph
         geodesic = graph.shortest_paths(paths=self.geodesics)
         emb, evals, evecs, col_means, grand_mean = _core.classical_mds(
             geodesic, m, int(self.random_state)

@@ -5,30 +5,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from numpy.typing import ArrayLike
 
-matplotlib.use("Agg")  # files only: never needs a display
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from numpy.typing import ArrayLike  # noqa: E402
-
-from vcs._files import atomic_write  # noqa: E402
+from vcs.io.figures import plt, save_figure
 
 __all__ = ["save_figure", "scree_plot", "vcs_scatter"]
-
-
-def save_figure(fig: plt.Figure, path: str | Path) -> Path:
-    """Write ``fig`` to ``path`` (PNG unless the suffix says otherwise) atomically, creating
-    the folder, and close it."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fmt = path.suffix.lstrip(".") or "png"
-    try:
-        return atomic_write(
-            path, lambda fh: fig.savefig(fh, dpi=120, bbox_inches="tight", format=fmt)
-        )
-    finally:
-        plt.close(fig)
 
 
 def scree_plot(

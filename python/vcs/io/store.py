@@ -14,7 +14,7 @@ Folder layout (format version 1):
 ``q.npy``
     ``(N, n_dof)`` float64, the motor command of each sighting.
 ``masks.npy`` (optional)
-    Robot silhouettes packed by :func:`vcs.sensing.pack_masks`: ``(N, n_words)`` uint64 for
+    Robot silhouettes packed by :func:`vcs.sense.pack_masks`: ``(N, n_words)`` uint64 for
     one camera, ``(N, n_cameras, n_words)`` for several.
 ``meta.json``
     ``format`` (``"vcs-sighting-store"``), ``version``, ``n``, ``image_shape``, ``n_dof``,
@@ -23,7 +23,7 @@ Folder layout (format version 1):
     resume; null for a store filled by hand).
 
 Rows are committed in order: a chunk's arrays are flushed to disk before ``meta.json`` is
-replaced (atomically, :func:`vcs._files.atomic_write`) with the larger ``complete``, so a crash
+replaced (atomically, :func:`vcs.io.atomic.atomic_write`) with the larger ``complete``, so a crash
 can leave unwritten rows beyond ``complete`` but never a ``complete`` that claims them.
 """
 
@@ -31,29 +31,25 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, BinaryIO, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from tqdm import tqdm
 
-from vcs._files import atomic_write
 from vcs.errors import FileFormatError, InputError
-from vcs.sensing import BackgroundSubtractor, pack_masks, unpack_masks
-from vcs.world.scene import Scene, What
-from vcs.world.sightings import Sightings
+from vcs.io.atomic import atomic_write
+from vcs.io.safe_npz import read_npy_header
+from vcs.io.sightings import Sightings
+from vcs.sense.masks import pack_masks, unpack_masks
 
-__all__ = ["SightingStore", "sample_to_store", "STORE_FORMAT", "STORE_VERSION"]
+__all__ = ["SightingStore", "STORE_FORMAT", "STORE_VERSION"]
 
 STORE_FORMAT = "vcs-sighting-store"
 STORE_VERSION = 1
 _META = "meta.json"
 _FILES = {"images": "images.npy", "q": "q.npy", "masks": "masks.npy"}
-
-# The segmentation sample_to_store applies for masks: the settings discover() uses.
-_THRESHOLD, _MIN_AREA = 40.0, 4
 
 
 def _mask_words(image_shape: tuple[int, ...]) -> int:
@@ -78,17 +74,9 @@ def _npy_header(path: Path) -> tuple[tuple[int, ...], bool, np.dtype, int]:
     """Shape, Fortran order, dtype and data offset of a ``.npy`` file, from its header."""
     try:
         with open(path, "rb") as fh:
-            version = np.lib.format.read_magic(fh)
-            if version == (1, 0):
-                shape, fortran, dtype = np.lib.format.read_array_header_1_0(fh)
-            elif version == (2, 0):
-                shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
-            else:
-                raise FileFormatError(f"{path}: .npy format version {version} not supported")
-            return tuple(shape), bool(fortran), np.dtype(dtype), fh.tell()
-    except FileFormatError:
-        raise
-    except (ValueError, OSError, SyntaxError) as e:
+            head = read_npy_header(fh, str(path))
+            return head.shape, head.fortran, head.dtype, fh.tell()
+    except OSError as e:
         raise FileFormatError(f"{path}: not a readable .npy file ({e})") from e
 
 
@@ -551,170 +539,3 @@ def _check_meta(meta: object, path: Path) -> None:
 
 
 # -- motor babbling into a store ---------------------------------------------------------
-
-
-def _scene_fingerprint(scene: Scene) -> dict[str, Any]:
-    """What identifies a scene's pictures well enough to refuse resuming with another one."""
-    return {
-        "scene": repr(scene),
-        "image_shape": list(scene.image_shape),
-        "noise_std": scene.noise_std,
-        "brightness": scene.brightness,
-        "supersample": scene.supersample,
-        "joint_limits": np.asarray(scene.robot.joint_limits, dtype=float).tolist(),
-    }
-
-
-def _layout_matches(store: SightingStore, scene: Scene, n: int, masks: bool) -> bool:
-    return (
-        len(store) == n
-        and store.image_shape == tuple(scene.image_shape)
-        and store.joint_names == tuple(scene.robot.joint_names)
-        and store.camera_names == scene.camera_names
-        and (store.masks is not None) == bool(masks)
-    )
-
-
-def _segmenters(scene: Scene) -> list[BackgroundSubtractor]:
-    """One background subtractor per camera, fitted on the scene's empty workspace."""
-    bg = scene.background()
-    views = [bg] if bg.ndim == 3 else list(bg)
-    return [BackgroundSubtractor(threshold=_THRESHOLD, min_area=_MIN_AREA).fit(v) for v in views]
-
-
-def _silhouettes(subs: list[BackgroundSubtractor], images: NDArray[np.uint8]) -> NDArray:
-    if len(subs) == 1:
-        return subs[0].transform(images)
-    return np.stack([s.transform(images[:, c]) for c, s in enumerate(subs)], axis=1)
-
-
-def sample_to_store(
-    scene: Scene,
-    n: int,
-    folder: str | os.PathLike[str],
-    seed: int = 0,
-    chunk: int = 2048,
-    progress: bool = True,
-    *,
-    what: What = "robot",
-    masks: bool = False,
-    on_chunk: Callable[[SightingStore], None] | None = None,
-) -> SightingStore:
-    """Babble ``n`` sightings into a store on disk, chunk by chunk, resumably.
-
-    The poses and images are those of :func:`vcs.world.sample` with the same ``scene``,
-    ``n``, ``seed`` and ``what``, bit for bit, but at most one chunk of images is in memory.
-    After each chunk the store is committed (arrays flushed, then ``meta.json`` replaced
-    with the new ``complete`` and the sensor-noise generator's state). Called again on the
-    folder of an interrupted run, it checks that the scene, ``n``, ``seed`` and ``what`` are
-    the same and continues from ``complete``; on a finished store it does nothing.
-
-    Parameters
-    ----------
-    scene : Scene
-        Robot and cameras.
-    n : int
-        Number of sightings, at least 1.
-    folder : path-like
-        The store's folder (created, or resumed).
-    seed : int, default 0
-        Seed of the poses and the sensor noise, as for :func:`vcs.world.sample`.
-    chunk : int, default 2048
-        Sightings rendered and committed at a time (2048 64x64 RGB images: 25 MB).
-    progress : bool, default True
-        Show a tqdm progress bar.
-    what : {"robot", "both"}, default "robot"
-        As for :func:`vcs.world.sample`.
-    masks : bool, default False
-        Also store the robot's silhouettes, by background subtraction against the scene's
-        empty workspace (:meth:`Scene.background`) with the settings :func:`vcs.discover`
-        uses (``threshold=40``, ``min_area=4``): what ``discover(...,
-        background=scene.background())`` computes.
-    on_chunk : callable, optional
-        Called with the store after each chunk is committed (progress reports, tests).
-
-    Returns
-    -------
-    SightingStore
-        The finished store, open read-only.
-
-    Raises
-    ------
-    InputError
-        Bad ``n``, ``chunk`` or ``what``; or ``folder`` holds a store of other sightings (a
-        store filled by hand, another scene, ``n``, ``seed``, ``what`` or ``masks``).
-    FileFormatError
-        ``folder`` holds a damaged store.
-    """
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-        raise InputError(f"n must be a positive integer, got {n!r}")
-    if isinstance(chunk, bool) or not isinstance(chunk, int | np.integer) or chunk < 1:
-        raise InputError(f"chunk must be a positive integer, got {chunk!r}")
-    if what not in ("robot", "both"):
-        raise InputError(f"what must be 'robot' or 'both' for sightings, got {what!r}")
-    n, folder = int(n), Path(folder)
-    recipe = {
-        "seed": int(seed),
-        "n": n,
-        "what": what,
-        "masks": bool(masks),
-        **_scene_fingerprint(scene),
-    }
-    # Exactly vcs.world.sample's generators: poses from the first child seed, all n drawn at
-    # once (a few MB even for 200000 poses; drawing them in chunks would change them), noise
-    # from the second, consumed one observation after another.
-    q_rng, noise_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
-    q = np.ascontiguousarray(scene.robot.sample_q(q_rng, n), dtype=np.float64)
-
-    fresh = {**recipe, "noise_state": noise_rng.bit_generator.state}
-    if (folder / _META).exists():
-        store = SightingStore.open(folder, "r+")
-        done = store.sampling
-        recorded = None if done is None else {k: v for k, v in done.items() if k != "noise_state"}
-        if done is None and store.complete == 0 and _layout_matches(store, scene, n, masks):
-            # An empty store of these sightings' layout whose recipe was never recorded:
-            # creation cut short between its two meta.json writes, or made by hand. Nothing
-            # is in it yet, so filling it loses nothing.
-            store._commit(0, fresh)
-        elif recorded != recipe:
-            raise InputError(
-                f"{folder} holds a store of other sightings (recorded recipe {recorded}, "
-                f"asked for {recipe}); use another folder"
-            )
-        elif not np.array_equal(np.asarray(store.q[: store.complete]), q[: store.complete]):
-            raise InputError(f"{folder}: the stored poses are not those of seed {seed}")
-        else:
-            assert done is not None  # recorded == recipe
-            noise_rng.bit_generator.state = done["noise_state"]
-    else:
-        store = SightingStore.create(
-            folder,
-            n,
-            scene.image_shape,
-            scene.robot.n_dof,
-            joint_names=scene.robot.joint_names,
-            camera_names=scene.camera_names,
-            masks=masks,
-        )
-        store._commit(0, fresh)
-
-    subs = _segmenters(scene) if masks else None
-    bar = tqdm(total=n, initial=store.complete, desc="sightings", disable=not progress, leave=False)
-    try:
-        for start in range(store.complete, n, int(chunk)):
-            stop = min(start + int(chunk), n)
-            images = np.empty((stop - start, *scene.image_shape), dtype=np.uint8)
-            for i in range(start, stop):
-                images[i - start] = scene.observe(q[i], what, noise_rng)
-            sil = _silhouettes(subs, images) if subs is not None else None
-            store._put(start, images, q[start:stop], sil)
-            # The generator's state after row stop - 1 goes into the same atomic meta.json
-            # as complete = stop: a resumed run draws row stop's noise from exactly there.
-            store._commit(stop, {**recipe, "noise_state": noise_rng.bit_generator.state})
-            bar.update(stop - start)
-            if on_chunk is not None:
-                on_chunk(store)
-    finally:
-        bar.close()
-    store.close()
-    return SightingStore.open(folder, "r")

@@ -24,7 +24,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from vcs import _core
 from vcs.errors import DisconnectedGraphError, InputError
-from vcs.manifold import GraphEmbedding, NeighbourhoodGraph
+from vcs.space.graph import NeighbourhoodGraph
+from vcs.space.isomap import GraphEmbedding
 
 __all__ = ["LandmarkIsomap"]
 
@@ -333,8 +334,9 @@ class LandmarkIsomap(GraphEmbedding):
 
     def fit_graph(self, graph: NeighbourhoodGraph) -> LandmarkIsomap:
         """The landmark embedding of a neighbourhood graph built elsewhere: the approximate
-        k-NN graph of sightings that live on disk (:func:`vcs.approx_knn.approximate_knn_graph`
-        over a :class:`vcs.store.SightingStore`), or a distributed one.
+        k-NN graph of sightings that live on disk
+        (:func:`~vcs.space.approx_knn.approximate_knn_graph` over a
+        :class:`vcs.io.SightingStore`), or a distributed one.
 
         Sets the same attributes as :meth:`fit` except those of the training samples, so
         :meth:`transform` and :meth:`kneighbors` are unavailable (they raise

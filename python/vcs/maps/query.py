@@ -3,7 +3,7 @@
 Visual querying is algorithm 1, step 5 of the paper: a new image is written as an affine
 combination of its ``k`` nearest sightings in image space, ``I ~ sum_j w_j I^(j)`` with
 ``sum_j w_j = 1``, and the same weights place it in the VCS, ``v = sum_j w_j v^(j)``; the
-inverse sensorimotor map then gives ``q = f^-1(v)`` (done by :class:`vcs.irep.IRepresentation`).
+inverse sensorimotor map then gives ``q = f^-1(v)`` (done by :class:`vcs.IRepresentation`).
 The weights are those of locally linear embedding (Roweis and Saul, 2000), with its Tikhonov
 regularisation. How well the neighbours reconstruct the image is returned as a scale-free
 residual, so that an image unlike any sighting is flagged rather than silently mapped.
@@ -19,23 +19,21 @@ sightings that are neighbours in image space although their commands ``q`` are f
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vcs import _core
-from vcs.dimension import preprocess_images
+from vcs._validation import check_images
 from vcs.errors import InputError, NotFittedError
+from vcs.sense.features import preprocess_images
+from vcs.space.graph import Neighbours, exact_neighbours, rerank
 
 __all__ = [
     "DEFAULT_REG",
-    "DistinguishabilityReport",
     "QueryBatch",
     "QueryResult",
     "VisualQuery",
-    "distinguishability",
-    "plot_pairs",
     "reconstruction_weights",
 ]
 
@@ -204,7 +202,7 @@ class VisualQuery:
     reg : float, default=1e-3
         LLE regularisation relative to the trace of the local Gram matrix.
     blur : float, default=0.09
-        Image preprocessing (:func:`vcs.dimension.preprocess_images`): Gaussian sigma as a
+        Image preprocessing (:func:`vcs.space.dimension.preprocess_images`): Gaussian sigma as a
         fraction of the image side, then downsampling. The same preprocessing must give the
         features of the sightings and of the queries, so the procedure owns it.
     threshold : float, optional
@@ -256,10 +254,7 @@ class VisualQuery:
 
     def preprocess(self, images: ArrayLike) -> NDArray[np.float32]:
         """Features of images, ``(n, H, W, 3)`` uint8 -> ``(n, n_features)`` float32."""
-        arr = np.asarray(images)
-        if arr.ndim != 4 or arr.shape[0] == 0:
-            raise InputError(f"images must have shape (n, H, W, C), got {arr.shape}")
-        return preprocess_images(arr, float(self.blur))
+        return preprocess_images(check_images(images), float(self.blur))
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "features_"):
@@ -271,7 +266,7 @@ class VisualQuery:
         self,
         features: ArrayLike,
         v: ArrayLike,
-        knn_indices: ArrayLike | None = None,
+        neighbours: Neighbours | None = None,
     ) -> VisualQuery:
         """Take the fitted sightings and calibrate the residual.
 
@@ -281,9 +276,10 @@ class VisualQuery:
             Preprocessed sightings (:meth:`preprocess`).
         v : array-like of shape (n, dof)
             Their VCS coordinates.
-        knn_indices : array-like of shape (n, >= n_neighbors), optional
-            Each sighting's nearest other sightings (Isomap's ``knn_indices_``); computed
-            here when absent.
+        neighbours : Neighbours, optional
+            Each sighting's ``n_neighbors`` (or more) nearest other sightings with exact
+            distances (:func:`vcs.space.graph.exact_neighbours`, as :func:`vcs.discover`
+            computes them for its graph); searched here when absent.
 
         Returns
         -------
@@ -306,18 +302,17 @@ class VisualQuery:
         self.v_ = V.copy()
         self.n_fitted_ = len(F)
         self.mean_ = F.mean(axis=0, dtype=np.float64).astype(np.float32)
-        if knn_indices is None:
-            idx, _ = self._search(F, k + 1)
-            idx = _drop_self(idx, k)
-        else:
-            idx = np.asarray(knn_indices, dtype=np.int64)[:, :k]
-            if idx.shape != (len(F), k) or idx.min() < 0 or idx.max() >= len(F):
-                raise InputError(f"knn_indices must be ({len(F)}, >= {k}) sighting indices")
+        if neighbours is None:
+            neighbours = exact_neighbours(F, k)
+        idx = np.asarray(neighbours.indices, dtype=np.int64)[:, :k]
+        dist = np.asarray(neighbours.distances, dtype=np.float64)[:, :k]
+        if idx.shape != (len(F), k) or dist.shape != idx.shape:
+            raise InputError(f"neighbours must hold ({len(F)}, >= {k}) indices and distances")
+        if idx.min() < 0 or idx.max() >= len(F) or not np.isfinite(dist).all():
+            raise InputError("neighbours must be sighting indices with finite distances")
+        self.knn_indices_ = idx
+        self.knn_distances_ = dist
         x = F.astype(np.float64)
-        dist = np.linalg.norm(x[idx] - x[:, None, :], axis=2)
-        order = np.argsort(dist, axis=1, kind="stable")
-        self.knn_indices_ = np.take_along_axis(idx, order, axis=1)
-        self.knn_distances_ = np.take_along_axis(dist, order, axis=1)
         raw = np.empty(len(F))
         for s in range(0, len(F), _CHUNK):
             rows = slice(s, s + _CHUNK)
@@ -402,7 +397,9 @@ class VisualQuery:
         F = np.ascontiguousarray(F, dtype=np.float32)
         if not np.isfinite(F).all():
             raise InputError("query features contain NaN or infinity")
-        idx, _ = self._search(F, self.n_neighbors)
+        cand, _ = self._search(F, self.n_neighbors)
+        # Nearest first by exact distance: the core's float32 order can swap near-ties.
+        idx = rerank(F, self.features_, cand, cand.shape[1]).indices
         k = idx.shape[1]
         v = np.empty((len(F), self.v_.shape[1]))
         residual = np.empty(len(F))
@@ -411,10 +408,6 @@ class VisualQuery:
             rows = slice(s, s + _CHUNK)
             x = F[rows].astype(np.float64)
             nb = self.features_[idx[rows]].astype(np.float64)
-            # Nearest first by exact distance: the core's float32 order can swap near-ties.
-            order = np.argsort(np.linalg.norm(nb - x[:, None, :], axis=2), axis=1, kind="stable")
-            idx[rows] = np.take_along_axis(idx[rows], order, axis=1)
-            nb = np.take_along_axis(nb, order[:, :, None], axis=1)
             w[rows] = reconstruction_weights(x, nb, self.reg)
             residual[rows] = _residual_norms(x, nb, w[rows]) / self.residual_scale_
             v[rows] = np.einsum("nk,nkd->nd", w[rows], self.v_[idx[rows]])
@@ -505,199 +498,3 @@ class VisualQuery:
             np.array(ws).reshape(len(F), k),
             edges,
         )
-
-
-def _not_self(idx: NDArray[np.int64], start: int = 0) -> NDArray[np.bool_]:
-    """Which entries of a ``(m, k + 1)`` neighbour table to keep so that each row, sample
-    ``start + r``, loses its own index and keeps ``k`` neighbours.
-
-    The core's first neighbour is the row itself unless a duplicate with a smaller index
-    ties with it (ties go by index), and ``k + 1`` duplicates push it out altogether: so the
-    own index is dropped wherever it is, or the last column where it is absent. What remains
-    is the ``k`` nearest other samples in (distance, index) order, as ``_core.knn`` returns.
-    """
-    own = idx == np.arange(start, start + len(idx), dtype=np.int64)[:, None]
-    own[~own.any(axis=1), -1] = True
-    return ~own
-
-
-def _drop_self(idx: NDArray[np.int64], k: int) -> NDArray[np.int64]:
-    """A ``(n, k + 1)`` neighbour table of the samples themselves without each own index."""
-    return idx[_not_self(idx)].reshape(len(idx), k)
-
-
-# --------------------------------------------------------------------------------------------
-# Visual distinguishability (paper, note 1 and figure 3).
-
-
-@dataclass(frozen=True)
-class DistinguishabilityReport:
-    """Pairs of sightings that look alike but were taken at distant commands.
-
-    Attributes
-    ----------
-    pairs : ndarray of shape (n_pairs, 2), int64
-        Sighting indices ``(i, j)``, ``i < j``, most distant in q first.
-    image_distance : ndarray of shape (n_pairs,)
-        Their feature-space distance, in units of the median nearest-neighbour distance of
-        the sightings (so 1 means "as alike as typical neighbours").
-    q_distance : ndarray of shape (n_pairs,)
-        ``sqrt(mean_j ((q_i - q_j) / range_j)^2)``: the RMS over joints of the command
-        difference as a fraction of each joint's range.
-    threshold : float
-        The ``q_distance`` above which an image-space neighbour pair is reported.
-    n_checked : int
-        Neighbour pairs examined.
-    """
-
-    pairs: NDArray[np.int64]
-    image_distance: NDArray[np.float64]
-    q_distance: NDArray[np.float64]
-    threshold: float
-    n_checked: int
-
-    def __len__(self) -> int:
-        return len(self.pairs)
-
-    @property
-    def distinguishable(self) -> bool:
-        """True when no pair was found: the sightings support the assumption of note 1."""
-        return len(self.pairs) == 0
-
-    def summary(self) -> str:
-        """One paragraph for a person."""
-        if self.distinguishable:
-            return (
-                f"visually distinguishable: none of {self.n_checked} image-space neighbour "
-                f"pairs differ by more than {self.threshold:.0%} of the joint ranges in q"
-            )
-        worst = self.pairs[0]
-        return (
-            f"NOT visually distinguishable: {len(self)} of {self.n_checked} image-space "
-            f"neighbour pairs differ by more than {self.threshold:.0%} of the joint ranges in q "
-            f"(worst: sightings {worst[0]} and {worst[1]}, q distance "
-            f"{self.q_distance[0]:.2f} at image distance {self.image_distance[0]:.2f} x the "
-            "typical neighbour distance). The robot probably has a visual symmetry: poses "
-            "planned through these sightings may be confused (paper, figure 3)."
-        )
-
-
-def distinguishability(
-    knn_indices: ArrayLike,
-    knn_distances: ArrayLike,
-    q: ArrayLike,
-    *,
-    threshold: float = 0.2,
-    joint_range: ArrayLike | None = None,
-) -> DistinguishabilityReport:
-    """Report image-space neighbours whose commands are far apart (paper, figure 3).
-
-    Parameters
-    ----------
-    knn_indices, knn_distances : array-like of shape (n, k)
-        Each sighting's nearest other sightings in image space and their distances.
-    q : array-like of shape (n, n_joints)
-        The commands of the sightings.
-    threshold : float, default=0.2
-        Report a pair when its ``q_distance`` (see :class:`DistinguishabilityReport`) exceeds
-        this fraction of the joint ranges. Neighbours in a well-sampled set differ by a few
-        percent; a symmetric robot's look-alikes by a large part of the range.
-    joint_range : array-like of shape (n_joints,), optional
-        Range of each joint; default the range spanned by ``q``.
-
-    Returns
-    -------
-    DistinguishabilityReport
-    """
-    idx = np.asarray(knn_indices, dtype=np.int64)
-    dist = np.asarray(knn_distances, dtype=np.float64)
-    Q = np.asarray(q, dtype=np.float64)
-    if Q.ndim == 1:
-        Q = Q[:, None]
-    if idx.ndim != 2 or idx.shape != dist.shape or len(Q) != len(idx):
-        raise InputError(
-            f"knn_indices {idx.shape}, knn_distances {dist.shape} and q {Q.shape} "
-            "must describe the same sightings"
-        )
-    if not np.isfinite(Q).all():
-        raise InputError("q contains NaN or infinity")
-    rng = (
-        Q.max(axis=0) - Q.min(axis=0)
-        if joint_range is None
-        else np.asarray(joint_range, dtype=np.float64)
-    )
-    if rng.shape != (Q.shape[1],):
-        raise InputError(f"joint_range must have shape ({Q.shape[1]},), got {rng.shape}")
-    rng = np.where(rng > 0, rng, 1.0)
-    i = np.repeat(np.arange(len(idx)), idx.shape[1])
-    j = idx.ravel()
-    a, b = np.minimum(i, j), np.maximum(i, j)
-    key, first = np.unique(a * len(idx) + b, return_index=True)
-    a, b, d = a[first], b[first], dist.ravel()[first]
-    keep = a != b
-    a, b, d = a[keep], b[keep], d[keep]
-    qd = np.sqrt(np.mean(((Q[a] - Q[b]) / rng) ** 2, axis=1))
-    unit = float(np.median(dist[:, 0])) or 1.0
-    far = np.flatnonzero(qd > float(threshold))
-    order = far[np.argsort(-qd[far], kind="stable")]
-    return DistinguishabilityReport(
-        pairs=np.column_stack([a[order], b[order]]).astype(np.int64).reshape(-1, 2),
-        image_distance=d[order] / unit,
-        q_distance=qd[order],
-        threshold=float(threshold),
-        n_checked=int(len(a)),
-    )
-
-
-def plot_pairs(
-    report: DistinguishabilityReport,
-    images: ArrayLike,
-    path: str | Path,
-    *,
-    q: ArrayLike | None = None,
-    max_pairs: int = 6,
-) -> Path:
-    """Draw the worst look-alike pairs side by side, as in the paper's figure 3.
-
-    Parameters
-    ----------
-    report : DistinguishabilityReport
-    images : array-like of shape (n, H, W, 3), uint8
-        The sightings the report indexes.
-    path : str or Path
-        PNG to write (atomically).
-    q : array-like of shape (n, n_joints), optional
-        Printed under each image.
-    max_pairs : int, default=6
-        Rows of the figure.
-    """
-    from vcs.plots import plt, save_figure
-
-    imgs = np.asarray(images)
-    rows = max(1, min(int(max_pairs), len(report)))
-    fig, axes = plt.subplots(rows, 2, figsize=(4.4, 2.2 * rows), squeeze=False)
-    for r in range(rows):
-        for c in range(2):
-            ax = axes[r, c]
-            ax.set_axis_off()
-            if r >= len(report):
-                continue
-            s = int(report.pairs[r, c])
-            ax.imshow(imgs[s])
-            label = f"#{s}"
-            if q is not None:
-                label += " q=" + ",".join(f"{x:.2f}" for x in np.asarray(q)[s])
-            ax.set_title(label, fontsize=7)
-        if r < len(report):
-            axes[r, 0].text(
-                0,
-                -0.12,
-                f"q dist {report.q_distance[r]:.2f}, image dist {report.image_distance[r]:.2f}",
-                transform=axes[r, 0].transAxes,
-                fontsize=7,
-                va="top",
-            )
-    if not len(report):
-        axes[0, 0].set_title("no look-alike pairs", fontsize=8)
-    fig.suptitle("Visually indistinguishable sightings", fontsize=9)
-    return save_figure(fig, path)

@@ -9,11 +9,11 @@ A run leaves a folder that opens in a browser with no server: ``index.html`` (wr
 - :func:`animation`: the same path as an animated GIF;
 - :func:`vcs_path_figure`: the VCS coloured by each joint, the nodes the obstacle deleted in
   black and the planned route drawn through it (figures 1d, 7 row 3 and 8);
-- the scree plot and the VCS scatter of :mod:`vcs.plots`, and the convergence curves of the two
-  learners of figure 6, which :func:`vcs.figure6.plot_figure6` already draws (so this module has
-  no function of its own for them).
+- the scree plot and the VCS scatter of :mod:`vcs.app.plots`, and the convergence curves of
+  the two learners of figure 6, which :func:`~vcs.maps.figure6.plot_figure6` already draws
+  (so this module has no function of its own for them).
 
-Every file is written through :func:`vcs._files.atomic_write`, so a report folder never holds a
+Every file is written through :func:`vcs.io.atomic.atomic_write`, so a report folder never holds a
 half-written picture or page, even if the run is killed while writing it.
 """
 
@@ -33,13 +33,14 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from vcs._files import atomic_write
+from vcs._validation import check_images
 from vcs.errors import InputError, VcsError
-from vcs.plots import plt, save_figure
+from vcs.io.atomic import atomic_write
+from vcs.io.figures import plt, save_figure
 
 if TYPE_CHECKING:
-    from vcs.irep import IRepresentation
-    from vcs.roadmap import VisualRoadmap
+    from vcs.irep.representation import IRepresentation
+    from vcs.plan.roadmap import VisualRoadmap
 
 __all__ = [
     "filmstrip",
@@ -70,19 +71,8 @@ _IMAGE_SUFFIXES = {".png", ".gif", ".jpg", ".jpeg", ".svg", ".webp", ".bmp"}
 def _check_frames(images: ArrayLike, name: str = "images") -> NDArray[np.uint8]:
     """``(n, H, W, 3)`` or ``(n, n_cameras, H, W, 3)`` uint8, returned as
     ``(n, n_cameras, H, W, 3)``."""
-    arr = np.asarray(images)
-    if arr.dtype != np.uint8:
-        # No silent rescaling: a float image in [0, 1] and one in [0, 255] look the same here.
-        raise InputError(f"{name} must be uint8 RGB, got dtype {arr.dtype}")
-    if arr.ndim not in (4, 5) or arr.shape[-1] != 3:
-        raise InputError(
-            f"{name} must have shape (n, H, W, 3) or (n, n_cameras, H, W, 3), got {arr.shape}"
-        )
-    if arr.ndim == 4:
-        arr = arr[:, None]
-    if 0 in arr.shape:
-        raise InputError(f"{name} is empty (shape {arr.shape})")
-    return arr
+    arr = check_images(images, name, cameras=True)
+    return arr[:, None] if arr.ndim == 4 else arr
 
 
 def _check_scale(scale: int) -> int:
@@ -283,7 +273,7 @@ def animation(
     kept, but the file may hold fewer frames than ``n``. Many browsers show delays under
     2/100 s as 1/10 s, so ``fps`` above 50 may play slower than asked.
     """
-    # Pillow comes with matplotlib; imported here so that importing vcs.report stays light.
+    # Pillow comes with matplotlib; imported here so that importing vcs.app.report stays light.
     from PIL import Image
 
     frames = _check_frames(images)
@@ -365,7 +355,7 @@ def vcs_path_figure(
     joint_names : sequence of str
         One name per column of ``q``.
     node_free : array-like of bool, shape (N,), optional
-        :attr:`vcs.roadmap.VisualRoadmap.node_free`; the ``False`` nodes, deleted by the
+        :attr:`vcs.plan.roadmap.VisualRoadmap.node_free`; the ``False`` nodes, deleted by the
         obstacle, are drawn in black over the others.
     route_v : array-like of shape (m, dof), optional
         VCS coordinates along the planned route, drawn as a red line.

@@ -3,13 +3,13 @@
 Both are small multi-layer perceptrons trained with torch, one :class:`SensorimotorMap`
 instance per direction. The paper learns them with an MLP and finds them "easy to learn and
 quite accurate" (section V-C), because the VCS coordinates ``v`` already capture the
-regularities of the images; :mod:`vcs.figure6` measures that claim.
+regularities of the images; :mod:`vcs.maps.figure6` measures that claim.
 
 A map is a scikit-learn regressor: ``fit(X, y)`` then ``predict(X)``. Inputs and outputs are
 standardised inside it (Isomap's embedding has the scale of pixel distances, joints mix radians
 and metres), a seeded validation split drives early stopping and the best weights are
 restored, and the trained state is plain float arrays (:meth:`SensorimotorMap.to_arrays`) that
-:mod:`vcs.irep` stores without pickling.
+:mod:`vcs.irep.representation` stores without pickling.
 """
 
 from __future__ import annotations
@@ -94,14 +94,11 @@ def _build_mlp(
     The scale keeps every unit's input at a standard deviation of about 0.6 whatever the
     number of inputs, inside tanh's linear range. Xavier's tanh gain (5/3, averaged with
     fan-out) puts it near 2.3 on a 12288-pixel image: the units start saturated, and the
-    figure-6 learner on images came out less accurate (2-link arm 0.23 rad against 0.18,
-    disk 0.047 m against 0.032, measured with each pixel scaled by its own spread, at the
-    step 3e-3). On 2 to 6 inputs the two are alike.
+    figure-6 learner on images comes out less accurate. On 2 to 6 inputs the two are alike.
 
     The biases are drawn too: zero biases put every first-layer unit's boundary through the
-    centre of the standardised inputs, and on a 2-D ``v`` that left figure 6's learner on the
-    disk robot at 0.0014 m against 0.00058 m, and the 2-link arm at 0.0164 rad against
-    0.0140 (``benches/figure6.py``, each learner at its chosen step).
+    centre of the standardised inputs, which costs the learner on a 2-D ``v`` precision.
+    Both choices are measured in docs/design-notes.md.
 
     ``skip_init`` builds the layers without touching torch's global random state, so fitting a
     map neither depends on nor disturbs what the caller seeded.
@@ -142,7 +139,7 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
     patience : int or None, default=60
         Stop when the validation loss has not improved for this many epochs; the weights of
         the best epoch are restored in any case. None trains all ``max_epochs`` (a fixed
-        budget, as :mod:`vcs.figure6` compares two learners).
+        budget, as :mod:`vcs.maps.figure6` compares two learners).
     batch_size : int, default=128
         Samples per Adam step.
     learning_rate : float, default=3e-3

@@ -18,10 +18,13 @@ import argparse
 import sys
 import time
 from pathlib import Path
+from typing import get_args
 
 import numpy as np
 
 from vcs.errors import PlanningError, VcsError
+from vcs.irep.settings import Disconnected, DiscoverSettings
+from vcs.space.graph import Geodesics
 
 __all__ = ["main", "build_parser", "EXIT_BAD_INPUT", "EXIT_NO_PATH"]
 
@@ -37,8 +40,8 @@ _TABLE_DIMS = 6
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from vcs.demo import DEMO_SETTINGS, run_demo
-    from vcs.report import write_index, write_summary
+    from vcs.app.demo import DEMO_SETTINGS, run_demo
+    from vcs.app.report import write_index, write_summary
 
     names = list(DEMO_SETTINGS) if args.robot == "all" else [args.robot]
     out = Path(args.out)
@@ -113,9 +116,9 @@ def _format_table(header: list[str], rows: list[list[str]]) -> str:
 
 
 def _discover(args: argparse.Namespace) -> int:
+    from vcs.app.plots import scree_plot
     from vcs.errors import InputError
-    from vcs.irep import discover
-    from vcs.plots import scree_plot
+    from vcs.irep.discovery import discover
     from vcs.world import Sightings
 
     source = Path(args.images)
@@ -127,15 +130,18 @@ def _discover(args: argparse.Namespace) -> int:
         sightings = Sightings.from_folder(source, args.q)
     else:
         sightings = Sightings.from_video(source, args.q)
-    irep = discover(
-        sightings.images,
-        sightings.q,
+    settings = DiscoverSettings(
         n_neighbors=args.n_neighbors,
         dof=args.dof,
         geodesics=args.geodesics,
         disconnected=args.disconnected,
         smoothing=args.smoothing,
         random_state=args.seed,
+    )
+    irep = discover(
+        sightings.images,
+        sightings.q,
+        settings,
         progress=not args.quiet,
         joint_names=sightings.joint_names,
     )
@@ -177,9 +183,12 @@ def _end(image: str | None, q: list[float] | None, side: str) -> np.ndarray:
 
 
 def _plan(args: argparse.Namespace) -> int:
+    from vcs.app.report import filmstrip, roadmap_figure
     from vcs.errors import InputError
-    from vcs.irep import IRepresentation
-    from vcs.report import filmstrip, roadmap_figure
+    from vcs.io.via_points import via_points_csv, write_via_points
+    from vcs.irep.representation import IRepresentation
+    from vcs.plan.pictures import PictureRoadmap
+    from vcs.plan.senses import NearestSightingSenses
 
     if not args.obstacle:
         raise InputError("give at least one --obstacle picture")
@@ -187,25 +196,21 @@ def _plan(args: argparse.Namespace) -> int:
     start = _end(args.start, args.start_q, "start")
     goal = _end(args.goal, args.goal_q, "goal")
     # No robot to move from the command line: the local planner checks poses against the
-    # nearest sightings' silhouettes (PictureRoadmap, observe=None).
-    roadmap = irep.roadmap(observe=None, interpolate=args.interpolate)
+    # nearest sightings' silhouettes (PictureRoadmap.offline).
+    roadmap = PictureRoadmap.offline(irep, interpolate=args.interpolate)
     for spec in args.obstacle:
         pictures = np.stack([_read_image(p) for p in spec.split(",")])
         roadmap.add_obstacle_picture(pictures if len(pictures) > 1 else pictures[0])
     path = roadmap.plan(start, goal, mode=args.mode)
-    out = sys.stdout if args.csv is None else open(args.csv, "w")
-    try:
-        out.write(",".join(irep.joint_names) + "\n")
-        np.savetxt(out, path.q, delimiter=",", fmt="%.6f")
-    finally:
-        if out is not sys.stdout:
-            out.close()
+    if args.csv is None:
+        sys.stdout.write(via_points_csv(path.q, irep.joint_names))
+    else:
+        write_via_points(args.csv, path.q, irep.joint_names)
     if args.report:
         folder = Path(args.report)
-        roadmap_figure(irep, roadmap, path.q, folder / "vcs.png")
-        span = np.ptp(irep.q, axis=0)
-        scale = 1.0 / np.where(span > 0, span, 1.0)
-        nearest = [int(np.argmin(np.sum(((irep.q - q) * scale) ** 2, axis=1))) for q in path.q]
+        roadmap_figure(irep, roadmap.mask_roadmap, path.q, folder / "vcs.png")
+        sightings = NearestSightingSenses(irep.q, irep.masks)
+        nearest = [sightings.nearest(q) for q in path.q]
         filmstrip(irep.images[nearest], folder / "filmstrip.png")
         print(f"figures: {folder / 'vcs.png'}, {folder / 'filmstrip.png'}", file=sys.stderr)
     print(
@@ -220,10 +225,10 @@ def _plan(args: argparse.Namespace) -> int:
 
 
 def _dof(args: argparse.Namespace) -> int:
-    from vcs.dimension import estimate_dof
-    from vcs.manifold import Isomap
-    from vcs.plots import scree_plot, vcs_scatter
-    from vcs.report import write_summary
+    from vcs.app.plots import scree_plot, vcs_scatter
+    from vcs.app.report import write_summary
+    from vcs.space.dimension import estimate_dof
+    from vcs.space.isomap import Isomap
     from vcs.world import demo_scene, sample
 
     out = Path(args.out)
@@ -302,27 +307,29 @@ def build_parser() -> argparse.ArgumentParser:
     disc.add_argument("--images", required=True, help="folder of images, or a video file")
     disc.add_argument("--q", required=True, help="CSV with one row of q per image")
     disc.add_argument("--out", required=True, help="i-representation file to write")
+    defaults = DiscoverSettings()
     disc.add_argument("--dof", type=int, default=None, help="skip the DOF estimate")
-    disc.add_argument("--n-neighbors", type=int, default=10)
+    disc.add_argument("--n-neighbors", type=int, default=defaults.n_neighbors)
     disc.add_argument(
         "--geodesics",
-        choices=["triangles", "edges"],
-        default="triangles",
+        choices=get_args(Geodesics),
+        default=defaults.geodesics,
         help="geodesics across the graph's triangles (default) or along its edges (the paper's)",
     )
     disc.add_argument(
         "--disconnected",
-        choices=["raise", "connect"],
-        default="raise",
+        choices=get_args(Disconnected),
+        default=defaults.disconnected,
         help="when the neighbourhood graph falls apart: stop (default), or join its pieces",
     )
     disc.add_argument(
         "--smoothing",
         type=float,
-        default=100.0,
-        help="strength of the VCS's tangent smoothing (default 100); 0 keeps Isomap's coordinates",
+        default=defaults.smoothing,
+        help=f"strength of the VCS's tangent smoothing (default {defaults.smoothing:g}); 0 keeps "
+        "Isomap's coordinates",
     )
-    disc.add_argument("--seed", type=int, default=0)
+    disc.add_argument("--seed", type=int, default=defaults.random_state)
     disc.add_argument("--quiet", action="store_true")
     disc.set_defaults(run=_discover)
 

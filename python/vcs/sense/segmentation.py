@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from vcs import _core
+from vcs._validation import check_images
 from vcs.errors import InputError, NotFittedError
 
 __all__ = [
@@ -25,24 +25,14 @@ __all__ = [
     "segment_obstacle",
     "scene_background",
     "paint_out",
-    "pack_masks",
-    "unpack_masks",
 ]
 
 Method = Literal["median", "mog2"]
 
 
 def _images(images: ArrayLike, name: str = "images") -> tuple[NDArray[np.uint8], bool]:
-    """Validate ``(N, H, W, 3)`` or a single ``(H, W, 3)`` uint8 image; report which it was."""
-    arr = np.asarray(images)
-    if arr.dtype != np.uint8:
-        raise InputError(f"{name} must be uint8, got {arr.dtype}")
-    single = arr.ndim == 3
-    if single:
-        arr = arr[None]
-    if arr.ndim != 4 or arr.shape[-1] != 3 or arr.shape[0] == 0:
-        raise InputError(f"{name} must have shape (N, H, W, 3) or (H, W, 3), got {arr.shape}")
-    return arr, single
+    """``(N, H, W, 3)`` or a single ``(H, W, 3)`` uint8 image as a stack; and which it was."""
+    return check_images(images, name, single=True), np.ndim(images) == 3
 
 
 def median_background(images: ArrayLike) -> NDArray[np.uint8]:
@@ -284,46 +274,3 @@ def paint_out(image: ArrayLike, mask: ArrayLike, background: ArrayLike) -> NDArr
     out = img.copy()
     out[:, m] = bg[0][m]
     return out[0] if single else out
-
-
-def _masks(masks: ArrayLike) -> NDArray[np.bool_]:
-    m = np.asarray(masks)
-    if m.ndim != 3:
-        raise InputError(f"masks must have shape (N, H, W), got {m.shape}")
-    if m.dtype == np.uint8:
-        m = m != 0
-    elif m.dtype != np.bool_:
-        raise InputError(f"masks must be bool or uint8, got {m.dtype}")
-    return np.ascontiguousarray(m)
-
-
-def pack_masks(masks: ArrayLike) -> NDArray[np.uint64]:
-    """Pack silhouettes into bitmasks, one row of 64-bit words per mask.
-
-    Parameters
-    ----------
-    masks : array_like of shape (N, H, W), bool or uint8 (nonzero is True)
-
-    Returns
-    -------
-    ndarray of shape (N, ceil(H * W / 64)), uint64
-        Pixel ``p = row * W + col`` is bit ``p % 64`` (least significant first) of word
-        ``p // 64``; the padding bits of the last word are zero.
-
-    """
-    # A bool array is one byte per pixel, 0 or 1: the core reads it as uint8 without a copy.
-    return _core.pack_masks(_masks(masks).view(np.uint8))
-
-
-def unpack_masks(bits: ArrayLike, shape: tuple[int, int]) -> NDArray[np.bool_]:
-    """Inverse of :func:`pack_masks`: ``(N, n_words)`` uint64 to ``(N, H, W)`` bool."""
-    b = np.asarray(bits)
-    h, w = shape
-    if b.dtype != np.uint64 or b.ndim != 2 or b.shape[1] * 64 < h * w:
-        raise InputError(
-            f"bits must be uint64 (N, >= {-(-(h * w) // 64)}), got {b.dtype} {b.shape}"
-        )
-    flat = np.unpackbits(
-        np.ascontiguousarray(b).astype("<u8").view(np.uint8), axis=1, bitorder="little"
-    )
-    return flat[:, : h * w].reshape(len(b), h, w).astype(bool)

@@ -1,13 +1,18 @@
-"""The Visual Roadmap: obstacles from pictures, a subdivision local planner, and paths
-(paper, algorithm 2).
+"""The Visual Roadmap on silhouettes and commands: obstacles as masks, a subdivision local
+planner, and paths (paper, algorithm 2).
 
 The roadmap's nodes are the sightings and its edges those of their k-NN graph. An obstacle is
 known only by its silhouette in each camera. A node is deleted when its robot silhouette
 overlaps the obstacle's in every view (Visual Collision Theorem: a pose whose silhouette misses
-the obstacle in at least one view is free). Edges are checked by a local planner that moves the
-robot to interpolated commands, looks, and tests the silhouettes, subdividing until the commands
-of neighbouring checks differ by less than a resolution. Planning runs Dijkstra on what remains;
-in lazy mode (as OMPL's LazyPRM) only the edges of candidate shortest paths are checked.
+the obstacle in at least one view is free). Edges are checked by a local planner that has the
+robot's senses (:mod:`vcs.plan.senses`) look at interpolated commands and tests the
+silhouettes, subdividing until the commands of neighbouring checks differ by less than a
+resolution. Planning runs Dijkstra on what remains; in lazy mode (as OMPL's LazyPRM) only the
+edges of candidate shortest paths are checked.
+
+As in OMPL, where a planner consults a ``StateValidityChecker`` and a ``MotionValidator``, the
+roadmap keeps the two tests apart: :meth:`MaskRoadmap.silhouettes_free` and
+:meth:`MaskRoadmap.pose_free` judge one pose, :meth:`MaskRoadmap.segment_free` a motion.
 
 Nothing here knows the robot's geometry or kinematics: it sees masks and commands only. Edges
 are straight in q by default; given the sensorimotor maps they follow the straight line in the
@@ -28,24 +33,18 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import dijkstra
 
 from vcs import _core
+from vcs._joints import joint_span
 from vcs.errors import InputError, PlanningError
-from vcs.manifold import NeighbourhoodGraph
+from vcs.plan.senses import CameraSenses, LocatingSenses, Observe, Segment, Senses
+from vcs.space.graph import NeighbourhoodGraph
 
-__all__ = ["VisualRoadmap", "RoadmapPath", "Reach"]
+__all__ = ["MaskRoadmap", "VisualRoadmap", "RoadmapPath", "Reach", "Observe", "Segment"]
 
 #: Waypoints ahead that shortcutting tries to jump to (furthest first).
 _SHORTCUT_WINDOW = 12
 
-#: Observes the robot at a command: what each camera sees, ``(n_cameras, H, W, 3)`` or
-#: ``(H, W, 3)`` for one camera.
-Observe = Callable[[NDArray[np.float64]], NDArray[np.uint8]]
-#: Turns the cameras' images of the robot into its silhouettes, ``(n_cameras, H, W)`` bool.
-Segment = Callable[[NDArray[np.uint8]], NDArray[np.bool_]]
 #: A sensorimotor map applied to rows: ``(m, n_dof) -> (m, dof)`` or back.
 Map = Callable[[NDArray[np.float64]], NDArray[np.float64]]
-#: Where a picture of the robot puts it: ``image -> (q, v)``; raises PlanningError when the
-#: picture is unlike any sighting.
-Locate = Callable[[NDArray[np.uint8]], tuple[NDArray[np.float64], NDArray[np.float64]]]
 
 
 @dataclass(frozen=True)
@@ -113,8 +112,8 @@ class _Counters:
     observations: int = 0
 
 
-class VisualRoadmap:
-    """Roadmap on the sightings, with obstacles given as pictures.
+class MaskRoadmap:
+    """Roadmap on the sightings' silhouettes and commands, with obstacles given as masks.
 
     Parameters
     ----------
@@ -125,11 +124,17 @@ class VisualRoadmap:
         algorithm 2 step 1).
     graph : NeighbourhoodGraph
         The k-NN graph of the sightings (``Isomap.graph_``).
-    observe : callable
-        Moves the robot to a command and returns the cameras' images (the local planner's
-        eyes).
-    segment : callable
-        Images of one observation to the robot's silhouettes, ``(n_cameras, H, W)`` bool.
+    senses : Senses, optional
+        How the local planner sees the robot at a command (:mod:`vcs.plan.senses`): a
+        :class:`~vcs.plan.senses.CameraSenses` moves it and looks, a
+        :class:`~vcs.plan.senses.NearestSightingSenses` plans offline. Senses that also
+        locate pictures (:class:`~vcs.plan.senses.LocatingSenses`) let :meth:`plan` and
+        :meth:`reach` take pictures of the robot as start and goal (visual querying). They
+        must see ``n_cameras`` views of ``(H, W)``, as ``robot_masks``.
+    observe, segment : callable, optional
+        Instead of ``senses``: ``q -> images`` (moves the robot and returns the cameras'
+        images) and ``images -> (n_cameras, H, W)`` bool silhouettes, the
+        :class:`~vcs.plan.senses.CameraSenses` these two make.
     resolution : float, default=0.02
         The local planner subdivides an edge until neighbouring checked commands differ by
         less than this fraction of each joint's sighted range.
@@ -141,13 +146,16 @@ class VisualRoadmap:
     maps : (forward, inverse), optional
         ``f: q -> v`` and ``f^-1: v -> q`` on rows. Edges then follow ``f^-1`` of the straight
         line in the VCS, corrected to meet both ends' commands exactly.
-    locate : callable, optional
-        ``image -> (q, v)``: lets :meth:`plan` and :meth:`reach` take pictures of the robot
-        as start and goal (visual querying).
     mask_shape : (H, W), optional
         Given, ``robot_masks`` are already packed bitmasks, uint64 ``(n_nodes[, n_cameras],
-        words)`` as :func:`vcs.sensing.pack_masks` makes them (a sighting store's): a large
-        roadmap then never holds its silhouettes unpacked.
+        words)`` as :func:`vcs.sense.masks.pack_masks` makes them (a sighting store's): a
+        large roadmap then never holds its silhouettes unpacked.
+
+    Raises
+    ------
+    InputError
+        Inconsistent shapes, both or neither of ``senses`` and ``observe``/``segment``, or
+        senses that see other cameras or another mask size than ``robot_masks``.
     """
 
     def __init__(
@@ -156,13 +164,13 @@ class VisualRoadmap:
         robot_masks: ArrayLike,
         graph: NeighbourhoodGraph,
         *,
-        observe: Observe,
-        segment: Segment,
+        senses: Senses | None = None,
+        observe: Observe | None = None,
+        segment: Segment | None = None,
         resolution: float = 0.02,
         margin: int = 1,
         v: ArrayLike | None = None,
         maps: tuple[Map, Map] | None = None,
-        locate: Locate | None = None,
         mask_shape: tuple[int, int] | None = None,
     ) -> None:
         self.q = np.ascontiguousarray(q, dtype=np.float64)
@@ -180,7 +188,7 @@ class VisualRoadmap:
                     f"{tuple(mask_shape)} masks and n_nodes = {len(self.q)}, got "
                     f"{bits.dtype} {np.shape(robot_masks)}"
                 )
-            masks = np.empty((len(bits), bits.shape[1], *mask_shape), dtype=bool)[:0]
+            n_cameras, shape = bits.shape[1], (int(mask_shape[0]), int(mask_shape[1]))
         else:
             masks = np.asarray(robot_masks, dtype=bool)
             if masks.ndim == 3:
@@ -190,22 +198,20 @@ class VisualRoadmap:
                     f"robot_masks must be (n_nodes[, n_cameras], H, W) with n_nodes = "
                     f"{len(self.q)}, got shape {np.shape(robot_masks)}"
                 )
+            n_cameras, shape = masks.shape[1], (masks.shape[2], masks.shape[3])
         if graph.n_nodes != len(self.q):
             raise InputError(f"graph has {graph.n_nodes} nodes, q has {len(self.q)} rows")
         if not 0 < resolution < 1:
             raise InputError(f"resolution must lie in (0, 1), got {resolution}")
-        self.n_cameras = masks.shape[1]
-        self.mask_shape = masks.shape[2:]
+        self.n_cameras: int = int(n_cameras)
+        self.mask_shape: tuple[int, int] = shape
         if mask_shape is not None:
             self._node_bits = np.ascontiguousarray(bits)
         else:
             self._node_bits = self._pack_nodes(masks, "robot_masks")
         self.graph = graph
-        self.observe = observe
-        self.segment = segment
         self.margin = int(margin)
-        span = np.ptp(self.q, axis=0)
-        self._step = resolution * np.where(span > 0, span, 1.0)
+        self._step = resolution * joint_span(self.q)
         # The commands the robot was sighted at bound every command it is sent: a located
         # pose or a point of f^-1 may stray past them (past a joint limit, even).
         self._q_lo, self._q_hi = self.q.min(axis=0), self.q.max(axis=0)
@@ -223,12 +229,42 @@ class VisualRoadmap:
                     f"v must be a finite (n_nodes, dof) array with n_nodes = {len(self.q)}, "
                     f"got shape {self.v.shape}"
                 )
-        self.locate = locate
+        if senses is None:
+            if observe is None or segment is None:
+                raise InputError(
+                    "give the roadmap its senses: senses=, or observe= and segment= together"
+                )
+            senses = CameraSenses(
+                observe, segment, n_cameras=self.n_cameras, mask_shape=self.mask_shape
+            )
+        elif observe is not None or segment is not None:
+            raise InputError("give senses= or observe= and segment=, not both")
+        self._senses = self._check_senses(senses)
 
     @property
     def n_nodes(self) -> int:
         """Roadmap nodes (sightings)."""
         return len(self.q)
+
+    @property
+    def senses(self) -> Senses:
+        """How the local planner sees the robot. Replacing them forgets the edges checked
+        with the old ones."""
+        return self._senses
+
+    @senses.setter
+    def senses(self, senses: Senses) -> None:
+        self._senses = self._check_senses(senses)
+        self._edges_free = {}
+
+    def _check_senses(self, senses: Senses) -> Senses:
+        seen = (int(senses.n_cameras), tuple(int(s) for s in senses.mask_shape))
+        if seen != (self.n_cameras, self.mask_shape):
+            raise InputError(
+                f"the senses see {seen[0]} camera(s) of {seen[1]} masks, the roadmap's robot "
+                f"masks {self.n_cameras} of {self.mask_shape}"
+            )
+        return senses
 
     def _pack_nodes(self, masks: ArrayLike, name: str) -> NDArray[np.uint64]:
         m = np.asarray(masks, dtype=bool)
@@ -292,6 +328,11 @@ class VisualRoadmap:
         return self.add_obstacle(masks)
 
     @property
+    def obstacle_ids(self) -> list[int]:
+        """The ids of the obstacles present, in the order they were added."""
+        return list(self._obstacles)
+
+    @property
     def node_free(self) -> NDArray[np.bool_]:
         """Nodes whose silhouette misses every obstacle in at least one view."""
         if not self._obstacles:
@@ -299,40 +340,69 @@ class VisualRoadmap:
         blocked_in_view = np.logical_or.reduce([o.node_hits for o in self._obstacles.values()])
         return ~blocked_in_view.all(axis=1)
 
-    # -- the local planner -------------------------------------------------------------------
+    # -- one pose (the state validity checker) ------------------------------------------------
 
-    def pose_free(self, q: ArrayLike, counters: _Counters | None = None) -> bool:
-        """Move the robot to ``q``, look, and test its silhouettes against the obstacles."""
-        masks = self._look(np.asarray(q, dtype=np.float64))
-        if counters is not None:
-            counters.observations += 1
-        return self._masks_free(masks)
+    def silhouettes_free(
+        self, masks: ArrayLike, cameras: Sequence[int] | range | None = None
+    ) -> bool:
+        """Whether silhouettes miss every obstacle in at least one view (the Visual Collision
+        Theorem).
 
-    def _look(self, q: NDArray[np.float64]) -> NDArray[np.bool_]:
-        """The robot's silhouettes at ``q``, ``(n_cameras, H, W)``: observe, then segment."""
-        images = np.asarray(self.observe(q))
-        if self.n_cameras == 1 and images.ndim == 3:
-            images = images[None]
-        return np.asarray(self.segment(images), dtype=bool).reshape(
-            self.n_cameras, *self.mask_shape
-        )
+        Parameters
+        ----------
+        masks : array-like of bool, shape (n_views, H, W), or (H, W) for one view
+            The robot's silhouettes in the first ``n_views <= n_cameras`` cameras.
+        cameras : sequence of int, optional
+            The views to consider, default all of ``masks``'. A view in which the robot is
+            not seen at all (hidden under a table, say) is no evidence of freedom.
 
-    def _masks_free(self, masks: NDArray[np.bool_]) -> bool:
-        return self._masks_free_in(masks, range(self.n_cameras))
-
-    def _masks_free_in(self, masks: NDArray[np.bool_], cameras: Sequence[int] | range) -> bool:
-        """Whether silhouettes ``masks[c]`` miss every obstacle in one of ``cameras``."""
+        Returns
+        -------
+        bool
+            True when free in one of ``cameras`` (always, with no obstacles).
+        """
+        m = np.asarray(masks, dtype=bool)
+        if m.ndim == 2:
+            m = m[None]
+        if m.ndim != 3 or not 1 <= len(m) <= self.n_cameras or m.shape[1:] != self.mask_shape:
+            raise InputError(
+                f"silhouettes must be (n_views, {self.mask_shape[0]}, {self.mask_shape[1]}) "
+                f"with 1 <= n_views <= {self.n_cameras}, got {np.shape(masks)}"
+            )
+        views = range(len(m)) if cameras is None else cameras
         if not self._obstacles:
             return True
-        bits = _core.pack_masks(np.ascontiguousarray(masks).view(np.uint8))
-        for c in cameras:
-            if not masks[c].any():
+        bits = _core.pack_masks(np.ascontiguousarray(m).view(np.uint8))
+        for c in views:
+            if not m[c].any():
                 # Not seen at all (hidden under a table, say): no evidence of freedom.
                 continue
             obstacles = np.stack([o.bits[c] for o in self._obstacles.values()])
             if not _core.overlap_any(bits[c : c + 1], obstacles).any():
                 return True  # free in this view: free (Visual Collision Theorem)
         return False
+
+    def pose_free(self, q: ArrayLike, counters: _Counters | None = None) -> bool:
+        """Have the senses look at the robot at ``q`` and test its silhouettes against the
+        obstacles (:meth:`silhouettes_free`)."""
+        masks = self._look(np.asarray(q, dtype=np.float64))
+        if counters is not None:
+            counters.observations += 1
+        return self.silhouettes_free(masks)
+
+    def _look(self, q: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """The senses' silhouettes of the robot at ``q``, checked: ``(n_cameras, H, W)``."""
+        masks = np.asarray(self._senses.silhouettes(q), dtype=bool)
+        want = (self.n_cameras, *self.mask_shape)
+        if masks.shape != want:
+            if masks.size != np.prod(want):
+                raise InputError(
+                    f"the senses' silhouettes must be {want} (camera, H, W), got {masks.shape}"
+                )
+            masks = masks.reshape(want)
+        return masks
+
+    # -- one motion (the motion validator) ---------------------------------------------------
 
     def _subdivision(self, qa: NDArray[np.float64], qb: NDArray[np.float64]) -> NDArray[np.float64]:
         """Fractions along the segment qa-qb in the order the planner tests them: the
@@ -480,12 +550,13 @@ class VisualRoadmap:
         """Plan from ``start`` to ``goal`` (algorithm 2, steps 4-6).
 
         Start and goal are commands, or pictures of the robot (``(H, W, 3)`` uint8, or one
-        per camera) when the roadmap was given ``locate``: they are then found in the VCS by
-        visual querying. Each is joined to free nodes near it by the local planner; Dijkstra
-        runs on the free graph; in ``"lazy"`` mode only the edges of a candidate path are
-        checked, blocked ones are deleted and the search repeats. With ``shortcut`` the route
-        is then shortened greedily: each waypoint jumps to the furthest of the next few that
-        the local planner can reach straight (its pictures count in ``observations``).
+        per camera) when the senses locate pictures (:class:`~vcs.plan.senses.LocatingSenses`):
+        they are then found in the VCS by visual querying. Each is joined to free nodes near
+        it by the local planner; Dijkstra runs on the free graph; in ``"lazy"`` mode only the
+        edges of a candidate path are checked, blocked ones are deleted and the search
+        repeats. With ``shortcut`` the route is then shortened greedily: each waypoint jumps
+        to the furthest of the next few that the local planner can reach straight (its
+        pictures count in ``observations``).
 
         Raises
         ------
@@ -539,8 +610,8 @@ class VisualRoadmap:
         n_connect: int = 10,
         shortcut: bool = True,
     ) -> Reach:
-        """Plan from ``start`` (a command, or a picture given ``locate``) to the pose nearest
-        along the roadmap among those that touch a target (see :meth:`touching`).
+        """Plan from ``start`` (a command, or a picture when the senses locate) to the pose
+        nearest along the roadmap among those that touch a target (see :meth:`touching`).
 
         Raises
         ------
@@ -572,15 +643,24 @@ class VisualRoadmap:
         )
 
     def _end(self, x: ArrayLike, name: str) -> _End:
-        """A start or goal given as a command, or as a picture when ``locate`` is set."""
+        """A start or goal given as a command, or as a picture when the senses locate."""
         arr = np.asarray(x)
         if arr.dtype == np.uint8 and arr.ndim >= 3:
-            if self.locate is None:
+            if not isinstance(self._senses, LocatingSenses):
                 raise InputError(
-                    f"{name} is an image, but this roadmap has no visual query (build it with "
-                    "IRepresentation.roadmap, or pass locate=)"
+                    f"{name} is an image, but this roadmap's senses do not locate pictures "
+                    "(a PictureRoadmap's do; or give senses with pictured() and locate())"
                 )
-            q, v = self.locate(arr)
+            robot = np.asarray(self._senses.pictured(arr), dtype=bool)
+            if not robot.any():
+                raise PlanningError(
+                    "the robot is not visible in the picture: hidden by an obstacle, or out of view"
+                )
+            if not self.silhouettes_free(robot):
+                raise PlanningError(
+                    "the pictured pose overlaps an obstacle in every view it was pictured in"
+                )
+            q, v = self._senses.locate(arr)
             qq = np.clip(self._command(q, name), self._q_lo, self._q_hi)
             return _End(qq, np.asarray(v, dtype=np.float64))
         qq = self._command(x, name)
@@ -626,3 +706,7 @@ class VisualRoadmap:
         q = np.asarray(points)
         length = float(np.sum(np.linalg.norm(np.diff(q, axis=0), axis=1)))
         return RoadmapPath(np.asarray(ids, dtype=np.int64), q, length, c.observations)
+
+
+#: The mask roadmap under its earlier name, kept for existing code.
+VisualRoadmap = MaskRoadmap

@@ -14,8 +14,6 @@ from __future__ import annotations
 
 import csv
 import os
-import zipfile
-import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,14 +22,14 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from vcs._files import atomic_write
 from vcs.errors import FileFormatError, InputError
+from vcs.io.atomic import atomic_write
+from vcs.io.safe_npz import SafeArchive
 
 __all__ = ["Sightings", "read_q_csv", "FORMAT_NAME", "FORMAT_VERSION"]
 
 FORMAT_NAME = "vcs-sightings"
 FORMAT_VERSION = 1
-_ZIP_SIGNATURE = b"PK\x03\x04"
 _IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp"}
 
 
@@ -169,14 +167,7 @@ class Sightings:
             If the file is not a vcs sightings file, is of another format version, or is
             truncated or corrupt.
         """
-        path = Path(path)
-        # Open the file here rather than let np.load do it: numpy leaks its handle when the
-        # zip directory of a truncated file cannot be read.
-        with open(path, "rb") as fh:
-            if fh.read(4) != _ZIP_SIGNATURE:
-                raise FileFormatError(f"{path}: not a vcs sightings file (no .npz/zip signature)")
-            fh.seek(0)
-            fields = _read_archive(fh, path)
+        fields = _read_archive(path)
         try:
             return cls(
                 fields["images"],
@@ -319,26 +310,33 @@ def read_q_csv(path: str | os.PathLike[str]) -> tuple[NDArray[np.float64], tuple
     return q, header
 
 
-def _read_archive(fh, path: Path) -> dict[str, NDArray]:
-    """The four arrays of a sightings archive, checked for marker and version."""
-    try:
-        with np.load(fh, allow_pickle=False) as data:
-            if "format" not in data.files or str(data["format"]) != FORMAT_NAME:
-                raise FileFormatError(
-                    f"{path}: not a vcs sightings file (an .npz without the {FORMAT_NAME!r} marker)"
-                )
-            version = int(data["version"])
-            if version != FORMAT_VERSION:
-                raise FileFormatError(
-                    f"{path}: sightings file version {version}; this vcs reads version "
-                    f"{FORMAT_VERSION}"
-                )
-            missing = {"images", "q", "camera_names", "joint_names"} - set(data.files)
-            if missing:
-                raise FileFormatError(f"{path}: sightings file lacks {sorted(missing)}")
-            fields = {k: data[k] for k in ("images", "q", "camera_names", "joint_names")}
-    except FileFormatError:
-        raise
-    except (zipfile.BadZipFile, EOFError, OSError, KeyError, ValueError, zlib.error) as e:
-        raise FileFormatError(f"{path}: truncated or corrupt sightings file ({e})") from e
-    return fields
+def _read_archive(path: str | os.PathLike[str]) -> dict[str, NDArray]:
+    """The four arrays of a sightings archive, checked for marker and version, read without
+    trusting the file (:class:`vcs.io.safe_npz.SafeArchive`)."""
+    kind = "vcs sightings file"
+    with SafeArchive.open(path, kind) as archive:
+        what = archive.what
+        if "format" not in archive.names or archive.read_text("format") != FORMAT_NAME:
+            raise FileFormatError(
+                f"{what}: not a {kind} (an .npz without the {FORMAT_NAME!r} marker)"
+            )
+        version = archive.read_int("version") if "version" in archive.names else None
+        if version != FORMAT_VERSION:
+            raise FileFormatError(
+                f"{what}: sightings file version {version}; this vcs reads version {FORMAT_VERSION}"
+            )
+        missing = {"images", "q", "camera_names", "joint_names"} - archive.names
+        if missing:
+            raise FileFormatError(f"{what}: sightings file lacks {sorted(missing)}")
+        images = archive.read("images", "|u1")
+        q = archive.read("q", ("<f8", "<f4"))
+        if images.ndim not in (4, 5) or q.ndim != 2 or len(q) != len(images):
+            raise FileFormatError(
+                f"{what}: images {images.shape} and q {q.shape} are not one row of q per sighting"
+            )
+        return {
+            "images": images,
+            "q": q,
+            "camera_names": archive.read("camera_names", "<U"),
+            "joint_names": archive.read("joint_names", "<U"),
+        }

@@ -3,7 +3,7 @@
 The paper trains a multi-layer perceptron to map to the motor parameters ``q`` once from the
 raw images and once from the manifold coordinates ``v``, and reports that the error from ``v``
 is two orders of magnitude lower and converges faster (section V-C). :func:`figure6` repeats
-the experiment with two :class:`~vcs.maps.SensorimotorMap` learners of the same size, the same
+the experiment with two :class:`~vcs.SensorimotorMap` learners of the same size, the same
 training budget and the same seeds, differing only in their input, and returns both held-out
 error curves in the units of ``q``.
 
@@ -27,7 +27,7 @@ from tqdm import tqdm
 
 from vcs._validation import check_choice, check_number
 from vcs.errors import InputError
-from vcs.maps import InputScale, SensorimotorMap
+from vcs.maps.sensorimotor import InputScale, SensorimotorMap
 
 __all__ = ["Figure6Result", "figure6", "local_linear_rmse", "plot_figure6"]
 
@@ -63,7 +63,7 @@ class Figure6Result:
         Which sightings trained the learners (in the order they were given) and which were
         held out, so that other learners can be trained and judged on the same ones.
     image_input_scale : {"shared", "per_input"}
-        How the learner on images scaled its pixels (:class:`~vcs.maps.SensorimotorMap`'s
+        How the learner on images scaled its pixels (:class:`~vcs.SensorimotorMap`'s
         ``input_scale``).
     """
 
@@ -294,7 +294,7 @@ def plot_figure6(
     units : mapping of str to str, optional
         Unit of q per robot, for the axis label.
     """
-    from vcs.plots import plt, save_figure
+    from vcs.io.figures import plt, save_figure
 
     fig, axes = plt.subplots(
         1, len(results), figsize=(4.8 * len(results), 3.6), squeeze=False, layout="constrained"

@@ -33,11 +33,10 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
-import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import brentq
@@ -45,17 +44,21 @@ from scipy.spatial import cKDTree
 
 from vcs import _core
 from vcs.errors import DisconnectedGraphError, InputError
-from vcs.manifold import Isomap, NeighbourhoodGraph
+from vcs.sense.features import estimate_noise_std, preprocess_images
+from vcs.space.graph import NeighbourhoodGraph, Neighbours, exact_neighbours
+from vcs.space.isomap import Isomap
 
 __all__ = [
     "DofEstimate",
+    "NoiseModel",
     "RULE",
     "estimate_dof",
-    "estimate_noise_std",
+    "estimate_dof_from_features",
     "gride_dimension",
     "local_pca_dimension",
     "mle_dimension",
-    "preprocess_images",
+    "neighbours_needed",
+    "noise_model",
     "residual_variance",
     "residual_variance_elbow",
     "twonn_dimension",
@@ -406,135 +409,10 @@ def residual_variance_elbow(
 
 
 # --------------------------------------------------------------------------------------------
-# Preprocessing.
-
-
-def preprocess_images(
-    X: ArrayLike,
-    blur: float = 0.09,
-    *,
-    downsample: bool = True,
-    mask: ArrayLike | None = None,
-) -> NDArray[np.float32]:
-    """Blur, downsample and flatten images so that pixel distance tracks pose distance.
-
-    Parameters
-    ----------
-    X : array-like of shape (n_samples, height, width) or (n_samples, height, width, channels)
-        Images, any real or uint8 dtype; uint8 is scaled to [0, 1].
-    blur : float, default=0.09
-        Gaussian sigma as a fraction of the larger image side; 0 disables it.
-    downsample : bool, default=True
-        Reduce by the integer factor ``floor(sigma)`` after blurring: the blur has removed what
-        those pixels would carry, and the k-NN search gets that factor squared faster.
-    mask : array-like of bool, shape (height, width) or (n_samples, height, width), optional
-        Foreground mask; pixels outside it are zeroed before blurring, so static clutter and
-        parts that are not the robot do not count in the distance.
-
-    Returns
-    -------
-    ndarray of shape (n_samples, n_features), float32
-
-    Notes
-    -----
-    Two renders of a sharp thin link stop growing apart once they no longer overlap, so raw
-    pixel distance saturates and geodesics shortcut. Blurring with sigma a few pixels spreads
-    each edge so the distance keeps growing with the displacement over a range of a few sigma.
-    """
-    imgs = np.asarray(X)
-    if imgs.ndim not in (3, 4):
-        raise InputError(f"X: images must have 3 or 4 dimensions, got shape {imgs.shape}")
-    scale = 1.0 / 255.0 if imgs.dtype == np.uint8 else 1.0
-    imgs = imgs.astype(np.float32) * np.float32(scale)
-    n, h, w = imgs.shape[:3]
-    if mask is not None:
-        m = np.asarray(mask, dtype=bool)
-        if m.shape not in ((h, w), (n, h, w)):
-            raise InputError(f"mask: shape {m.shape} does not match images {(n, h, w)}")
-        m = np.broadcast_to(m, (n, h, w))
-        imgs = imgs * (m[..., None] if imgs.ndim == 4 else m)
-    sigma = float(blur) * max(h, w)
-    if blur < 0:
-        raise InputError(f"blur: must be >= 0, got {blur}")
-    factor = max(1, int(np.floor(sigma))) if downsample else 1
-    size = (max(1, w // factor), max(1, h // factor))
-    out = None
-    for i in range(n):
-        im = imgs[i]
-        if sigma > 0:
-            im = cv2.GaussianBlur(im, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
-        if factor > 1:
-            im = cv2.resize(im, size, interpolation=cv2.INTER_AREA)
-        flat = np.ascontiguousarray(im).reshape(-1)
-        if out is None:
-            out = np.empty((n, flat.size), np.float32)
-        out[i] = flat
-    assert out is not None
-    return out
-
-
-# --------------------------------------------------------------------------------------------
 # Sensor noise.
 
-# Immerkaer's mask: the outer product of two second differences [1, -2, 1]. It annihilates
-# images that are locally constant or linear, and |M|_F = 6.
-_NOISE_MASK = np.outer([1.0, -2.0, 1.0], [1.0, -2.0, 1.0]).astype(np.float32)
-_TRUNCATE = 3.0  # responses beyond 3 standard deviations are edges, not noise
-# variance of a unit normal truncated to +-3: 1 - 2 c phi(c) / (2 Phi(c) - 1)
-_TRUNCATED_VARIANCE = 1.0 - 2.0 * _TRUNCATE * math.exp(-0.5 * _TRUNCATE**2) / math.sqrt(
-    2.0 * math.pi
-) / math.erf(_TRUNCATE / math.sqrt(2.0))
 NOISE_MARGIN = 1.5  # the ratio estimators are read where the median distance is >= 1.5 delta
 MAX_NOISE_RANK = 32
-
-
-def estimate_noise_std(images: ArrayLike, max_images: int = 64) -> float:
-    """Standard deviation of i.i.d. pixel noise, measured on the images themselves.
-
-    Parameters
-    ----------
-    images : array-like of shape (n_samples, height, width) or (n_samples, height, width, channels)
-        Sightings, any real or uint8 dtype; at least 3 x 3 pixels.
-    max_images : int, default=64
-        Images looked at, evenly spaced through the set.
-
-    Returns
-    -------
-    float
-        ``sigma`` in the units of ``images`` (grey levels for uint8); 0 when most filter
-        responses are exactly zero, as on noise-free renders of an untextured scene.
-
-    Notes
-    -----
-    Immerkaer (1996, "Fast noise variance estimation", CVIU 64): the mask
-    ``M = [1, -2, 1]^T [1, -2, 1]`` cancels the image wherever it is locally constant or
-    linear and maps i.i.d. noise of standard deviation ``sigma`` to responses of standard
-    deviation ``|M|_F sigma = 6 sigma``. Edges give large responses at few pixels, so the
-    spread is read robustly: ``1.4826 median |r|`` to start, then the standard deviation of
-    the responses within 3 of it, corrected for the truncation, to a fixed point (the median
-    alone is off by ~10% on uint8 images, whose responses are integers). A textured
-    background counts as noise: the estimate is then an upper bound.
-    """
-    imgs = np.asarray(images)
-    if imgs.ndim not in (3, 4) or imgs.shape[1] < 3 or imgs.shape[2] < 3:
-        raise InputError(f"images: need (n, height >= 3, width >= 3[, c]), got {imgs.shape}")
-    step = max(1, len(imgs) // max(1, int(max_images)))
-    resp = [
-        cv2.filter2D(np.ascontiguousarray(im, dtype=np.float32), -1, _NOISE_MASK)[1:-1, 1:-1]
-        for im in imgs[::step]
-    ]
-    r = np.abs(np.concatenate([x.ravel() for x in resp])).astype(np.float64)
-    spread = 1.4826 * float(np.median(r))
-    if spread <= 0.0:
-        return 0.0
-    for _ in range(50):
-        inside = r[r <= _TRUNCATE * spread]
-        new = math.sqrt(float(inside @ inside) / inside.size / _TRUNCATED_VARIANCE)
-        if abs(new - spread) <= 1e-6 * spread:
-            spread = new
-            break
-        spread = new
-    return spread / 6.0
 
 
 def _noise_features(
@@ -619,7 +497,7 @@ def _isomap(
     X: NDArray, n_neighbors: int, n_components: int
 ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
     """Residual variance ``(n_components,)`` and the k-NN indices and distances ``(N, k)`` of
-    one :class:`vcs.manifold.Isomap` fit; raises :class:`DisconnectedGraphError`."""
+    one :class:`vcs.space.isomap.Isomap` fit; raises :class:`DisconnectedGraphError`."""
     iso = Isomap(n_neighbors=n_neighbors, n_components=n_components).fit(X)
     return (
         np.asarray(iso.residual_variance_, dtype=np.float64),
@@ -628,38 +506,13 @@ def _isomap(
     )
 
 
-def _knn(X: NDArray, n_neighbors: int) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
-    """Exact k-NN, self excluded, with distances exact in float64.
-
-    The core searches in float32 through the Gram identity, whose distances are off by about
-    ``sqrt(eps_32) |x|``: negligible for the graph, but not for TwoNN and the MLE, which read
-    ratios of the smallest distances (near-duplicate sightings of a slow joint came out as
-    exact duplicates). So ``2 k`` candidates are taken and re-ranked by float64 distance.
-    """
-    data = np.asarray(X)
-    k = int(n_neighbors)
-    m = min(2 * k, len(data) - 1)
-    # Centring removes the shared background, which keeps the float32 Gram identity accurate
-    # (as in Isomap.fit); distances are unchanged.
-    centred = data.astype(np.float32) - data.mean(axis=0, dtype=np.float64).astype(np.float32)
-    cand, _ = _core.knn(np.ascontiguousarray(centred), m)
-    cand = np.asarray(cand, dtype=np.int64)
-    x = data.astype(np.float64, copy=False)
-    exact = np.empty(cand.shape)
-    step = max(1, min(1024, (1 << 22) // max(1, m * x.shape[1])))
-    for start in range(0, len(x), step):  # bounds the (rows, 2k, D) temporary to 32 MB
-        rows = slice(start, start + step)
-        diff = x[cand[rows]] - x[rows][:, None, :]
-        exact[rows] = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
-    order = np.argsort(exact, axis=1, kind="stable")[:, :k]
-    return np.take_along_axis(cand, order, axis=1), np.take_along_axis(exact, order, axis=1)
-
-
-def _largest_component(idx: NDArray[np.int64], dist: NDArray[np.float64]) -> NDArray[np.int64]:
+def _largest_component(neighbours: Neighbours) -> NDArray[np.int64]:
     """Indices of the samples in the largest connected component of the k-NN graph."""
-    n, k = idx.shape
+    n, k = neighbours.indices.shape
     rows = np.repeat(np.arange(n, dtype=np.int64), k)
-    graph = NeighbourhoodGraph.from_edges(n, rows, idx.ravel(), dist.ravel())
+    graph = NeighbourhoodGraph.from_edges(
+        n, rows, neighbours.indices.ravel(), neighbours.distances.ravel()
+    )
     return np.flatnonzero(graph.components() == 0)  # label 0 is the largest
 
 
@@ -845,6 +698,56 @@ def estimate_dof(
     component and the evidence says so; the local estimators use all distinct samples.
     """
     arr = _validate(X, n_neighbors, max_dim)
+    noise = noise_model(arr, noise_std, blur, downsample=downsample, mask=mask)
+    feats = (
+        arr.astype(np.float64)
+        if arr.ndim == 2
+        else preprocess_images(arr, blur, downsample=downsample, mask=mask)
+    )
+    rv, notes = _residual_variance_of(feats, int(n_neighbors), int(max_dim))
+    return estimate_dof_from_features(
+        feats,
+        rv,
+        noise,
+        max_dim=max_dim,
+        n_neighbors=n_neighbors,
+        random_state=random_state,
+        notes=notes,
+    )
+
+
+@dataclass(frozen=True)
+class NoiseModel:
+    """The camera's noise as the DOF estimators see it.
+
+    Attributes
+    ----------
+    sigma : float
+        Pixel noise, in the units of the sightings (grey levels for uint8 images).
+    delta : float
+        What it adds, in quadrature, to every distance between two sightings' features.
+    draw : callable
+        ``(count, seed) -> (count, n_features)``: pure-noise features through the same
+        preprocessing.
+    """
+
+    sigma: float
+    delta: float
+    draw: Callable[[int, int], NDArray[np.float64]]
+
+
+def noise_model(
+    X: NDArray,
+    noise_std: float | Literal["auto"] = "auto",
+    blur: float = 0.09,
+    *,
+    downsample: bool = True,
+    mask: ArrayLike | None = None,
+) -> NoiseModel:
+    """Measure (``"auto"``) or take the sightings' pixel noise and carry it into feature space
+    (see :func:`estimate_dof`, Notes). ``X`` is feature vectors ``(n, D)`` (no noise assumed
+    under ``"auto"``) or images."""
+    arr = np.asarray(X)
     if not (isinstance(noise_std, str) and noise_std == "auto"):
         try:
             sigma = float(noise_std)
@@ -854,75 +757,134 @@ def estimate_dof(
             raise InputError(f"noise_std: must be finite and >= 0, got {noise_std}")
     else:
         sigma = estimate_noise_std(arr) if arr.ndim > 2 and min(arr.shape[1:3]) >= 3 else 0.0
-    feats: NDArray[np.floating]
-    noise: Callable[[int, int], NDArray[np.float64]]
     if arr.ndim == 2:
-        feats = arr.astype(np.float64)
-        delta = math.sqrt(2.0 * arr.shape[1]) * sigma
+        width = arr.shape[1]
 
-        def noise(count: int, seed: int) -> NDArray[np.float64]:
-            return np.random.default_rng(seed).standard_normal((count, arr.shape[1])) * sigma
+        def draw(count: int, seed: int) -> NDArray[np.float64]:
+            return np.random.default_rng(seed).standard_normal((count, width)) * sigma
 
-    else:
-        feats = preprocess_images(arr, blur, downsample=downsample, mask=mask)
-        unit = 1.0 / 255.0 if arr.dtype == np.uint8 else 1.0  # as preprocess_images scales
-        delta = _noise_floor(arr.shape, sigma * unit, blur, downsample, mask)
+        return NoiseModel(sigma, math.sqrt(2.0 * width) * sigma, draw)
+    unit = 1.0 / 255.0 if arr.dtype == np.uint8 else 1.0  # as preprocess_images scales
+    shape = arr.shape
 
-        def noise(count: int, seed: int) -> NDArray[np.float64]:
-            return _noise_features(arr.shape, sigma * unit, blur, downsample, mask, count, seed)
+    def draw_images(count: int, seed: int) -> NDArray[np.float64]:
+        return _noise_features(shape, sigma * unit, blur, downsample, mask, count, seed)
 
-    notes: list[str] = []
+    return NoiseModel(sigma, _noise_floor(shape, sigma * unit, blur, downsample, mask), draw_images)
+
+
+def neighbours_needed(n_samples: int, n_neighbors: int, noise: NoiseModel) -> int:
+    """How many neighbours per sighting :func:`estimate_dof_from_features` reads: ``k``, or
+    under noise enough for GRIDE up to ``r_64 / r_32`` and the MLE censored beyond it."""
+    k = int(n_neighbors)
+    if noise.delta <= 0.0:
+        return k
+    return min(n_samples - 1, max(k, 2 * MAX_NOISE_RANK, MAX_NOISE_RANK + k - 1))
+
+
+def _residual_variance_of(
+    feats: NDArray, n_neighbors: int, max_dim: int
+) -> tuple[NDArray[np.float64], list[str]]:
+    """The Isomap residual-variance curve ``1..max_dim`` of the features; on a disconnected
+    graph, of its largest component (said in the notes)."""
     try:
-        rv = _isomap(feats, n_neighbors, max_dim)[0]
+        return _isomap(feats, n_neighbors, max_dim)[0], []
     except DisconnectedGraphError as exc:
-        notes.append(f"disconnected graph ({exc}); residual variance on the largest component")
-        big = _largest_component(*_knn(feats, n_neighbors))
+        note = f"disconnected graph ({exc}); residual variance on the largest component"
+        big = _largest_component(exact_neighbours(feats, n_neighbors))
         if big.size <= max(n_neighbors, max_dim) + 1:
-            rv = np.full(max_dim, np.nan)
-        else:
-            # every neighbour of a sample in the component is in it: same graph, restricted
-            rv = _isomap(feats[big], n_neighbors, max_dim)[0]
-    # The local estimators see each distinct sighting once: a duplicate is not only its twin's
-    # zero first distance but a tie r1 = r2 for every sample near the pair, which TwoNN reads
-    # as infinite dimension (a slow joint rendered at 32 px repeats whole images). Their
-    # distances are float64-exact; Isomap's float32 graph needs no more.
+            return np.full(max_dim, np.nan), [note]
+        # every neighbour of a sample in the component is in it: same graph, restricted
+        return _isomap(feats[big], n_neighbors, max_dim)[0], [note]
+
+
+def _noise_scale(
+    dist: NDArray[np.float64], n_neighbors: int, noise: NoiseModel, notes: list[str]
+) -> tuple[int, bool]:
+    """The neighbour rank ``n1`` at which the ratio estimators clear the noise floor, and
+    whether rank :data:`MAX_NOISE_RANK` did clear it; the notes say what was done."""
+    delta, sigma = noise.delta, noise.sigma
+    big_k = dist.shape[1]
+    med = np.median(dist, axis=0)
+    max_rank = 1
+    while 2 * max_rank <= min(MAX_NOISE_RANK, big_k // 2, big_k - n_neighbors + 1):
+        max_rank *= 2
+    n1 = _noise_rank(med, delta, max_rank)
+    cleared = bool(med[n1 - 1] >= NOISE_MARGIN * delta)
+    floor = (
+        f"sensor noise sigma {sigma:.3g} -> distance floor {delta:.3g} (median r1 "
+        f"{med[0] / delta:.2f} floor); estimators on sqrt(r^2 - floor^2)"
+    )
+    notes.append(
+        f"{floor}, TwoNN as GRIDE r{2 * n1}/r{n1} and the MLE censored below rank {n1}"
+        if n1 > 1
+        else floor
+    )
+    if not cleared:
+        notes.append(
+            f"noise floor not cleared: median r{n1} is {med[n1 - 1] / delta:.2f} floor "
+            f"< {NOISE_MARGIN}; estimates unreliable, confidence halved"
+        )
+    return n1, cleared
+
+
+def estimate_dof_from_features(
+    feats: NDArray,
+    residual_variance: ArrayLike,
+    noise: NoiseModel,
+    *,
+    max_dim: int = 6,
+    n_neighbors: int = 10,
+    neighbours: Neighbours | None = None,
+    random_state: int | None = None,
+    notes: Sequence[str] = (),
+) -> DofEstimate:
+    """:func:`estimate_dof` on products made elsewhere: the sightings' features, the
+    residual-variance curve of their Isomap, their noise (:func:`noise_model`) and,
+    optionally, their exact neighbours (at least :func:`neighbours_needed` of each), which
+    :func:`vcs.discover` computes once for the graph, this estimate and visual querying.
+
+    The local estimators see each distinct sighting once: a duplicate is not only its twin's
+    zero first distance but a tie ``r1 = r2`` for every sample near the pair, which TwoNN
+    reads as infinite dimension (a slow joint rendered at 32 px repeats whole images). With
+    duplicates present the neighbours are therefore searched again among the distinct ones.
+    """
+    notes = list(notes)
+    rv = np.asarray(residual_variance, dtype=np.float64)
+    k = int(n_neighbors)
     distinct = np.unique(feats, axis=0)
     n_dup = len(feats) - len(distinct)
     if n_dup:
         notes.append(f"{n_dup} samples duplicate another; the local estimators see each once")
-    if len(distinct) < n_neighbors + 2:
-        raise InputError(f"X: only {len(distinct)} distinct samples for n_neighbors={n_neighbors}")
-    k = int(n_neighbors)
-    n1, cleared = 1, True
-    if delta > 0.0:
-        # enough neighbours for GRIDE up to r_64 / r_32 and the censored MLE beyond it
-        big_k = min(len(distinct) - 1, max(k, 2 * MAX_NOISE_RANK, MAX_NOISE_RANK + k - 1))
-        idx, dist = _knn(distinct, big_k)
-        med = np.median(dist, axis=0)
-        max_rank = 1
-        while 2 * max_rank <= min(MAX_NOISE_RANK, big_k // 2, big_k - k + 1):
-            max_rank *= 2
-        n1 = _noise_rank(med, delta, max_rank)
-        cleared = bool(med[n1 - 1] >= NOISE_MARGIN * delta)
-        notes.append(
-            f"sensor noise sigma {sigma:.3g} -> distance floor {delta:.3g} (median r1 "
-            f"{med[0] / delta:.2f} floor); estimators on sqrt(r^2 - floor^2), TwoNN as GRIDE "
-            f"r{2 * n1}/r{n1} and the MLE censored below rank {n1}"
-            if n1 > 1
-            else f"sensor noise sigma {sigma:.3g} -> distance floor {delta:.3g} (median r1 "
-            f"{med[0] / delta:.2f} floor); estimators on sqrt(r^2 - floor^2)"
-        )
-        if not cleared:
-            notes.append(
-                f"noise floor not cleared: median r{n1} is {med[n1 - 1] / delta:.2f} floor "
-                f"< {NOISE_MARGIN}; estimates unreliable, confidence halved"
-            )
+    if len(distinct) < k + 2:
+        raise InputError(f"X: only {len(distinct)} distinct samples for n_neighbors={k}")
+    needed = neighbours_needed(len(distinct), k, noise)
+    if neighbours is None or n_dup or neighbours.k < needed:
+        neighbours = exact_neighbours(distinct, needed)
+        points = distinct
     else:
-        idx, dist = _knn(distinct, k)
-    edge_ratio = _noise_edge_ratio(noise, k + 1) if delta > 0.0 else 0.0
-    raw = _local_estimates(distinct, idx, dist, k, delta, n1, edge_ratio)
+        points = np.asarray(feats)
+    idx, dist = neighbours.indices[:, :needed], neighbours.distances[:, :needed]
+    n1, cleared = _noise_scale(dist, k, noise, notes) if noise.delta > 0.0 else (1, True)
+    edge_ratio = _noise_edge_ratio(noise.draw, k + 1) if noise.delta > 0.0 else 0.0
+    raw = _local_estimates(points, idx, dist, k, noise.delta, n1, edge_ratio)
     seed = 0 if random_state is None else int(random_state)
-    ref = _torus_reference(len(distinct), n_neighbors, max_dim + 1, seed)
+    ref = _torus_reference(len(distinct), k, int(max_dim) + 1, seed)
+    return _combine(raw, ref, rv, int(max_dim), n1, cleared, noise, notes)
+
+
+def _combine(
+    raw: dict[str, float],
+    ref: dict[str, tuple[float, ...]],
+    rv: NDArray[np.float64],
+    max_dim: int,
+    n1: int,
+    cleared: bool,
+    noise: NoiseModel,
+    notes: list[str],
+) -> DofEstimate:
+    """The rule (:data:`RULE`): the calibrated local estimates' median, rounded, confirmed or
+    questioned by the residual-variance elbow."""
     cal = {name: _calibrate(raw[name], ref[name]) for name in LOCAL_ESTIMATORS}
     # an estimator with nothing to read (every neighbourhood within the noise) has no vote
     usable = {name: v for name, v in cal.items() if np.isfinite(v)}
@@ -934,7 +896,7 @@ def estimate_dof(
     if not usable:
         raise InputError(
             "X: no local estimator could read a dimension; the sightings are lost in their "
-            f"noise (sigma {sigma:.3g}). Pass noise_std=0 to read them as they are"
+            f"noise (sigma {noise.sigma:.3g}). Pass noise_std=0 to read them as they are"
         )
     median = float(np.median(list(usable.values())))
     elbow = residual_variance_elbow(rv) if np.isfinite(rv).all() else None
@@ -988,7 +950,7 @@ def estimate_dof(
         confidence=float(np.clip(confidence, 0.0, 1.0)),
         disagreement=bool(dissent),
         evidence="; ".join(parts + notes),
-        noise_std=float(sigma),
-        noise_floor=float(delta),
+        noise_std=float(noise.sigma),
+        noise_floor=float(noise.delta),
         scale=int(n1),
     )

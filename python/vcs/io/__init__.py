@@ -1,0 +1,14 @@
+"""Files: sightings in and out, the sighting store, and the safe reading they share.
+
+* :mod:`~vcs.io.sightings` -- :class:`Sightings`: images and commands, from a folder, a video
+  or a file;
+* :mod:`~vcs.io.store` -- :class:`SightingStore`: many sightings on disk, in chunks;
+* :mod:`~vcs.io.safe_npz` -- reading ``.npz`` archives from strangers without trusting them;
+* :mod:`~vcs.io.atomic` -- writing so that a crash never leaves a half-written file;
+* :mod:`~vcs.io.figures` -- figures written as PNG.
+"""
+
+from vcs.io.sightings import Sightings, read_q_csv
+from vcs.io.store import SightingStore
+
+__all__ = ["SightingStore", "Sightings", "read_q_csv"]

@@ -1,0 +1,31 @@
+"""The i-representation (section IV) and algorithm 1 end to end.
+
+* :mod:`~vcs.irep.representation` -- :class:`IRepresentation`: DOF, VCS, maps, visual
+  querying, the neighbourhood graph;
+* :mod:`~vcs.irep.discovery` -- :func:`discover`: algorithm 1 from sightings to the
+  i-representation, and :func:`refit`;
+* :mod:`~vcs.irep.settings` -- :class:`DiscoverSettings`, the settings of algorithm 1;
+* :mod:`~vcs.irep.file_format` -- the i-representation's file.
+
+The settings import without torch; the rest (the maps) loads it on first use.
+"""
+
+from typing import TYPE_CHECKING
+
+from vcs._lazy import lazy_names
+from vcs.irep.settings import DiscoverSettings, Segmentation
+
+if TYPE_CHECKING:
+    from vcs.irep.discovery import discover, refit
+    from vcs.irep.representation import IRepresentation
+
+__all__ = ["DiscoverSettings", "IRepresentation", "Segmentation", "discover", "refit"]
+
+_TORCH_BACKED = {
+    "discover": "vcs.irep.discovery",
+    "refit": "vcs.irep.discovery",
+    "IRepresentation": "vcs.irep.representation",
+}
+
+
+__getattr__, __dir__ = lazy_names("vcs.irep", _TORCH_BACKED, globals())

@@ -1,0 +1,245 @@
+"""Algorithm 1 of the paper end to end: from sightings to the i-representation.
+
+Each product is made once and handed on: the image features and their neighbours serve the
+graph, the DOF estimate and visual querying; the one Isomap eigendecomposition gives both the
+residual-variance curve of the DOF estimate and the VCS at the chosen dimension (the VCS at
+dimension ``n`` is the first ``n`` axes of classical MDS at any larger dimension).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from tqdm import tqdm
+
+from vcs import _core
+from vcs._validation import check_images, check_q
+from vcs.errors import InputError
+from vcs.irep.representation import IRepresentation
+from vcs.irep.settings import DiscoverSettings
+from vcs.maps.query import VisualQuery
+from vcs.maps.sensorimotor import SensorimotorMap
+from vcs.sense.features import preprocess_images
+from vcs.sense.segmentation import BackgroundSubtractor
+from vcs.space.dimension import (
+    DofEstimate,
+    NoiseModel,
+    estimate_dof_from_features,
+    neighbours_needed,
+    noise_model,
+)
+from vcs.space.graph import (
+    KnnGraph,
+    Neighbours,
+    centre_varying,
+    exact_neighbours,
+    graph_from_neighbours,
+)
+from vcs.space.isomap import Isomap
+from vcs.space.smoothing import smooth_embedding
+
+__all__ = ["discover", "refit"]
+
+
+def discover(
+    images: ArrayLike,
+    q: ArrayLike,
+    settings: DiscoverSettings | None = None,
+    *,
+    masks: ArrayLike | None = None,
+    background: ArrayLike | None = None,
+    joint_names: Sequence[str] | None = None,
+    progress: bool = True,
+    device: str | None = None,
+    **overrides: Any,
+) -> IRepresentation:
+    """Run algorithm 1 of the paper on sightings and return the i-representation.
+
+    Parameters
+    ----------
+    images : array-like of shape (N, H, W, 3), uint8
+        The sightings ``I^(i)`` of one camera.
+    q : array-like of shape (N, n_joints)
+        The commands ``q^(i)`` that produced them. They are used only for the maps (step
+        4); the VCS is discovered from the images alone.
+    settings : DiscoverSettings, optional
+        How to run each step; default ``DiscoverSettings()``.
+    masks : array-like of shape (N, H, W), bool, optional
+        Robot silhouettes; default background subtraction (:mod:`vcs.sense`).
+    background : array-like of shape (H, W, 3) or (M, H, W, 3), uint8, optional
+        Pictures of the empty workspace for the subtraction; default the sightings' median.
+    joint_names : sequence of str, optional
+        Names of the joints; default ``q0, q1, ...``.
+    progress : bool, default=True
+        Show a progress bar of the steps.
+    device : str, optional
+        Torch device for training the maps; default CUDA when available, else CPU.
+    **overrides
+        Fields of :class:`DiscoverSettings` to change, such as ``dof=2`` or ``smoothing=0``.
+
+    Returns
+    -------
+    IRepresentation
+
+    Raises
+    ------
+    InputError
+        Images not ``(N, H, W, 3)`` uint8; ``q`` not one finite row per image; bad masks;
+        bad or unknown settings; too few sightings.
+    DisconnectedGraphError
+        The image-space k-NN graph falls apart and ``disconnected="raise"``.
+    """
+    s = (settings or DiscoverSettings()).replace(**overrides)
+    imgs = check_images(images)
+    n = len(imgs)
+    qa = check_q(q, n)
+    names = (
+        tuple(joint_names)
+        if joint_names is not None
+        else tuple(f"q{i}" for i in range(qa.shape[1]))
+    )
+    if len(names) != qa.shape[1]:
+        raise InputError(f"{len(names)} joint_names for {qa.shape[1]} joints")
+    k = s.n_neighbors
+    if n < k + 2:
+        raise InputError(f"{n} sightings; discover needs at least n_neighbors + 2 = {k + 2}")
+    steps = tqdm(total=5, desc="discover", disable=not progress, leave=False)
+
+    steps.set_postfix_str("silhouettes")
+    seg = s.segmentation
+    sub = BackgroundSubtractor(threshold=seg.threshold, min_area=seg.min_area)
+    sub.fit(imgs if background is None else background)
+    if sub.background_.shape != imgs.shape[1:]:
+        raise InputError(f"background is {sub.background_.shape}, the images {imgs.shape[1:]}")
+    mask_arr = sub.transform(imgs) if masks is None else _check_masks(masks, imgs.shape[:3])
+    steps.update()
+
+    # Step 1: the features and their neighbourhood graph, once for everything after.
+    steps.set_postfix_str("neighbourhood graph")
+    features = preprocess_images(imgs, s.blur)
+    noise = noise_model(imgs, "auto", s.blur)
+    neighbours = exact_neighbours(features, neighbours_needed(n, k, noise) if s.dof is None else k)
+    knn = _graph(features, neighbours.first(k), s.disconnected)
+    steps.update()
+
+    # Steps 2-3: one eigendecomposition for the residual-variance curve and the VCS.
+    steps.set_postfix_str("VCS (Isomap)")
+    iso = Isomap(
+        n_neighbors=k,
+        n_components=max(s.max_dim, s.dof or 1),
+        geodesics=s.geodesics,
+        random_state=s.random_state,
+    ).fit_graph(knn.graph)
+    rv = np.asarray(iso.residual_variance_[: s.max_dim], dtype=np.float64)
+    if s.dof is None:
+        estimate = _estimate(features, rv, noise, neighbours, knn, s)
+        n_dof, evidence = estimate.dof, estimate.evidence
+    else:
+        n_dof, evidence = s.dof, f"dof = {s.dof} given"
+    v = np.ascontiguousarray(iso.embedding_[:, :n_dof])
+    if s.smoothing:
+        steps.set_postfix_str("VCS (tangent smoothing)")
+        v = smooth_embedding(features, v, knn.indices, strength=s.smoothing)
+    querier = VisualQuery(n_neighbors=k, blur=s.blur).fit(
+        features, v, Neighbours(knn.indices, knn.distances)
+    )
+    steps.update()
+
+    # Step 4: the sensorimotor maps.
+    steps.set_postfix_str("maps")
+    map_params: dict[str, Any] = dict(
+        hidden=s.hidden,
+        max_epochs=s.max_epochs,
+        patience=s.patience,
+        learning_rate=s.learning_rate,
+        random_state=s.random_state,
+        device=device,
+    )
+    forward_map = SensorimotorMap(**map_params).fit(qa, v)
+    inverse_map = SensorimotorMap(**map_params).fit(v, qa)
+    steps.update()
+    steps.set_postfix_str("done")
+    steps.update()
+    steps.close()
+
+    return IRepresentation(
+        dof=n_dof,
+        images=imgs,
+        masks=mask_arr,
+        background=sub.background_,
+        q=qa,
+        joint_names=names,
+        graph=knn.graph,
+        forward_map=forward_map,
+        inverse_map=inverse_map,
+        querier=querier,
+        residual_variance=rv,
+        dof_evidence=evidence,
+        n_fitted=n,
+        settings=s,
+    )
+
+
+def refit(irep: IRepresentation, *, progress: bool = True, **overrides: Any) -> IRepresentation:
+    """Run :func:`discover` again on all of an i-representation's sightings (fitted and added
+    with :meth:`~IRepresentation.add_sightings`), with its settings unless overridden; returns
+    the new representation (``irep`` is unchanged)."""
+    return discover(
+        irep.images,
+        irep.q,
+        irep.settings,
+        masks=irep.masks,
+        background=irep.background,
+        joint_names=irep.joint_names,
+        progress=progress,
+        **overrides,
+    )
+
+
+def _check_masks(masks: ArrayLike, shape: tuple[int, ...]) -> NDArray[np.bool_]:
+    arr = np.asarray(masks)
+    if arr.shape != shape or arr.dtype not in (np.bool_, np.uint8):
+        raise InputError(f"masks must be bool of shape {shape}, got {arr.dtype} {arr.shape}")
+    return np.ascontiguousarray(arr != 0)
+
+
+def _graph(features: NDArray[np.float32], neighbours: Neighbours, disconnected: str) -> KnnGraph:
+    """The symmetric graph of the neighbours; pieces joined by their closest sightings
+    (searched only when the graph falls apart), or refused."""
+    return graph_from_neighbours(
+        neighbours.indices,
+        neighbours.distances,
+        disconnected,  # type: ignore[arg-type]
+        lambda labels: _core.closest_pairs_between_components(
+            centre_varying(features)[0], labels, 384
+        ),
+    )
+
+
+def _estimate(
+    features: NDArray[np.float32],
+    rv: NDArray[np.float64],
+    noise: NoiseModel,
+    neighbours: Neighbours,
+    knn: KnnGraph,
+    s: DiscoverSettings,
+) -> DofEstimate:
+    notes = []
+    if knn.n_components > 1:
+        notes.append(
+            f"the graph fell into {knn.n_components} pieces, joined by {len(knn.bridges)} "
+            "bridges; the residual variance is that of the joined graph"
+        )
+    return estimate_dof_from_features(
+        features,
+        rv,
+        noise,
+        max_dim=s.max_dim,
+        n_neighbors=s.n_neighbors,
+        neighbours=neighbours,
+        random_state=s.random_state,
+        notes=notes,
+    )

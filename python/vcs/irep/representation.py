@@ -1,0 +1,447 @@
+"""The robot's i-representation (paper, section IV).
+
+What :func:`vcs.discover` (algorithm 1) builds and what the Visual Roadmap (algorithm 2)
+plans on:
+
+* the degrees of freedom ``n``;
+* the Visual Configuration Space, sampled by nodes ``v^(i)`` with their images and masks;
+* the sensorimotor maps ``f: q -> v`` and ``f^-1: v -> q``;
+* the visual-querying procedure for new images;
+* the neighbourhood graph ``G`` on which the Visual Roadmap is built.
+
+It is saved to and loaded from one file (:mod:`vcs.irep.file_format`).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from vcs._validation import check_images, check_q
+from vcs.errors import FileFormatError, InputError
+from vcs.irep.file_format import MAP_NAMES, read_members, write_members
+from vcs.irep.settings import DiscoverSettings
+from vcs.maps.distinguishability import DistinguishabilityReport, distinguishability, plot_pairs
+from vcs.maps.query import QueryBatch, QueryResult, VisualQuery
+from vcs.maps.sensorimotor import SensorimotorMap
+from vcs.sense.masks import pack_masks, unpack_masks
+from vcs.sense.segmentation import BackgroundSubtractor
+from vcs.space.graph import NeighbourhoodGraph
+
+__all__ = ["IRepresentation"]
+
+
+class IRepresentation:
+    """The robot's i-representation (paper, section IV), as built by :func:`discover`.
+
+    Attributes
+    ----------
+    dof : int
+        Degrees of freedom ``n``: the dimension of the VCS.
+    images : ndarray of shape (N, H, W, 3), uint8
+        The sightings (the nodes' images), the fitted ones first, then any added.
+    masks : ndarray of shape (N, H, W), bool
+        Robot silhouettes of the sightings (for the visual collision test of algorithm 2).
+    background : ndarray of shape (H, W, 3), uint8
+        The empty-workspace image the masks were segmented against.
+    q : ndarray of shape (N, n_joints)
+        The sightings' motor commands.
+    joint_names : tuple of str
+        One name per joint.
+    graph : NeighbourhoodGraph
+        The symmetric k-NN graph of the sightings in image space.
+    forward_map : SensorimotorMap
+        ``f: q -> v``.
+    inverse_map : SensorimotorMap
+        ``f^-1: v -> q``.
+    querier : VisualQuery
+        The visual-querying procedure; it holds the sightings' features and ``v``.
+    residual_variance : ndarray of shape (max_dim,)
+        The Isomap residual-variance curve of the DOF estimate (NaN when ``dof`` was given).
+    dof_evidence : str
+        Why this DOF (the estimator's account).
+    n_fitted : int
+        Sightings the manifold was fitted on; the rest were added without refitting.
+    settings : DiscoverSettings
+        The settings :func:`vcs.discover` ran with (:func:`vcs.refit` reuses them).
+    """
+
+    def __init__(
+        self,
+        *,
+        dof: int,
+        images: NDArray[np.uint8],
+        masks: NDArray[np.bool_],
+        background: NDArray[np.uint8],
+        q: NDArray[np.float64],
+        joint_names: Sequence[str],
+        graph: NeighbourhoodGraph,
+        forward_map: SensorimotorMap,
+        inverse_map: SensorimotorMap,
+        querier: VisualQuery,
+        residual_variance: NDArray[np.float64],
+        dof_evidence: str,
+        n_fitted: int,
+        settings: DiscoverSettings,
+    ) -> None:
+        self.dof = int(dof)
+        self.images = images
+        self.masks = masks
+        self.background = background
+        self.q = q
+        self.joint_names = tuple(joint_names)
+        self.graph = graph
+        self.forward_map = forward_map
+        self.inverse_map = inverse_map
+        self.querier = querier
+        self.residual_variance = residual_variance
+        self.dof_evidence = dof_evidence
+        self.n_fitted = int(n_fitted)
+        self.settings = settings
+
+    # -- what it holds --------------------------------------------------------------------
+
+    @property
+    def v(self) -> NDArray[np.float64]:
+        """VCS coordinates of the nodes, shape (N, dof)."""
+        return self.querier.v_
+
+    @property
+    def n_sightings(self) -> int:
+        """Number of nodes."""
+        return len(self.q)
+
+    @property
+    def image_shape(self) -> tuple[int, int, int]:
+        """``(H, W, 3)`` of the sightings."""
+        return tuple(int(s) for s in self.images.shape[1:])  # type: ignore[return-value]
+
+    @property
+    def joint_range(self) -> NDArray[np.float64]:
+        """Range spanned by each joint over the sightings."""
+        return self.q.max(axis=0) - self.q.min(axis=0)
+
+    def __repr__(self) -> str:
+        rmse = ", ".join(
+            f"{n}={e:.3g}"
+            for n, e in zip(self.joint_names, self.inverse_map.validation_rmse_, strict=True)
+        )
+        return (
+            f"IRepresentation(dof={self.dof}, n_sightings={self.n_sightings} "
+            f"({self.n_fitted} fitted), joints={list(self.joint_names)}, "
+            f"inverse-map held-out RMSE: {rmse})"
+        )
+
+    # -- the maps -------------------------------------------------------------------------
+
+    def forward(self, q: ArrayLike) -> NDArray[np.float64]:
+        """``f(q)``: VCS coordinates of commands, ``(n_joints,) -> (dof,)`` or batched."""
+        arr = np.asarray(q, dtype=np.float64)
+        single = arr.ndim == 1
+        if single and arr.shape[0] != len(self.joint_names):
+            raise InputError(
+                f"q must have {len(self.joint_names)} values "
+                f"({', '.join(self.joint_names)}), got {arr.shape[0]}"
+            )
+        out = self.forward_map.predict(arr[None] if single else arr)
+        return out[0] if single else out
+
+    def inverse(self, v: ArrayLike) -> NDArray[np.float64]:
+        """``f^-1(v)``: commands of VCS coordinates, ``(dof,) -> (n_joints,)`` or batched."""
+        arr = np.asarray(v, dtype=np.float64)
+        single = arr.ndim == 1
+        if single and arr.shape[0] != self.dof:
+            raise InputError(f"v must have dof = {self.dof} values, got {arr.shape[0]}")
+        out = self.inverse_map.predict(arr[None] if single else arr)
+        return out[0] if single else out
+
+    # -- visual querying (algorithm 1, step 5) --------------------------------------------
+
+    def _query_images(self, images: ArrayLike, name: str) -> NDArray[np.uint8]:
+        return check_images(images, name, shape=self.image_shape, single=True)
+
+    def query_many(self, images: ArrayLike) -> QueryBatch:
+        """Visual querying of a stack of images ``(n, H, W, 3)``; see :meth:`query`."""
+        imgs = self._query_images(images, "images")
+        v, residual, idx, w = self.querier.locate(imgs)
+        q = self.inverse_map.predict(v)
+        return QueryBatch(
+            v=v,
+            q=q,
+            residual=residual,
+            known=residual <= self.querier.threshold_,
+            neighbours=idx,
+            weights=w,
+            q_local=np.einsum("nk,nkj->nj", w, self.q[idx]),
+        )
+
+    def query(self, image: ArrayLike) -> QueryResult:
+        """Where is the robot in this picture? (paper, algorithm 1, step 5)
+
+        The image is reconstructed from its ``k`` nearest sightings in image space with
+        affine LLE weights ``w``; ``v = sum_j w_j v^(j)`` and ``q = f^-1(v)``.
+
+        Parameters
+        ----------
+        image : array-like of shape (H, W, 3), uint8
+            A picture from the sightings' camera.
+
+        Returns
+        -------
+        QueryResult
+            ``v``, ``q``, the normalised residual and ``known`` (False when the image is
+            unlike any sighting: its ``q`` is not to be trusted).
+
+        Raises
+        ------
+        InputError
+            An image of another shape or dtype than the sightings.
+        """
+        img = np.asarray(image)
+        if img.ndim != 3:
+            raise InputError(
+                f"image must have shape {self.image_shape}, got {img.shape}; "
+                "use query_many for a stack"
+            )
+        return self.query_many(img)[0]
+
+    # -- growing the sighting set (section V-A) -------------------------------------------
+
+    def add_sightings(
+        self, images: ArrayLike, q: ArrayLike, *, allow_unknown: bool = False
+    ) -> QueryBatch:
+        """Add sightings to the VCS and the graph without refitting the manifold.
+
+        Each new sighting is placed at ``v = sum_j w_j v^(j)`` by the weights of its
+        neighbours among the sightings before it, and joins the neighbourhood graph with
+        edges to its ``k`` nearest (and from those sightings that now count it among their
+        ``k`` nearest). The maps are not retrained and the manifold is not refitted; call
+        :meth:`refit` for that.
+
+        Parameters
+        ----------
+        images : array-like of shape (n, H, W, 3), uint8
+        q : array-like of shape (n, n_joints)
+            Their commands (the robot knows what it did).
+        allow_unknown : bool, default=False
+            Add sightings even when they are unlike any existing one (residual above the
+            threshold); their ``v`` is then an extrapolation.
+
+        Returns
+        -------
+        QueryBatch
+            How each new sighting was placed (``q`` is ``f^-1`` of its ``v``, for comparison
+            with the given command).
+
+        Raises
+        ------
+        InputError
+            Bad shapes, non-finite ``q``, or unknown sightings without ``allow_unknown``
+            (then nothing is added).
+        """
+        imgs = self._query_images(images, "images")
+        qa = check_q(q, len(imgs), len(self.joint_names))
+        feats = self.querier.preprocess(imgs)
+        # Check before changing anything: a refusal must leave the representation as it was.
+        _, residual, _, _ = self.querier.locate_features(feats)
+        unknown = np.flatnonzero(residual > self.querier.threshold_)
+        if unknown.size and not allow_unknown:
+            raise InputError(
+                f"{unknown.size} of {len(imgs)} new sightings are unlike any sighting "
+                f"(residual above {self.querier.threshold_:.3g}; indices {unknown[:10].tolist()}"
+                "); pass allow_unknown=True to add them anyway, or refit"
+            )
+        n_old = self.n_sightings
+        v_new, res_new, nbrs, weights, edges = self.querier.add_features(feats)
+        g = self.graph
+        rows = np.repeat(np.arange(n_old, dtype=np.int64), np.diff(g.indptr))
+        e = np.asarray(edges, dtype=np.float64).reshape(-1, 3)
+        self.graph = NeighbourhoodGraph.from_edges(
+            n_old + len(imgs),
+            np.concatenate([rows, e[:, 0].astype(np.int64)]),
+            np.concatenate([g.indices, e[:, 1].astype(np.int64)]),
+            np.concatenate([g.weights, e[:, 2]]),
+        )
+        # The median of the one stored background image is that image: the same subtraction
+        # as the fitted sightings had.
+        sub = self.subtractor()
+        self.images = np.concatenate([self.images, imgs])
+        self.masks = np.concatenate([self.masks, sub.transform(imgs)])
+        self.q = np.concatenate([self.q, qa])
+        return QueryBatch(
+            v=v_new,
+            q=self.inverse_map.predict(v_new),
+            residual=res_new,
+            known=res_new <= self.querier.threshold_,
+            neighbours=nbrs,
+            weights=weights,
+            q_local=np.einsum("nk,nkj->nj", weights, self.q[nbrs]),
+        )
+
+    def subtractor(self, background: ArrayLike | None = None) -> BackgroundSubtractor:
+        """A background subtractor with the settings the silhouettes were made with, fitted
+        to ``background`` (default the sightings' own empty workspace): new pictures are
+        segmented alike."""
+        seg = self.settings.segmentation
+        sub = BackgroundSubtractor(threshold=seg.threshold, min_area=seg.min_area)
+        return sub.fit(self.background if background is None else background)
+
+    # -- the visual-distinguishability check (figure 3) -----------------------------------
+
+    def check_distinguishability(
+        self, *, threshold: float = 0.2, plot: str | Path | None = None, max_pairs: int = 6
+    ) -> DistinguishabilityReport:
+        """Find sightings that are image-space neighbours but far apart in q.
+
+        Parameters
+        ----------
+        threshold : float, default=0.2
+            RMS command difference, as a fraction of the joint ranges, above which a
+            neighbour pair is reported.
+        plot : str or Path, optional
+            Write the worst pairs' images side by side to this PNG.
+        max_pairs : int, default=6
+            Pairs drawn in the PNG.
+
+        Returns
+        -------
+        DistinguishabilityReport
+            Its :meth:`~DistinguishabilityReport.summary` says whether to trust plans.
+        """
+        report = distinguishability(
+            self.querier.knn_indices_, self.querier.knn_distances_, self.q, threshold=threshold
+        )
+        if plot is not None:
+            plot_pairs(report, self.images, plot, q=self.q, max_pairs=max_pairs)
+        return report
+
+    # -- files ----------------------------------------------------------------------------
+
+    def _members(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
+        vq = self.querier
+        arrays: dict[str, NDArray[Any]] = {
+            "images": self.images,
+            "masks": pack_masks(self.masks),
+            "background": self.background,
+            "q": self.q,
+            "v": vq.v_,
+            "features": vq.features_,
+            "knn_indices": vq.knn_indices_,
+            "knn_distances": vq.knn_distances_,
+            "loo_residuals": vq.loo_residuals_,
+            "graph_indptr": self.graph.indptr,
+            "graph_indices": self.graph.indices,
+            "graph_weights": self.graph.weights,
+            "residual_variance": np.asarray(self.residual_variance, dtype=np.float64),
+        }
+        maps = {}
+        for name, m in zip(MAP_NAMES, (self.forward_map, self.inverse_map), strict=True):
+            config, arrs = m.to_arrays()
+            maps[name] = config
+            arrays.update({f"{name}.{k}": a for k, a in arrs.items()})
+        header = {
+            "dof": self.dof,
+            "n_fitted": self.n_fitted,
+            "joint_names": list(self.joint_names),
+            "dof_evidence": self.dof_evidence,
+            "settings": self.settings.to_dict(),
+            "querier": {
+                "n_neighbors": int(vq.n_neighbors),
+                "reg": float(vq.reg),
+                "blur": float(vq.blur),
+                "threshold": None if vq.threshold is None else float(vq.threshold),
+                "residual_scale": float(vq.residual_scale_),
+                "threshold_in_use": float(vq.threshold_),
+            },
+            "maps": maps,
+        }
+        return header, arrays
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the i-representation to one file, atomically (:mod:`vcs.irep.file_format`).
+
+        Returns
+        -------
+        pathlib.Path
+        """
+        return write_members(path, *self._members())
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str], *, device: str | None = "cpu") -> IRepresentation:
+        """Read a file written by :meth:`save`; safe on files from strangers.
+
+        Parameters
+        ----------
+        path : path-like
+        device : str, optional
+            Torch device for the maps; default CPU (None picks CUDA when available).
+
+        Raises
+        ------
+        FileNotFoundError
+            ``path`` does not exist.
+        FileFormatError
+            Not a vcs i-representation, another format version, a truncated or corrupt
+            file, a member of a dtype other than plain numbers (a pickled object), shapes
+            that disagree with the header or with each other, or invalid settings.
+        """
+        header, arrays = read_members(path)
+        try:
+            return cls._from_members(header, arrays, device)
+        except (InputError, KeyError, TypeError, ValueError) as exc:
+            raise FileFormatError(f"{path}: inconsistent i-representation ({exc})") from exc
+
+    @classmethod
+    def _from_members(
+        cls, header: dict[str, Any], arrays: dict[str, NDArray[Any]], device: str | None
+    ) -> IRepresentation:
+        qp = header["querier"]
+        querier = VisualQuery.from_state(
+            {
+                "n_neighbors": int(qp["n_neighbors"]),
+                "reg": float(qp["reg"]),
+                "blur": float(qp["blur"]),
+                "threshold": qp["threshold"],
+            },
+            arrays["features"],
+            arrays["v"],
+            arrays["knn_indices"],
+            arrays["knn_distances"],
+            arrays["loo_residuals"],
+            float(qp["residual_scale"]),
+            float(qp["threshold_in_use"]),
+            int(header["n_fitted"]),
+        )
+        maps = [
+            SensorimotorMap.from_arrays(
+                header["maps"][name],
+                {k.split(".", 1)[1]: a for k, a in arrays.items() if k.startswith(name + ".")},
+                device=device,
+            )
+            for name in MAP_NAMES
+        ]
+        h, w = arrays["images"].shape[1:3]
+        graph = NeighbourhoodGraph(
+            arrays["graph_indptr"], arrays["graph_indices"], arrays["graph_weights"]
+        )
+        return cls(
+            dof=int(header["dof"]),
+            images=arrays["images"],
+            masks=unpack_masks(arrays["masks"], (h, w)),
+            background=arrays["background"],
+            q=arrays["q"],
+            joint_names=[str(j) for j in header["joint_names"]],
+            graph=graph,
+            forward_map=maps[0],
+            inverse_map=maps[1],
+            querier=querier,
+            residual_variance=arrays["residual_variance"],
+            dof_evidence=str(header["dof_evidence"]),
+            n_fitted=int(header["n_fitted"]),
+            settings=DiscoverSettings.from_dict(header["settings"]),
+        )

@@ -1,0 +1,170 @@
+"""The settings of algorithm 1: one frozen record shared by :func:`vcs.discover`,
+:meth:`vcs.IRepresentation.refit`, the i-representation file, the command line and the
+benches, so that a default is written down once."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from vcs._validation import check_choice, check_number
+from vcs.errors import InputError
+from vcs.space.graph import Geodesics
+
+__all__ = ["Disconnected", "DiscoverSettings", "Segmentation"]
+
+Disconnected = Literal["raise", "connect"]
+
+
+def _check_count(name: str, value: object, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise InputError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class Segmentation:
+    """Background subtraction of the sightings (:class:`vcs.sense.BackgroundSubtractor`).
+
+    Attributes
+    ----------
+    threshold : float
+        Grey levels of difference above which a pixel is the robot's.
+    min_area : int
+        Regions of fewer pixels are speckle.
+    """
+
+    threshold: float = 40.0
+    min_area: int = 4
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "threshold", check_number("threshold", self.threshold, minimum=0))
+        object.__setattr__(self, "min_area", _check_count("min_area", self.min_area, 1))
+
+
+@dataclass(frozen=True)
+class DiscoverSettings:
+    """How :func:`vcs.discover` runs algorithm 1; every field is checked on construction.
+
+    Attributes
+    ----------
+    n_neighbors : int, default=10
+        ``k`` of the neighbourhood graph and of visual querying (step 1).
+    max_dim : int, default=6
+        Largest dimension the DOF estimate considers (step 2).
+    dof : int or None, default=None
+        Skip the estimate and use this dimension.
+    random_state : int, default=0
+        Seed of the eigensolver, the DOF calibration and the maps' training.
+    blur : float, default=0.09
+        Gaussian sigma of the image features, as a fraction of the image side
+        (:func:`vcs.sense.preprocess_images`): blurred, downsampled images keep pixel distance
+        growing with pose distance, where the raw distance between two renders of a thin link
+        saturates once they stop overlapping. The same features serve the graph, the DOF
+        estimate and visual querying.
+    geodesics : {"triangles", "edges"}, default="triangles"
+        How the VCS's geodesics travel on the graph
+        (:meth:`vcs.NeighbourhoodGraph.shortest_paths`). ``"triangles"`` crosses the graph's
+        triangles instead of zigzagging along its edges (see docs/benchmarks.md for the
+        measured gain); ``"edges"`` is the paper's (and scikit-learn's) Isomap.
+    disconnected : {"raise", "connect"}, default="raise"
+        What to do when the graph falls apart. ``"connect"`` joins the pieces by their
+        closest sightings: right when they are pieces of one motion (a slow or one-joint
+        robot filmed densely gives runs of near-identical pictures that hold their
+        neighbours among themselves), wrong for sighting sets that are truly apart.
+    smoothing : float, default=100.0
+        Strength of the tangent smoothing of the VCS (:func:`vcs.smooth_embedding`); 0 keeps
+        Isomap's coordinates as they are (the paper's VCS).
+    hidden : tuple of int, default=(64, 64)
+        Hidden layers of both maps (step 4).
+    max_epochs, patience : int, default=600, 60
+        Training budget and early-stopping patience of both maps.
+    learning_rate : float, default=3e-2
+        Adam step size of both maps: ten times :class:`vcs.SensorimotorMap`'s default, which
+        suits high-dimensional inputs; between q and a few VCS coordinates the larger step
+        uses precision the smaller one leaves (docs/paper-reproduction.md).
+    segmentation : Segmentation
+        Background subtraction of the sightings.
+    """
+
+    n_neighbors: int = 10
+    max_dim: int = 6
+    dof: int | None = None
+    random_state: int = 0
+    blur: float = 0.09
+    geodesics: Geodesics = "triangles"
+    disconnected: Disconnected = "raise"
+    smoothing: float = 100.0
+    hidden: tuple[int, ...] = (64, 64)
+    max_epochs: int = 600
+    patience: int = 60
+    learning_rate: float = 3e-2
+    segmentation: Segmentation = dataclasses.field(default_factory=Segmentation)
+
+    def __post_init__(self) -> None:
+        def put(name: str, value: object) -> None:
+            object.__setattr__(self, name, value)
+
+        put("n_neighbors", _check_count("n_neighbors", self.n_neighbors, 1))
+        put("max_dim", _check_count("max_dim", self.max_dim, 1))
+        if self.dof is not None:
+            put("dof", _check_count("dof", self.dof, 1))
+        put("random_state", _check_count("random_state", self.random_state, 0))
+        put("blur", check_number("blur", self.blur, minimum=0.0))
+        check_choice("geodesics", self.geodesics, ("triangles", "edges"))
+        check_choice("disconnected", self.disconnected, ("raise", "connect"))
+        put("smoothing", check_number("smoothing", self.smoothing, minimum=0.0))
+        try:
+            hidden = tuple(self.hidden)
+        except TypeError:
+            raise InputError(
+                f"hidden must be a sequence of layer widths, got {self.hidden!r}"
+            ) from None
+        put("hidden", tuple(_check_count("hidden layer width", h, 1) for h in hidden))
+        put("max_epochs", _check_count("max_epochs", self.max_epochs, 1))
+        put("patience", _check_count("patience", self.patience, 1))
+        put(
+            "learning_rate",
+            check_number("learning_rate", self.learning_rate, minimum=0.0, inclusive=False),
+        )
+        if isinstance(self.segmentation, Mapping):
+            put("segmentation", Segmentation(**self.segmentation))
+        elif not isinstance(self.segmentation, Segmentation):
+            raise InputError(f"segmentation must be a Segmentation, got {self.segmentation!r}")
+
+    def replace(self, **changes: Any) -> DiscoverSettings:
+        """A copy with some fields changed (and checked); unknown names are refused."""
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            raise InputError(f"unknown discover settings {sorted(unknown)}")
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON types, as the i-representation file stores them."""
+        out = dataclasses.asdict(self)
+        out["hidden"] = list(self.hidden)
+        return out
+
+    @classmethod
+    def from_dict(cls, stored: Mapping[str, Any]) -> DiscoverSettings:
+        """Settings read from a file, checked like any others.
+
+        Fields a file lacks take the value they had before they existed, not today's
+        default: files written before the tangent smoothing were built without it, and
+        with the maps' old step size. Keys this version does not know (``progress`` of older
+        files) are ignored.
+        """
+        known = {f.name for f in dataclasses.fields(cls)}
+        values = {k: v for k, v in stored.items() if k in known}
+        values.setdefault("smoothing", 0.0)
+        values.setdefault("learning_rate", 3e-3)
+        if isinstance(values.get("segmentation"), Mapping):
+            seg = values["segmentation"]
+            values["segmentation"] = Segmentation(
+                **{k: seg[k] for k in ("threshold", "min_area") if k in seg}
+            )
+        return cls(**values)

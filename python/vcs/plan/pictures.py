@@ -1,0 +1,629 @@
+"""The Visual Roadmap of an i-representation, with obstacles, start and goal given as pictures
+(paper, algorithm 2 end to end).
+
+:class:`PictureRoadmap` wraps a :class:`~vcs.plan.roadmap.MaskRoadmap` whose nodes are the
+i-representation's sightings and whose senses are the user's cameras:
+
+* an obstacle is segmented from pictures of the workspace against the sightings' background
+  (:func:`vcs.sense.segmentation.segment_obstacle`; several pictures when the robot cannot
+  leave the scene);
+* while planning, the robot is what differs from the workspace with its obstacles, a picture
+  composed from the empty background and the obstacles' pixels;
+* a start or goal picture has the obstacles painted out before it is located in the VCS, since
+  the sightings never saw them.
+
+Three parts, each with one job:
+
+* :class:`Workspace` -- what the cameras see without the robot: per camera, the sightings seen
+  from it, their silhouettes, the empty workspace, and the obstacles pictured in it (the one
+  record of each obstacle's pictures and silhouettes);
+* :class:`PictureSenses` -- the roadmap's senses: a look at the robot at a command (the robot
+  at hand, :class:`~vcs.plan.senses.CameraSenses`, or offline,
+  :class:`~vcs.plan.senses.NearestSightingSenses`), and the reading of pictures of the robot;
+* :class:`PictureRoadmap` -- the mask roadmap on the sightings, fed obstacles from pictures.
+
+Cameras beyond the first (the i-representation's) add views of the same sightings; a node or
+an edge is free when it is free in at least one of them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Literal, TypeAlias
+
+import cv2
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from vcs._validation import check_choice, check_images
+from vcs.errors import InputError, PlanningError
+from vcs.plan.roadmap import MaskRoadmap, Reach, RoadmapPath
+from vcs.plan.senses import CameraSenses, NearestSightingSenses, Observe, Senses
+from vcs.sense.segmentation import (
+    BackgroundSubtractor,
+    median_background,
+    paint_out,
+    scene_background,
+    segment_obstacle,
+)
+
+if TYPE_CHECKING:
+    from vcs.irep.representation import IRepresentation
+
+__all__ = ["PictureRoadmap", "PictureSenses", "Workspace", "PicturedObstacle"]
+
+#: Pictures of obstacles: with one camera an ``(H, W, 3)`` picture without the robot, or
+#: ``(M, H, W, 3)`` with the robot moved between them; with several, a list or tuple of
+#: these, one per camera.
+ObstaclePictures: TypeAlias = ArrayLike | Sequence[ArrayLike]
+
+# Sightings compared at once when a picture is located among them: bounds the float64
+# block to a few tens of MB whatever the number of sightings.
+_LOCATE_CHUNK = 512
+
+
+@dataclass(frozen=True)
+class PicturedObstacle:
+    """An obstacle as the cameras saw it.
+
+    Attributes
+    ----------
+    pictures : tuple of ndarray
+        Per camera, the picture ``(H, W, 3)`` or pictures ``(M, H, W, 3)`` it was segmented
+        from.
+    masks : ndarray of shape (n_cameras, H, W), bool
+        Its silhouette in each camera.
+    """
+
+    pictures: tuple[NDArray[np.uint8], ...]
+    masks: NDArray[np.bool_]
+
+
+class Workspace:
+    """What the cameras see without the robot: the sightings from every camera, the empty
+    workspace, and the obstacles pictured in it.
+
+    Parameters
+    ----------
+    irep : IRepresentation
+        Its sightings, silhouettes and background are the first camera's.
+    views : sequence of array-like, optional
+        For each camera beyond the i-representation's: the same sightings seen from it,
+        ``(N, H, W, 3)`` uint8 in the sightings' order.
+    backgrounds : sequence of array-like, optional
+        Pictures of the empty workspace from each extra camera; default the median of its
+        view.
+
+    Attributes
+    ----------
+    images : list of ndarray
+        Per camera, the sightings seen from it, ``(N, H, W, 3)`` uint8.
+    masks : ndarray of shape (N, n_cameras, H, W), bool
+        The robot's silhouette in every sighting and camera (the first camera's are the
+        i-representation's; the others' are segmented with its settings).
+    """
+
+    def __init__(
+        self,
+        irep: IRepresentation,
+        views: Sequence[ArrayLike] = (),
+        backgrounds: Sequence[ArrayLike] | None = None,
+    ) -> None:
+        self.irep = irep
+        self.images = [irep.images, *(self._view(v, c + 1) for c, v in enumerate(views))]
+        if backgrounds is None:
+            empties = [irep.background, *(median_background(v) for v in self.images[1:])]
+        else:
+            if len(backgrounds) != len(views):
+                raise InputError(f"{len(backgrounds)} backgrounds for {len(views)} extra views")
+            empties = [irep.background, *(np.asarray(b, dtype=np.uint8) for b in backgrounds)]
+        self._empty = [irep.subtractor(b) for b in empties]
+        extra = zip(self._empty[1:], self.images[1:], strict=True)
+        per_camera = [np.asarray(irep.masks, dtype=bool), *(sub.transform(i) for sub, i in extra)]
+        # One camera: a view of the i-representation's masks, not a copy.
+        self.masks = per_camera[0][:, None] if len(per_camera) == 1 else np.stack(per_camera, 1)
+        self._obstacles: dict[int, PicturedObstacle] = {}
+        self._scene: list[BackgroundSubtractor] = list(self._empty)
+
+    def _view(self, images: ArrayLike, camera: int) -> NDArray[np.uint8]:
+        irep = self.irep
+        arr = check_images(images, f"view of camera {camera}", shape=irep.image_shape)
+        if len(arr) != irep.n_sightings:
+            raise InputError(
+                f"view of camera {camera} must hold one image per sighting "
+                f"({irep.n_sightings}), got {len(arr)}"
+            )
+        return arr
+
+    @property
+    def n_cameras(self) -> int:
+        """The cameras: the i-representation's and the extra views'."""
+        return len(self.images)
+
+    @property
+    def image_shape(self) -> tuple[int, int, int]:
+        """``(H, W, 3)`` of every camera's pictures."""
+        return self.irep.image_shape
+
+    @property
+    def mask_shape(self) -> tuple[int, int]:
+        """``(H, W)`` of every silhouette."""
+        return self.image_shape[0], self.image_shape[1]
+
+    def background(self, camera: int = 0) -> NDArray[np.uint8]:
+        """The empty workspace as ``camera`` sees it, ``(H, W, 3)`` uint8."""
+        return np.asarray(self._empty[camera].background_, dtype=np.uint8)
+
+    # -- obstacles ------------------------------------------------------------------------
+
+    @property
+    def obstacles(self) -> Mapping[int, PicturedObstacle]:
+        """The obstacles pictured, by the roadmap's id (read-only)."""
+        return MappingProxyType(self._obstacles)
+
+    def per_camera(self, images: ObstaclePictures) -> tuple[NDArray[np.uint8], ...]:
+        """Obstacle pictures, one entry per camera. One camera: an image or a stack of them;
+        several: a list or tuple of these, one per camera."""
+        per_camera = (
+            (images,) if self.n_cameras == 1 and not isinstance(images, list | tuple) else images
+        )
+        if not isinstance(per_camera, list | tuple) or len(per_camera) != self.n_cameras:
+            raise InputError(
+                f"give one obstacle picture (or stack of pictures) per camera: this roadmap "
+                f"has {self.n_cameras} cameras"
+            )
+        out = []
+        for c, img in enumerate(per_camera):
+            # One picture (taken without the robot) stays one; a stack, a stack.
+            check_images(
+                img, f"obstacle picture of camera {c}", shape=self.image_shape, single=True
+            )
+            out.append(np.asarray(img))
+        return tuple(out)
+
+    def segment_obstacle(self, pictures: Sequence[NDArray[np.uint8]]) -> NDArray[np.bool_]:
+        """The obstacle's silhouette in each camera, ``(n_cameras, H, W)`` bool, from
+        :meth:`per_camera`'s pictures.
+
+        With several pictures per camera the robot may stand in them: the obstacle is what
+        stays foreground in every picture, less what the robot explains in all. A pixel that
+        the robot covers in every picture is foreground in all of them too; with the robot's
+        base fixed, the pixels beside it can be such. Each picture's robot is found as its
+        nearest sighting (the obstacle painted out of both), and a pixel that sighting's
+        silhouette, grown by a pixel, covers in every picture is the robot's.
+        """
+        return np.stack([self._segment_obstacle(p, c) for c, p in enumerate(pictures)])
+
+    def _segment_obstacle(self, pictures: NDArray[np.uint8], camera: int) -> NDArray[np.bool_]:
+        stays = segment_obstacle(pictures, self._empty[camera])
+        if pictures.ndim == 3:
+            return stays  # one picture, taken without the robot
+        nearest = _nearest_outside(pictures, self.images[camera], stays)
+        kernel = np.ones((3, 3), np.uint8)
+        masks = self.masks[:, camera]
+        robot = np.stack([cv2.dilate(masks[i].astype(np.uint8), kernel) > 0 for i in nearest])
+        return stays & ~robot.all(axis=0)
+
+    def add(self, oid: int, obstacle: PicturedObstacle) -> None:
+        """Record an obstacle under the roadmap's id; the robot is then segmented against the
+        workspace with it."""
+        self._obstacles[oid] = obstacle
+        self._recompose()
+
+    def discard(self, oid: int) -> None:
+        """Forget an obstacle (nothing happens for an id never pictured)."""
+        if self._obstacles.pop(oid, None) is not None:
+            self._recompose()
+
+    def _recompose(self) -> None:
+        """The workspace with the current obstacles and without the robot, per camera."""
+        scenes = []
+        for c, empty in enumerate(self._empty):
+            picture = empty.background_
+            for o in self._obstacles.values():
+                picture = scene_background(picture, o.pictures[c], o.masks[c])
+            scenes.append(self.irep.subtractor(picture))
+        self._scene = scenes
+
+    def obstacle_mask(self, camera: int = 0) -> NDArray[np.bool_]:
+        """Every pictured obstacle's silhouette in ``camera``, together, ``(H, W)`` bool."""
+        out = np.zeros(self.mask_shape, dtype=bool)
+        for o in self._obstacles.values():
+            out |= o.masks[camera]
+        return out
+
+    # -- the robot ----------------------------------------------------------------------------
+
+    def segment_robot(self, images: NDArray[np.uint8]) -> NDArray[np.bool_]:
+        """The robot's silhouettes in pictures of it taken now, one per camera (the first
+        ``len(images)`` cameras): what differs from the workspace with its obstacles."""
+        return np.stack([s.transform(i) for s, i in zip(self._scene, images, strict=False)])
+
+
+class PictureSenses:
+    """The senses of a :class:`PictureRoadmap`: a look at the robot at a command, and the
+    reading of pictures of it (:class:`~vcs.plan.senses.LocatingSenses`).
+
+    Parameters
+    ----------
+    workspace : Workspace
+        The cameras' workspace: pictures of the robot are segmented against it, with its
+        obstacles, and those obstacles painted out before the picture is located.
+    look : Senses
+        How the robot is seen at a command: :class:`~vcs.plan.senses.CameraSenses` with the
+        robot at hand (segmenting with :meth:`Workspace.segment_robot`), or
+        :class:`~vcs.plan.senses.NearestSightingSenses` offline.
+    """
+
+    def __init__(self, workspace: Workspace, look: Senses) -> None:
+        if (look.n_cameras, tuple(look.mask_shape)) != (workspace.n_cameras, workspace.mask_shape):
+            raise InputError(
+                f"the look sees {look.n_cameras} camera(s) of {tuple(look.mask_shape)} masks, "
+                f"the workspace has {workspace.n_cameras} of {workspace.mask_shape}"
+            )
+        self.workspace = workspace
+        self.look = look
+
+    @property
+    def n_cameras(self) -> int:
+        """The workspace's cameras."""
+        return self.workspace.n_cameras
+
+    @property
+    def mask_shape(self) -> tuple[int, int]:
+        """``(H, W)`` of every silhouette."""
+        return self.workspace.mask_shape
+
+    def silhouettes(self, q: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """The look's silhouettes of the robot at ``q``, ``(n_cameras, H, W)``."""
+        return self.look.silhouettes(q)
+
+    def _views(self, image: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        shape = self.workspace.image_shape
+        if image.shape == shape:
+            return image[None]
+        if image.shape == (self.n_cameras, *shape):
+            return image
+        raise InputError(
+            f"a start or goal picture must be {shape} (the first camera) or "
+            f"({self.n_cameras}, *{shape}) (every camera), got {image.shape}"
+        )
+
+    def pictured(self, image: NDArray[np.uint8]) -> NDArray[np.bool_]:
+        """The robot's silhouettes in a picture of it: the first camera's ``(H, W, 3)``, or
+        every camera's ``(n_cameras, H, W, 3)``; returns ``(n_views, H, W)`` bool."""
+        return self.workspace.segment_robot(self._views(np.asarray(image)))
+
+    def locate(self, image: NDArray[np.uint8]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """A picture of the robot (the first camera's, or one per camera) to ``(q, v)`` by
+        the i-representation's visual query, the obstacles painted out of it first.
+
+        Raises
+        ------
+        PlanningError
+            The picture is unlike any sighting (its query residual is above the threshold).
+        """
+        views = self._views(np.asarray(image))
+        robot = self.workspace.segment_robot(views)
+        # Paint out the obstacle but not the robot where it passes over it: the sightings
+        # never saw the obstacle, and a robot pixel is what locates the pose.
+        obstacle = self.workspace.obstacle_mask(0)
+        clean = paint_out(views[0], obstacle & ~robot[0], self.workspace.background(0))
+        irep = self.workspace.irep
+        found = irep.query(clean)
+        if not found.known:
+            raise PlanningError(
+                f"the pictured pose is outside the sighted space: its query residual is "
+                f"{found.residual:.2f}, above the threshold {irep.querier.threshold_:.2f}"
+            )
+        # The neighbours' commands under the query weights, not f^-1(v): as accurate where
+        # the VCS is good, and still right where the embedding folds a joint away.
+        return found.q_local, found.v
+
+    def __repr__(self) -> str:
+        return f"PictureSenses(n_cameras={self.n_cameras}, look={self.look!r})"
+
+
+class PictureRoadmap:
+    """The Visual Roadmap on an i-representation's sightings, with obstacles, start and goal
+    given as pictures (paper, algorithm 2).
+
+    Build it with the robot at hand, ``PictureRoadmap(irep, pictures, observe=look)``, or
+    without one, ``PictureRoadmap.offline(irep, pictures)`` (see :meth:`offline`). Either way
+    it is a :class:`~vcs.plan.roadmap.MaskRoadmap` (:attr:`mask_roadmap`) on the sightings
+    whose senses are a :class:`PictureSenses`; only how the senses look at a command differs.
+
+    Parameters
+    ----------
+    irep : IRepresentation
+        Its sightings are the nodes, its graph the edges, its querying locates pictures.
+    obstacle_images : array-like or sequence of array-like, optional
+        Obstacles to add at once (:meth:`add_obstacle_picture`): with one camera ``(H, W, 3)``
+        without the robot or ``(M, H, W, 3)`` with the robot moved between them; with extra
+        ``views``, a list or tuple of these, one per camera.
+    observe : callable
+        ``q -> images``: moves the robot to ``q`` and returns what each camera sees now, with
+        the obstacles, ``(n_cameras, H, W, 3)`` or ``(H, W, 3)`` for one camera (the local
+        planner's eyes). The robot is segmented against the workspace with its obstacles.
+    views : sequence of array-like, optional
+        For each camera beyond the i-representation's: the same sightings seen from it,
+        ``(N, H, W, 3)`` uint8 in the sightings' order.
+    backgrounds : sequence of array-like, optional
+        Pictures of the empty workspace from each extra camera; default the median of its
+        view.
+    resolution, margin
+        See :class:`~vcs.plan.roadmap.MaskRoadmap`.
+    interpolate : {"q", "v"}
+        Edges straight in the commands, or straight in the VCS and mapped back by ``f^-1``
+        (for bodies whose commands are constrained, such as a closed chain).
+
+    Attributes
+    ----------
+    irep : IRepresentation
+    workspace : Workspace
+        The cameras' sightings, empty workspace and pictured obstacles.
+    senses : PictureSenses
+    mask_roadmap : MaskRoadmap
+        The roadmap in silhouettes and commands that this one feeds.
+
+    Raises
+    ------
+    InputError
+        An unknown ``interpolate``, views or backgrounds of the wrong shape or number, or
+        obstacle pictures of the wrong shape.
+    """
+
+    def __init__(
+        self,
+        irep: IRepresentation,
+        obstacle_images: ObstaclePictures | None = None,
+        *,
+        observe: Observe,
+        views: Sequence[ArrayLike] = (),
+        backgrounds: Sequence[ArrayLike] | None = None,
+        resolution: float = 0.02,
+        margin: int = 1,
+        interpolate: Literal["q", "v"] = "q",
+    ) -> None:
+        check_choice("interpolate", interpolate, ("q", "v"))
+        workspace = Workspace(irep, views, backgrounds)
+        look = CameraSenses(
+            observe,
+            workspace.segment_robot,
+            n_cameras=workspace.n_cameras,
+            mask_shape=workspace.mask_shape,
+        )
+        self._build(workspace, look, obstacle_images, resolution, margin, interpolate)
+
+    @classmethod
+    def offline(
+        cls,
+        irep: IRepresentation,
+        obstacle_images: ObstaclePictures | None = None,
+        *,
+        views: Sequence[ArrayLike] = (),
+        backgrounds: Sequence[ArrayLike] | None = None,
+        resolution: float = 0.02,
+        margin: int = 1,
+        interpolate: Literal["q", "v"] = "q",
+    ) -> PictureRoadmap:
+        """The roadmap with no robot at hand: plans from the sightings alone.
+
+        The local planner then takes the silhouettes of the sighting nearest in ``q`` (joint
+        ranges scaled alike), grown by a pixel, for the robot's at each checked pose
+        (:class:`~vcs.plan.senses.NearestSightingSenses`). That is an approximation the
+        paper's planner does not make; execute such a plan with care, or re-check it with
+        the robot. Start and goal may still be pictures. The parameters are those of
+        :class:`PictureRoadmap`, less ``observe``.
+        """
+        check_choice("interpolate", interpolate, ("q", "v"))
+        workspace = Workspace(irep, views, backgrounds)
+        roadmap = cls.__new__(cls)
+        look = NearestSightingSenses(irep.q, workspace.masks, grow=1)
+        roadmap._build(workspace, look, obstacle_images, resolution, margin, interpolate)
+        return roadmap
+
+    def _build(
+        self,
+        workspace: Workspace,
+        look: Senses,
+        obstacle_images: ObstaclePictures | None,
+        resolution: float,
+        margin: int,
+        interpolate: Literal["q", "v"],
+    ) -> None:
+        irep = workspace.irep
+        self.irep = irep
+        self.workspace = workspace
+        self.senses = PictureSenses(workspace, look)
+        maps = None
+        if interpolate == "v":
+            maps = (irep.forward_map.predict, irep.inverse_map.predict)
+        self.mask_roadmap = MaskRoadmap(
+            irep.q,
+            workspace.masks,
+            irep.graph,
+            senses=self.senses,
+            resolution=resolution,
+            margin=margin,
+            v=irep.v if maps is not None else None,
+            maps=maps,
+        )
+        if obstacle_images is not None:
+            self.add_obstacle_picture(obstacle_images)
+
+    def __repr__(self) -> str:
+        return (
+            f"PictureRoadmap(n_nodes={self.n_nodes}, n_cameras={self.n_cameras}, "
+            f"obstacles={len(self.mask_roadmap.obstacle_ids)}, look={self.senses.look!r})"
+        )
+
+    # -- what the mask roadmap knows ------------------------------------------------------------
+
+    @property
+    def q(self) -> NDArray[np.float64]:
+        """The nodes' commands (the sightings')."""
+        return self.mask_roadmap.q
+
+    @property
+    def n_nodes(self) -> int:
+        """Roadmap nodes (sightings)."""
+        return self.mask_roadmap.n_nodes
+
+    @property
+    def n_cameras(self) -> int:
+        """The cameras: the i-representation's and the extra views'."""
+        return self.mask_roadmap.n_cameras
+
+    @property
+    def mask_shape(self) -> tuple[int, int]:
+        """``(H, W)`` of every silhouette."""
+        return self.mask_roadmap.mask_shape
+
+    @property
+    def node_free(self) -> NDArray[np.bool_]:
+        """Nodes whose silhouette misses every obstacle in at least one view."""
+        return self.mask_roadmap.node_free
+
+    def pose_free(self, q: ArrayLike) -> bool:
+        """:meth:`MaskRoadmap.pose_free <vcs.plan.roadmap.MaskRoadmap.pose_free>`: look at
+        the robot at ``q`` and test its silhouettes against the obstacles."""
+        return self.mask_roadmap.pose_free(q)
+
+    def segment_free(self, qa: ArrayLike, qb: ArrayLike) -> bool:
+        """:meth:`MaskRoadmap.segment_free <vcs.plan.roadmap.MaskRoadmap.segment_free>`: the
+        local planner on the motion ``qa -> qb`` (commands, or pictures of the robot)."""
+        return self.mask_roadmap.segment_free(qa, qb)
+
+    def check_edges(self) -> int:
+        """Eager mode: check every edge between free nodes now; returns the pictures taken."""
+        return self.mask_roadmap.check_edges()
+
+    def touching(
+        self, target_masks: ArrayLike, part_masks: ArrayLike | None = None
+    ) -> NDArray[np.int64]:
+        """Free nodes whose silhouette (or ``part_masks``) touches a target in every view
+        (:meth:`MaskRoadmap.touching <vcs.plan.roadmap.MaskRoadmap.touching>`)."""
+        return self.mask_roadmap.touching(target_masks, part_masks)
+
+    # -- obstacles from pictures -----------------------------------------------------------
+
+    def add_obstacle_picture(self, images: ObstaclePictures) -> int:
+        """Add the obstacles seen in pictures of the workspace (algorithm 2, steps 1-2).
+
+        Parameters
+        ----------
+        images : array-like or sequence of array-like
+            Per camera, one picture ``(H, W, 3)`` without the robot, or several
+            ``(M, H, W, 3)`` with the robot moved between them. With one camera the array
+            itself may be given.
+
+        Returns
+        -------
+        int
+            The obstacle's id, for :meth:`remove_obstacle` and :meth:`move_obstacle_picture`.
+        """
+        pictures = self.workspace.per_camera(images)
+        masks = self.workspace.segment_obstacle(pictures)
+        oid = self.mask_roadmap.add_obstacle(masks)
+        self.workspace.add(oid, PicturedObstacle(pictures, masks))
+        return oid
+
+    def move_obstacle_picture(self, oid: int, images: ObstaclePictures) -> int:
+        """The obstacle ``oid`` moved: replace it by what these pictures show; returns the
+        new id."""
+        self.remove_obstacle(oid)
+        return self.add_obstacle_picture(images)
+
+    def add_obstacle(self, masks: ArrayLike) -> int:
+        """Add an obstacle by its silhouettes alone (``(n_cameras, H, W)`` bool), with no
+        pictures: the robot is still segmented against the workspace without it. Returns its
+        id."""
+        return self.mask_roadmap.add_obstacle(masks)
+
+    def move_obstacle(self, oid: int, masks: ArrayLike) -> int:
+        """Replace an obstacle by silhouettes alone (see :meth:`add_obstacle`); returns the
+        new id."""
+        self.remove_obstacle(oid)
+        return self.add_obstacle(masks)
+
+    def remove_obstacle(self, oid: int) -> None:
+        """Remove an obstacle, pictured or not; edges found blocked are checked again when
+        next needed."""
+        self.mask_roadmap.remove_obstacle(oid)
+        self.workspace.discard(oid)
+
+    # -- plans with their VCS coordinates ------------------------------------------------------
+
+    def plan(
+        self,
+        start: ArrayLike,
+        goal: ArrayLike,
+        *,
+        mode: Literal["lazy", "eager"] = "lazy",
+        n_connect: int = 10,
+        shortcut: bool = True,
+    ) -> RoadmapPath:
+        """:meth:`MaskRoadmap.plan <vcs.plan.roadmap.MaskRoadmap.plan>` from ``start`` to
+        ``goal``, commands or pictures of the robot, with the via-points also in the VCS
+        (``path.v = f(path.q)``)."""
+        path = self.mask_roadmap.plan(
+            start, goal, mode=mode, n_connect=n_connect, shortcut=shortcut
+        )
+        return self._with_v(path)
+
+    def reach(
+        self,
+        start: ArrayLike,
+        target_masks: ArrayLike,
+        *,
+        part_masks: ArrayLike | None = None,
+        mode: Literal["lazy", "eager"] = "lazy",
+        n_connect: int = 10,
+        shortcut: bool = True,
+    ) -> Reach:
+        """:meth:`MaskRoadmap.reach <vcs.plan.roadmap.MaskRoadmap.reach>`, with the
+        via-points also in the VCS."""
+        found = self.mask_roadmap.reach(
+            start,
+            target_masks,
+            part_masks=part_masks,
+            mode=mode,
+            n_connect=n_connect,
+            shortcut=shortcut,
+        )
+        return dataclasses.replace(found, path=self._with_v(found.path))
+
+    def _with_v(self, path: RoadmapPath) -> RoadmapPath:
+        return dataclasses.replace(path, v=self.irep.forward_map.predict(path.q))
+
+
+def _nearest_outside(
+    pictures: NDArray[np.uint8], sightings: NDArray[np.uint8], covered: NDArray[np.bool_]
+) -> NDArray[np.int64]:
+    """For each picture, the sighting nearest to it on the pixels outside ``covered``, ties
+    to the smaller index.
+
+    This is the nearest sighting once the obstacle (``covered``) is painted out of both, as
+    painting makes them equal there, without painting a copy of every sighting. Squared
+    distances of 8-bit pixels are integers below 2^53, exact in float64, so the chunked
+    products give the same neighbour as any exact search.
+    """
+    channels = pictures.shape[-1] if pictures.ndim == 4 else 1
+    columns = np.flatnonzero(np.repeat(~covered.reshape(-1), channels))
+    p = pictures.reshape(len(pictures), -1)[:, columns].astype(np.float64)
+    p_sq = np.einsum("ij,ij->i", p, p)
+    flat = sightings.reshape(len(sightings), -1)
+    best = np.full(len(p), np.inf)
+    nearest = np.zeros(len(p), dtype=np.int64)
+    for s in range(0, len(flat), _LOCATE_CHUNK):
+        block = flat[s : s + _LOCATE_CHUNK][:, columns].astype(np.float64)
+        sq = p_sq[:, None] + np.einsum("ij,ij->i", block, block)[None] - 2.0 * (p @ block.T)
+        j = np.argmin(sq, axis=1)  # the first of equals: the smaller index
+        d = sq[np.arange(len(p)), j]
+        better = d < best  # strictly: an earlier chunk keeps its ties
+        best[better], nearest[better] = d[better], s + j[better]
+    return nearest

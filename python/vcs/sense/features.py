@@ -1,0 +1,143 @@
+"""The image features that algorithm 1 compares, and the camera's noise.
+
+Raw pixel distance between two renders of a thin link saturates once they stop overlapping;
+blurred, downsampled images keep distance growing with pose distance
+(:func:`preprocess_images`). The same features serve the neighbourhood graph, the DOF estimate
+and visual querying. :func:`estimate_noise_std` measures the sensor noise on the images, which
+the DOF estimate discounts.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from vcs.errors import InputError
+
+__all__ = ["estimate_noise_std", "preprocess_images"]
+
+
+def preprocess_images(
+    X: ArrayLike,
+    blur: float = 0.09,
+    *,
+    downsample: bool = True,
+    mask: ArrayLike | None = None,
+) -> NDArray[np.float32]:
+    """Blur, downsample and flatten images so that pixel distance tracks pose distance.
+
+    Parameters
+    ----------
+    X : array-like of shape (n_samples, height, width) or (n_samples, height, width, channels)
+        Images, any real or uint8 dtype; uint8 is scaled to [0, 1].
+    blur : float, default=0.09
+        Gaussian sigma as a fraction of the larger image side; 0 disables it.
+    downsample : bool, default=True
+        Reduce by the integer factor ``floor(sigma)`` after blurring: the blur has removed what
+        those pixels would carry, and the k-NN search gets that factor squared faster.
+    mask : array-like of bool, shape (height, width) or (n_samples, height, width), optional
+        Foreground mask; pixels outside it are zeroed before blurring, so static clutter and
+        parts that are not the robot do not count in the distance.
+
+    Returns
+    -------
+    ndarray of shape (n_samples, n_features), float32
+
+    Notes
+    -----
+    Two renders of a sharp thin link stop growing apart once they no longer overlap, so raw
+    pixel distance saturates and geodesics shortcut. Blurring with sigma a few pixels spreads
+    each edge so the distance keeps growing with the displacement over a range of a few sigma.
+    """
+    imgs = np.asarray(X)
+    if imgs.ndim not in (3, 4):
+        raise InputError(f"X: images must have 3 or 4 dimensions, got shape {imgs.shape}")
+    scale = 1.0 / 255.0 if imgs.dtype == np.uint8 else 1.0
+    imgs = imgs.astype(np.float32) * np.float32(scale)
+    n, h, w = imgs.shape[:3]
+    if mask is not None:
+        m = np.asarray(mask, dtype=bool)
+        if m.shape not in ((h, w), (n, h, w)):
+            raise InputError(f"mask: shape {m.shape} does not match images {(n, h, w)}")
+        m = np.broadcast_to(m, (n, h, w))
+        imgs = imgs * (m[..., None] if imgs.ndim == 4 else m)
+    sigma = float(blur) * max(h, w)
+    if blur < 0:
+        raise InputError(f"blur: must be >= 0, got {blur}")
+    factor = max(1, int(np.floor(sigma))) if downsample else 1
+    size = (max(1, w // factor), max(1, h // factor))
+    out = None
+    for i in range(n):
+        im = imgs[i]
+        if sigma > 0:
+            im = cv2.GaussianBlur(im, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
+        if factor > 1:
+            im = cv2.resize(im, size, interpolation=cv2.INTER_AREA)
+        flat = np.ascontiguousarray(im).reshape(-1)
+        if out is None:
+            out = np.empty((n, flat.size), np.float32)
+        out[i] = flat
+    assert out is not None
+    return out
+
+
+# Immerkaer's mask: the outer product of two second differences [1, -2, 1]. It annihilates
+# images that are locally constant or linear, and |M|_F = 6.
+_NOISE_MASK = np.outer([1.0, -2.0, 1.0], [1.0, -2.0, 1.0]).astype(np.float32)
+_TRUNCATE = 3.0  # responses beyond 3 standard deviations are edges, not noise
+# variance of a unit normal truncated to +-3: 1 - 2 c phi(c) / (2 Phi(c) - 1)
+_TRUNCATED_VARIANCE = 1.0 - 2.0 * _TRUNCATE * math.exp(-0.5 * _TRUNCATE**2) / math.sqrt(
+    2.0 * math.pi
+) / math.erf(_TRUNCATE / math.sqrt(2.0))
+
+
+def estimate_noise_std(images: ArrayLike, max_images: int = 64) -> float:
+    """Standard deviation of i.i.d. pixel noise, measured on the images themselves.
+
+    Parameters
+    ----------
+    images : array-like of shape (n_samples, height, width) or (n_samples, height, width, channels)
+        Sightings, any real or uint8 dtype; at least 3 x 3 pixels.
+    max_images : int, default=64
+        Images looked at, evenly spaced through the set.
+
+    Returns
+    -------
+    float
+        ``sigma`` in the units of ``images`` (grey levels for uint8); 0 when most filter
+        responses are exactly zero, as on noise-free renders of an untextured scene.
+
+    Notes
+    -----
+    Immerkaer (1996, "Fast noise variance estimation", CVIU 64): the mask
+    ``M = [1, -2, 1]^T [1, -2, 1]`` cancels the image wherever it is locally constant or
+    linear and maps i.i.d. noise of standard deviation ``sigma`` to responses of standard
+    deviation ``|M|_F sigma = 6 sigma``. Edges give large responses at few pixels, so the
+    spread is read robustly: ``1.4826 median |r|`` to start, then the standard deviation of
+    the responses within 3 of it, corrected for the truncation, to a fixed point (the median
+    alone is off by ~10% on uint8 images, whose responses are integers). A textured
+    background counts as noise: the estimate is then an upper bound.
+    """
+    imgs = np.asarray(images)
+    if imgs.ndim not in (3, 4) or imgs.shape[1] < 3 or imgs.shape[2] < 3:
+        raise InputError(f"images: need (n, height >= 3, width >= 3[, c]), got {imgs.shape}")
+    step = max(1, len(imgs) // max(1, int(max_images)))
+    resp = [
+        cv2.filter2D(np.ascontiguousarray(im, dtype=np.float32), -1, _NOISE_MASK)[1:-1, 1:-1]
+        for im in imgs[::step]
+    ]
+    r = np.abs(np.concatenate([x.ravel() for x in resp])).astype(np.float64)
+    spread = 1.4826 * float(np.median(r))
+    if spread <= 0.0:
+        return 0.0
+    for _ in range(50):
+        inside = r[r <= _TRUNCATE * spread]
+        new = math.sqrt(float(inside @ inside) / inside.size / _TRUNCATED_VARIANCE)
+        if abs(new - spread) <= 1e-6 * spread:
+            spread = new
+            break
+        spread = new
+    return spread / 6.0
