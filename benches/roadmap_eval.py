@@ -241,15 +241,6 @@ def _q_length_between(case, robot, x, qs, rows, cols) -> np.ndarray:
 # -- one case ---------------------------------------------------------------------------------
 
 
-def free_pairs(scene: Scene, rng: np.random.Generator, count: int) -> list:
-    pairs = []
-    while len(pairs) < count:
-        a, b = scene.robot.sample_q(rng, 2)
-        if not scene.collides(a) and not scene.collides(b):
-            pairs.append((a, b))
-    return pairs
-
-
 def evaluate(case: Case, n_pairs: int, runs: int) -> dict:
     t0 = time.perf_counter()
     empty, scene = case.scene(False), case.scene(True)
@@ -277,7 +268,8 @@ def evaluate(case: Case, n_pairs: int, runs: int) -> dict:
 
     tg = truth_graph(irep, ~collide, truth)
     _, labels = connected_components(tg, directed=False)
-    pairs = free_pairs(scene, np.random.default_rng(7), n_pairs)
+    rng = np.random.default_rng(7)
+    pairs = [tuple(scene.free_poses(rng, 2)) for _ in range(n_pairs)]
     exists, found, safe, lengths, lazy_obs, tilts = [], [], [], [], 0, []
     reasons: dict[str, int] = {}
     t1 = time.perf_counter()

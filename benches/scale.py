@@ -169,10 +169,7 @@ def run_one(n: int, n_landmarks: int, n_pairs: int, folder: Path) -> dict:
     observations = 0
     plan_seconds = []
     for _ in range(n_pairs):
-        while True:
-            a, b = scene.robot.sample_q(rng, 2)
-            if not scene.collides(a) and not scene.collides(b):
-                break
+        a, b = scene.free_poses(rng, 2)
         t = time.perf_counter()
         try:
             path = roadmap.plan(a, b)

@@ -54,12 +54,7 @@ def test_no_colliding_node_survives(which, request):
 
 
 def _free_pairs(scene, rng, count):
-    pairs = []
-    while len(pairs) < count:
-        a, b = scene.robot.sample_q(rng, 2)
-        if not scene.collides(a) and not scene.collides(b):
-            pairs.append((a, b))
-    return pairs
+    return [tuple(scene.free_poses(rng, 2)) for _ in range(count)]
 
 
 # The arm's joints stop at +-135 degrees, so the box cuts its free configuration space in two:

@@ -171,7 +171,7 @@ def smooth_embedding(
     Examples
     --------
     >>> import vcs
-    >>> from vcs.space.dimension import preprocess_images
+    >>> from vcs.sense import preprocess_images
     >>> s = vcs.sample(vcs.demo_scene("disk", obstacles=False), 300, seed=0, progress=False)
     >>> X = preprocess_images(s.images)
     >>> iso = vcs.Isomap(n_neighbors=10, n_components=2, geodesics="triangles").fit(X)
