@@ -70,6 +70,8 @@ __all__ = [
     # the i-representation: maps, querying, figure 6
     "discover",
     "refit",
+    "joint_fidelity",
+    "FidelityReport",
     "DiscoverSettings",
     "IRepresentation",
     "SensorimotorMap",
@@ -110,6 +112,7 @@ __all__ = [
 
 if TYPE_CHECKING:  # what __getattr__ below provides, for type checkers and IDEs
     from vcs.irep.discovery import discover, refit
+    from vcs.irep.fidelity import FidelityReport, joint_fidelity
     from vcs.irep.representation import IRepresentation
     from vcs.maps.figure6 import Figure6Result, figure6
     from vcs.maps.sensorimotor import SensorimotorMap
@@ -119,6 +122,8 @@ if TYPE_CHECKING:  # what __getattr__ below provides, for type checkers and IDEs
 _TORCH_BACKED = {
     "discover": "vcs.irep.discovery",
     "refit": "vcs.irep.discovery",
+    "joint_fidelity": "vcs.irep.fidelity",
+    "FidelityReport": "vcs.irep.fidelity",
     "IRepresentation": "vcs.irep.representation",
     "SensorimotorMap": "vcs.maps.sensorimotor",
     "figure6": "vcs.maps.figure6",

@@ -117,6 +117,7 @@ def run_demo(
     from vcs.app.plots import scree_plot
     from vcs.app.report import animation, filmstrip, roadmap_figure, write_index, write_summary
     from vcs.irep.discovery import discover
+    from vcs.irep.fidelity import joint_fidelity
     from vcs.maps.figure6 import figure6, plot_figure6
     from vcs.plan.pictures import PictureRoadmap
 
@@ -156,6 +157,9 @@ def run_demo(
     )
     lap("discover")
     log(f"{name}: {n} sightings; estimated DOF {irep.dof} (true {true_dof}); {irep!r}")
+    fidelity = joint_fidelity(irep)
+    if fidelity.unresolved:
+        log(f"{name}: joints not resolved from pictures: {', '.join(fidelity.unresolved)}")
     figures: list[tuple[str, Path]] = []
     figures.append(
         (
@@ -244,6 +248,16 @@ def run_demo(
         "residual_variance": irep.residual_variance,
         "dof_evidence": irep.dof_evidence,
         "inverse_map_rmse": irep.inverse_map.validation_rmse_,
+        "fidelity": {
+            j.name: {
+                "query_share": j.query_share,
+                "inverse_share": j.inverse_share,
+                "resolution": j.resolution,
+                "resolved": j.resolved,
+            }
+            for j in fidelity.joints
+        },
+        "distinguishable": fidelity.distinguishability.distinguishable,
         "figure6": {
             "image_rmse": f6.image_rmse,
             "vcs_rmse": f6.vcs_rmse,

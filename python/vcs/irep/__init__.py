@@ -5,6 +5,8 @@
 * :mod:`~vcs.irep.discovery` -- :func:`discover`: algorithm 1 from sightings to the
   i-representation, and :func:`refit`;
 * :mod:`~vcs.irep.settings` -- :class:`DiscoverSettings`, the settings of algorithm 1;
+* :mod:`~vcs.irep.fidelity` -- :func:`joint_fidelity`: how precisely pictures locate each
+  joint, and whether poses look alike;
 * :mod:`~vcs.irep.file_format` -- the i-representation's file.
 
 The settings import without torch; the rest (the maps) loads it on first use.
@@ -17,13 +19,24 @@ from vcs.irep.settings import DiscoverSettings, Segmentation
 
 if TYPE_CHECKING:
     from vcs.irep.discovery import discover, refit
+    from vcs.irep.fidelity import FidelityReport, joint_fidelity
     from vcs.irep.representation import IRepresentation
 
-__all__ = ["DiscoverSettings", "IRepresentation", "Segmentation", "discover", "refit"]
+__all__ = [
+    "DiscoverSettings",
+    "FidelityReport",
+    "IRepresentation",
+    "Segmentation",
+    "discover",
+    "joint_fidelity",
+    "refit",
+]
 
 _TORCH_BACKED = {
     "discover": "vcs.irep.discovery",
     "refit": "vcs.irep.discovery",
+    "joint_fidelity": "vcs.irep.fidelity",
+    "FidelityReport": "vcs.irep.fidelity",
     "IRepresentation": "vcs.irep.representation",
 }
 

@@ -376,9 +376,16 @@ class VisualQuery:
         return np.asarray(idx, dtype=np.int64), np.asarray(dist, dtype=np.float64)
 
     def locate_features(
-        self, features: ArrayLike
+        self, features: ArrayLike, *, exclude: ArrayLike | None = None
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
         """VCS coordinates of preprocessed queries.
+
+        Parameters
+        ----------
+        features : array-like of shape (n, n_features)
+        exclude : array-like of int, shape (n,), optional
+            A sighting each query must not be reconstructed from: the query's own, to locate
+            a sighting as if it were new (leave-one-out).
 
         Returns
         -------
@@ -397,10 +404,17 @@ class VisualQuery:
         F = np.ascontiguousarray(F, dtype=np.float32)
         if not np.isfinite(F).all():
             raise InputError("query features contain NaN or infinity")
-        cand, _ = self._search(F, self.n_neighbors)
+        k = int(min(self.n_neighbors, len(self.features_) - (exclude is not None)))
+        cand, _ = self._search(F, k + (exclude is not None))
+        if exclude is not None:
+            own = np.asarray(exclude, dtype=np.int64).reshape(-1)
+            if own.shape != (len(F),):
+                raise InputError(f"exclude must hold one sighting per query, got {own.shape}")
+            keep = cand != own[:, None]
+            keep[keep.all(axis=1), -1] = False  # the own sighting was not among the candidates
+            cand = cand[keep].reshape(len(F), k)
         # Nearest first by exact distance: the core's float32 order can swap near-ties.
-        idx = rerank(F, self.features_, cand, cand.shape[1]).indices
-        k = idx.shape[1]
+        idx = rerank(F, self.features_, cand, k).indices
         v = np.empty((len(F), self.v_.shape[1]))
         residual = np.empty(len(F))
         w = np.empty((len(F), k))

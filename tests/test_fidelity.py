@@ -1,0 +1,85 @@
+"""What the camera sees of each joint (vcs.irep.fidelity), against rendered ground truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vcs.errors import InputError
+from vcs.irep import discover, joint_fidelity
+from vcs.sense.features import preprocess_images
+from vcs.world import demo_scene, sample
+
+
+@pytest.fixture(scope="module")
+def disk():
+    scene = demo_scene("disk", obstacles=False)
+    s = sample(scene, 600, seed=0, progress=False)
+    irep = discover(s.images, s.q, progress=False, max_epochs=100, joint_names=s.joint_names)
+    return scene, irep
+
+
+def _inner_poses(scene, n, margin, seed):
+    """Free poses at least ``margin`` of each joint's range inside its limits."""
+    lim = scene.robot.joint_limits
+    pad = margin * (lim[:, 1] - lim[:, 0])
+    poses = scene.free_poses(np.random.default_rng(seed), 4 * n)
+    return [q for q in poses if np.all(q - pad > lim[:, 0]) and np.all(q + pad < lim[:, 1])][:n]
+
+
+def test_leave_one_out_error_is_the_held_out_query_error(disk):
+    scene, irep = disk
+    report = joint_fidelity(irep, n_probes=300)
+    held_out = sample(scene, 300, seed=1, progress=False)
+    err = np.sqrt(np.mean((irep.query_many(held_out.images).q - held_out.q) ** 2, axis=0))
+    for joint, e in zip(report.joints, err, strict=True):
+        assert joint.query_error == pytest.approx(e, rel=0.35)
+        assert joint.resolved and joint.query_share < 0.02
+    assert report.unresolved == () and report.n_probes == 300
+    assert "Every joint is located" in report.summary()
+
+
+def test_image_change_per_joint_is_what_the_renderer_shows(disk):
+    """The local Jacobian fitted on the sightings against central differences of renders."""
+    scene, irep = disk
+    report = joint_fidelity(irep, n_probes=200)
+    poses = _inner_poses(scene, 30, 0.03, seed=3)
+    for j, joint in enumerate(report.joints):
+        step = np.zeros(2)
+        step[j] = 0.02 * joint.span
+        ahead = preprocess_images(np.stack([scene.observe(q + step) for q in poses]))
+        behind = preprocess_images(np.stack([scene.observe(q - step) for q in poses]))
+        per_percent = np.median(np.linalg.norm(ahead - behind, axis=1)) / 4
+        assert joint.image_change == pytest.approx(per_percent, rel=0.15)
+        # the finest step the sightings tell apart: the neighbour spacing in that unit
+        spacing = np.median(irep.querier.knn_distances_[:, 0])
+        assert joint.resolution == pytest.approx(spacing / (100 * joint.image_change), rel=1e-9)
+
+
+def test_a_joint_the_camera_barely_sees_is_reported_unresolved():
+    """The 3-link arm's last joint moves a third of the arm: located at chance, and said so."""
+    scene = demo_scene("arm3", obstacles=False)
+    s = sample(scene, 1200, seed=0, progress=False)
+    irep = discover(s.images, s.q, progress=False, max_epochs=60, joint_names=s.joint_names)
+    report = joint_fidelity(irep, n_probes=300)
+    first, last = report.joints[0], report.joints[-1]
+    assert not last.resolved and last.name in report.unresolved
+    assert last.query_share > 3 * first.query_share
+    assert last.resolution > 2 * first.resolution  # each of its pixels moves less
+    assert last.name in report.summary() and "--start-q" in report.summary()
+
+
+def test_a_sighting_located_as_new_is_not_its_own_neighbour(disk):
+    _, irep = disk
+    vq = irep.querier
+    rows = np.arange(0, 600, 37)
+    _, _, with_self, _ = vq.locate_features(vq.features_[rows])
+    _, _, without, _ = vq.locate_features(vq.features_[rows], exclude=rows)
+    np.testing.assert_array_equal(with_self[:, 0], rows)
+    assert not np.any(without == rows[:, None]) and without.shape == with_self.shape
+    with pytest.raises(InputError, match="one sighting per query"):
+        vq.locate_features(vq.features_[rows], exclude=rows[:-1])
+    with pytest.raises(InputError, match="n_probes"):
+        joint_fidelity(irep, n_probes=0)
+    with pytest.raises(InputError, match="tolerance"):
+        joint_fidelity(irep, tolerance=0)
