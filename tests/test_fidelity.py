@@ -83,3 +83,32 @@ def test_a_sighting_located_as_new_is_not_its_own_neighbour(disk):
         joint_fidelity(irep, n_probes=0)
     with pytest.raises(InputError, match="tolerance"):
         joint_fidelity(irep, tolerance=0)
+
+
+def test_the_dof_is_set_against_the_commands(disk):
+    """Images and commands disagree in three ways, each said in words: a joint the camera
+    does not see, commands of fewer joints than the images show, joints that move together."""
+    scene, irep = disk
+    assert joint_fidelity(irep).dof_verdict == "DOF 2: one per commanded joint."
+    # A third commanded joint that moves nothing in view (a motor behind the camera).
+    rng = np.random.default_rng(0)
+    q3 = np.column_stack([irep.q, rng.uniform(0.0, 1.0, len(irep.q))])
+    unseen = discover(irep.images, q3, progress=False, max_epochs=60, dof=2)
+    report = joint_fidelity(unseen, n_probes=200)
+    assert report.command_dof == 3 and report.unresolved == ("q2",)
+    assert "does not see 1 of those directions" in report.dof_verdict
+    assert "q2" in report.dof_verdict
+    # The commands of one joint only, for a robot the images show moving in two.
+    one = discover(irep.images, irep.q[:, :1], progress=False, max_epochs=30, dof=2)
+    report = joint_fidelity(one, n_probes=200)
+    assert report.command_dof == 1 and "impossible for a rigid robot" in report.dof_verdict
+
+
+def test_joints_that_move_together_are_told_apart_from_unseen_ones():
+    scene = demo_scene("carrier", obstacles=False)
+    s = sample(scene, 1000, seed=0, progress=False)
+    irep = discover(s.images, s.q, progress=False, max_epochs=30, dof=2)
+    report = joint_fidelity(irep, n_probes=200)
+    assert len(report.joints) == 4 and report.command_dof == 2
+    assert "move in 2 independent directions" in report.dof_verdict
+    assert "the images show all of them" in report.dof_verdict

@@ -36,6 +36,9 @@ __all__ = ["FidelityReport", "JointFidelity", "joint_fidelity"]
 
 #: Within this share of its range a joint counts as resolved (the project's fidelity target).
 DEFAULT_TOLERANCE = 0.02
+#: A direction of the commands counts when its local variance is at least this share of the
+#: largest: uniform babbling gives shares near 1, a constraint leaves only curvature (<< 1).
+_COMMAND_SHARE = 0.05
 
 
 @dataclass(frozen=True)
@@ -94,12 +97,48 @@ class FidelityReport:
         The share of a joint's range within which it counts as resolved.
     n_probes : int
         Sightings the errors were measured on.
+    dof : int
+        The VCS's dimension: the degrees of freedom the images show.
+    command_dof : int
+        The independent directions the commands take (:func:`joint_fidelity`, Notes).
     """
 
     joints: tuple[JointFidelity, ...]
     distinguishability: DistinguishabilityReport
     tolerance: float
     n_probes: int
+    dof: int
+    command_dof: int
+
+    @property
+    def dof_verdict(self) -> str:
+        """The DOF against the commands, in words: what a difference means."""
+        n_joints = len(self.joints)
+        moved = (
+            f"the {n_joints} commanded joints move in {self.command_dof} independent directions"
+            if self.command_dof < n_joints
+            else f"the {n_joints} commanded joints move independently"
+        )
+        if self.dof > self.command_dof:
+            return (
+                f"DOF {self.dof} from the images, but {moved}: impossible for a rigid robot "
+                "under a fixed camera. Something else changes the pictures (a moving "
+                "background or camera, lighting, a second body, strong noise), or the "
+                "sightings are too few for the estimate; check the sightings."
+            )
+        if self.dof < self.command_dof:
+            hidden = ", ".join(self.unresolved) or "none individually"
+            return (
+                f"DOF {self.dof} from the images, but {moved}: the camera does not see "
+                f"{self.command_dof - self.dof} of those directions. Joints not resolved "
+                f"from pictures: {hidden}."
+            )
+        if self.command_dof < n_joints:
+            return (
+                f"DOF {self.dof}: {moved} (joints that move together, as in a closed "
+                "chain), and the images show all of them."
+            )
+        return f"DOF {self.dof}: one per commanded joint."
 
     @property
     def unresolved(self) -> tuple[str, ...]:
@@ -123,8 +162,23 @@ class FidelityReport:
             )
         else:
             lines.append(f"Every joint is located within {100 * self.tolerance:g}% of its range.")
+        lines.append(self.dof_verdict)
         lines.append(self.distinguishability.summary())
         return "\n".join(lines)
+
+
+def _command_dimension(q_scaled: NDArray[np.float64], probes: NDArray[np.int64]) -> int:
+    """How many independent directions the commands take near each probe, median over the
+    probes: the local PCA of each probe's nearest commands, counting the directions with at
+    least :data:`_COMMAND_SHARE` of the largest one's variance. Joints that move together (a
+    closed chain, say) take fewer directions than there are joints."""
+    n, n_joints = q_scaled.shape
+    k = min(n - 1, 4 * n_joints + 8)
+    _, near = cKDTree(q_scaled).query(q_scaled[probes], k=k + 1)
+    hood = q_scaled[near] - q_scaled[near].mean(axis=1, keepdims=True)
+    variances = np.linalg.svd(hood, compute_uv=False) ** 2  # (probes, n_joints), descending
+    counts = (variances >= _COMMAND_SHARE * variances[:, :1]).sum(axis=1)
+    return int(np.median(counts))
 
 
 def _image_change(
@@ -166,6 +220,13 @@ def joint_fidelity(
     Returns
     -------
     FidelityReport
+
+    Notes
+    -----
+    The commands' own dimension is read from the local PCA of each probe's nearest commands:
+    babbling that draws each joint freely fills every direction, while joints that move
+    together (the carrier's two arms holding one box) leave some directions empty. Against it,
+    the VCS's dimension says whether the camera sees every direction the robot moves in.
     """
     if isinstance(n_probes, bool) or not isinstance(n_probes, int | np.integer) or n_probes < 1:
         raise InputError(f"n_probes must be a positive integer, got {n_probes!r}")
@@ -192,4 +253,11 @@ def joint_fidelity(
         )
         for j, name in enumerate(irep.joint_names)
     )
-    return FidelityReport(joints, irep.check_distinguishability(), tol, len(probes))
+    return FidelityReport(
+        joints,
+        irep.check_distinguishability(),
+        tol,
+        len(probes),
+        dof=irep.dof,
+        command_dof=_command_dimension(irep.q[:n] / span, probes),
+    )
