@@ -56,11 +56,9 @@ def test_image_change_per_joint_is_what_the_renderer_shows(disk):
         assert joint.resolution == pytest.approx(spacing / (100 * joint.image_change), rel=1e-9)
 
 
-def test_a_joint_the_camera_barely_sees_is_reported_unresolved():
+def test_a_joint_the_camera_barely_sees_is_reported_unresolved(arm3):
     """The 3-link arm's last joint moves a third of the arm: located at chance, and said so."""
-    scene = demo_scene("arm3", obstacles=False)
-    s = sample(scene, 1200, seed=0, progress=False)
-    irep = discover(s.images, s.q, progress=False, max_epochs=60, joint_names=s.joint_names)
+    _, irep = arm3
     report = joint_fidelity(irep, n_probes=300)
     first, last = report.joints[0], report.joints[-1]
     assert not last.resolved and last.name in report.unresolved

@@ -304,3 +304,40 @@ def test_offline_planning_is_a_senses_object(disk):
         np.testing.assert_allclose(path.v, irep.forward(path.q))
         assert not any(scene.collides(x) for x in path.q)
     assert planned >= 3
+
+
+def test_a_pictured_pose_is_located_with_its_uncertainty(disk, roadmap):
+    irep, scene = disk
+    span = irep.q.max(axis=0) - irep.q.min(axis=0)
+    for q in scene.free_poses(np.random.default_rng(8), 10):
+        pose = roadmap.locate(scene.observe(q, "both"))  # the table in view
+        assert pose.known and np.all(pose.spread < 0.02 * span)
+        assert np.all(np.abs(pose.q - q) < 3 * np.maximum(pose.spread, 0.002 * span))
+
+
+def test_a_plan_starts_where_the_robot_is_or_is_refused(arm3):
+    """Pictures of the 3-link arm leave its last joint uncertain: a plan from them is refused,
+    naming the joint and how to give it, except where the picture pins every joint down; those
+    are located within the tolerance."""
+    scene, irep = arm3
+    roadmap = PictureRoadmap.offline(irep)
+    span = irep.q.max(axis=0) - irep.q.min(axis=0)
+    poses = scene.free_poses(np.random.default_rng(9), 40)
+    goal = poses[-1]
+    trusted, refused = [], 0
+    for q in poses[:-1]:
+        try:
+            path = roadmap.plan(scene.observe(q), goal)
+        except vcs.PlanningError as e:
+            if "located precisely" not in str(e):
+                continue  # cut off: not this test's business
+            assert str(e).startswith("start:") and "--start-q" in str(e)
+            assert "joint" in str(e)
+            refused += 1
+            continue
+        trusted.append((path.q[0], q))
+    assert refused > 0
+    for start, q in trusted:
+        assert np.all(np.abs(start - q) < 0.06 * span)  # within 3 tolerances of the truth
+    # the same poses given as commands plan (proprioception needs no picture)
+    assert roadmap.plan(poses[0], goal).q.shape[1] == 3

@@ -660,7 +660,10 @@ class MaskRoadmap:
                 raise PlanningError(
                     "the pictured pose overlaps an obstacle in every view it was pictured in"
                 )
-            q, v = self._senses.locate(arr)
+            try:
+                q, v = self._senses.locate(arr)
+            except PlanningError as exc:
+                raise PlanningError(f"{name}: {exc}") from None
             qq = np.clip(self._command(q, name), self._q_lo, self._q_hi)
             return _End(qq, np.asarray(v, dtype=np.float64))
         qq = self._command(x, name)
