@@ -23,7 +23,7 @@ from typing import get_args
 import numpy as np
 
 from vcs.errors import PlanningError, VcsError
-from vcs.irep.settings import Disconnected, DiscoverSettings
+from vcs.irep.settings import Axes, Disconnected, DiscoverSettings, NeighbourhoodSource
 from vcs.space.graph import Geodesics
 
 __all__ = ["main", "build_parser", "EXIT_BAD_INPUT", "EXIT_NO_PATH"]
@@ -135,6 +135,8 @@ def _discover(args: argparse.Namespace) -> int:
         n_neighbors=args.n_neighbors,
         dof=args.dof,
         geodesics=args.geodesics,
+        neighbourhoods=args.neighbourhoods,
+        axes=args.axes,
         disconnected=args.disconnected,
         smoothing=args.smoothing,
         random_state=args.seed,
@@ -317,6 +319,19 @@ def build_parser() -> argparse.ArgumentParser:
         choices=get_args(Geodesics),
         default=defaults.geodesics,
         help="geodesics across the graph's triangles (default) or along its edges (the paper's)",
+    )
+    disc.add_argument(
+        "--neighbourhoods",
+        choices=get_args(NeighbourhoodSource),
+        default=defaults.neighbourhoods,
+        help="which sightings the graph joins: nearest commands, measured by image distance "
+        "(default), or nearest images (the paper's)",
+    )
+    disc.add_argument(
+        "--axes",
+        choices=get_args(Axes),
+        default=defaults.axes,
+        help="Isomap's coordinates without harmonics (default), or the leading ones (the paper's)",
     )
     disc.add_argument(
         "--disconnected",

@@ -16,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 from tqdm import tqdm
 
 from vcs import _core
+from vcs._joints import joint_span
 from vcs._validation import check_images, check_q
 from vcs.errors import InputError
 from vcs.irep.representation import IRepresentation
@@ -35,9 +36,11 @@ from vcs.space.graph import (
     KnnGraph,
     Neighbours,
     centre_varying,
+    command_neighbours,
     exact_neighbours,
     graph_from_neighbours,
 )
+from vcs.space.harmonics import nonharmonic_axes
 from vcs.space.isomap import Isomap
 from vcs.space.smoothing import smooth_embedding
 
@@ -63,8 +66,10 @@ def discover(
     images : array-like of shape (N, H, W, 3), uint8
         The sightings ``I^(i)`` of one camera.
     q : array-like of shape (N, n_joints)
-        The commands ``q^(i)`` that produced them. They are used only for the maps (step
-        4); the VCS is discovered from the images alone.
+        The commands ``q^(i)`` that produced them. With ``neighbourhoods="commands"`` (the
+        default) they choose which sightings the neighbourhood graph joins; its edge lengths,
+        and so the VCS's geometry, are image distances. The maps (step 4) learn from them.
+        The DOF is estimated from the images alone.
     settings : DiscoverSettings, optional
         How to run each step; default ``DiscoverSettings()``.
     masks : array-like of shape (N, H, W), bool, optional
@@ -122,14 +127,21 @@ def discover(
     features = preprocess_images(imgs, s.blur)
     noise = noise_model(imgs, "auto", s.blur)
     neighbours = exact_neighbours(features, neighbours_needed(n, k, noise) if s.dof is None else k)
-    knn = _graph(features, neighbours.first(k), s.disconnected)
+    image_neighbours = neighbours.first(k)
+    graph_neighbours = (
+        command_neighbours(features, qa / joint_span(qa), k)
+        if s.neighbourhoods == "commands"
+        else image_neighbours
+    )
+    knn = _graph(features, graph_neighbours, s.disconnected)
     steps.update()
 
     # Steps 2-3: one eigendecomposition for the residual-variance curve and the VCS.
     steps.set_postfix_str("VCS (Isomap)")
+    extra = _HARMONIC_CANDIDATES if s.axes == "nonharmonic" else 0
     iso = Isomap(
         n_neighbors=k,
-        n_components=max(s.max_dim, s.dof or 1),
+        n_components=min(n - 1, max(s.max_dim, s.dof or 1) + extra),
         geodesics=s.geodesics,
         random_state=s.random_state,
     ).fit_graph(knn.graph)
@@ -139,13 +151,16 @@ def discover(
         n_dof, evidence = estimate.dof, estimate.evidence
     else:
         n_dof, evidence = s.dof, f"dof = {s.dof} given"
-    v = np.ascontiguousarray(iso.embedding_[:, :n_dof])
+    axes = (
+        nonharmonic_axes(iso.embedding_[:, : n_dof + extra], n_dof)
+        if s.axes == "nonharmonic"
+        else np.arange(n_dof)
+    )
+    v = np.ascontiguousarray(iso.embedding_[:, axes])
     if s.smoothing:
         steps.set_postfix_str("VCS (tangent smoothing)")
         v = smooth_embedding(features, v, knn.indices, strength=s.smoothing)
-    querier = VisualQuery(n_neighbors=k, blur=s.blur).fit(
-        features, v, Neighbours(knn.indices, knn.distances)
-    )
+    querier = VisualQuery(n_neighbors=k, blur=s.blur).fit(features, v, image_neighbours)
     steps.update()
 
     # Step 4: the sensorimotor maps.
@@ -181,6 +196,11 @@ def discover(
         n_fitted=n,
         settings=s,
     )
+
+
+#: Coordinates beyond the DOF among which the non-harmonic ones are chosen: a base joint's
+#: second and third harmonics, and one of a second joint, can outrank a small joint.
+_HARMONIC_CANDIDATES = 4
 
 
 def refit(irep: IRepresentation, *, progress: bool = True, **overrides: Any) -> IRepresentation:

@@ -15,9 +15,11 @@ from vcs._validation import check_choice, check_number
 from vcs.errors import InputError
 from vcs.space.graph import Geodesics
 
-__all__ = ["Disconnected", "DiscoverSettings", "Segmentation"]
+__all__ = ["Axes", "Disconnected", "DiscoverSettings", "NeighbourhoodSource", "Segmentation"]
 
 Disconnected = Literal["raise", "connect"]
+NeighbourhoodSource = Literal["commands", "images"]
+Axes = Literal["nonharmonic", "leading"]
 
 
 def _check_count(name: str, value: object, minimum: int) -> int:
@@ -66,6 +68,20 @@ class DiscoverSettings:
         growing with pose distance, where the raw distance between two renders of a thin link
         saturates once they stop overlapping. The same features serve the graph, the DOF
         estimate and visual querying.
+    neighbourhoods : {"commands", "images"}, default="commands"
+        Which sightings the graph joins (:func:`vcs.space.graph.command_neighbours`).
+        ``"commands"``: each sighting's ``n_neighbors`` nearest in the commands (each joint
+        scaled by its range), with the image distance between them as the edge length: the
+        geodesics follow the robot's motions as the camera sees them, and a joint that changes
+        few pixels is not folded away. ``"images"``: the nearest in image distance, the
+        paper's graph; on a 3-link arm it loses the last joint (docs/design-notes.md). The
+        DOF estimate and visual querying use image neighbours either way.
+    axes : {"nonharmonic", "leading"}, default="nonharmonic"
+        Which of Isomap's coordinates make the VCS. ``"leading"``: the first ``dof``, the
+        paper's. ``"nonharmonic"``: the ``dof`` of the first ``dof + 4`` that are not
+        harmonics of the coordinates before them (:func:`vcs.space.harmonics.nonharmonic_axes`):
+        where a joint sweeps the picture beside one that changes few pixels, the first joint's
+        harmonics outrank the second joint, which the leading coordinates then leave out.
     geodesics : {"triangles", "edges"}, default="triangles"
         How the VCS's geodesics travel on the graph
         (:meth:`vcs.NeighbourhoodGraph.shortest_paths`). ``"triangles"`` crosses the graph's
@@ -96,6 +112,8 @@ class DiscoverSettings:
     dof: int | None = None
     random_state: int = 0
     blur: float = 0.09
+    neighbourhoods: NeighbourhoodSource = "commands"
+    axes: Axes = "nonharmonic"
     geodesics: Geodesics = "triangles"
     disconnected: Disconnected = "raise"
     smoothing: float = 100.0
@@ -115,6 +133,8 @@ class DiscoverSettings:
             put("dof", _check_count("dof", self.dof, 1))
         put("random_state", _check_count("random_state", self.random_state, 0))
         put("blur", check_number("blur", self.blur, minimum=0.0))
+        check_choice("neighbourhoods", self.neighbourhoods, ("commands", "images"))
+        check_choice("axes", self.axes, ("nonharmonic", "leading"))
         check_choice("geodesics", self.geodesics, ("triangles", "edges"))
         check_choice("disconnected", self.disconnected, ("raise", "connect"))
         put("smoothing", check_number("smoothing", self.smoothing, minimum=0.0))
@@ -155,13 +175,16 @@ class DiscoverSettings:
 
         Fields a file lacks take the value they had before they existed, not today's
         default: files written before the tangent smoothing were built without it, and
-        with the maps' old step size. Keys this version does not know (``progress`` of older
-        files) are ignored.
+        with the maps' old step size, the image-distance graph and the leading
+        coordinates. Keys this version does not know (``progress`` of older files) are
+        ignored.
         """
         known = {f.name for f in dataclasses.fields(cls)}
         values = {k: v for k, v in stored.items() if k in known}
         values.setdefault("smoothing", 0.0)
         values.setdefault("learning_rate", 3e-3)
+        values.setdefault("neighbourhoods", "images")
+        values.setdefault("axes", "leading")
         if isinstance(values.get("segmentation"), Mapping):
             seg = values["segmentation"]
             values["segmentation"] = Segmentation(

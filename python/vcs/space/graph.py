@@ -27,6 +27,7 @@ __all__ = [
     "NeighbourhoodGraph",
     "Frame",
     "Neighbours",
+    "command_neighbours",
     "centre_varying",
     "exact_neighbours",
     "graph_from_neighbours",
@@ -224,6 +225,35 @@ def exact_neighbours(features: NDArray, k: int, block_size: int = 384) -> Neighb
     centred, _, _ = centre_varying(data)
     cand, _ = _core.knn(centred, m, int(block_size))
     return rerank(data, data, cand, int(k))
+
+
+def command_neighbours(
+    features: NDArray, q_scaled: NDArray, k: int, candidates: int | None = None
+) -> Neighbours:
+    """Each sample's ``k`` nearest other samples in the features among its ``candidates``
+    (default ``1.5 k``) nearest in the commands, with float64 feature distances.
+
+    The graph this gives joins pictures whose poses are near, with the lengths the camera
+    sees between them. The image-distance graph joins pictures that look alike, which is
+    the same thing only while every joint moves the picture about equally: a joint that
+    changes few pixels (a short last link) spreads a picture's image neighbours far along
+    it, and poses that look alike at the features' blur (a folded link mirrored) become
+    neighbours, so Isomap's geodesics shortcut across the joint and the VCS loses it. A
+    joint the camera does not see still gets edges of (near) zero length, so the VCS keeps
+    only what the camera sees.
+    """
+    from scipy.spatial import cKDTree  # local: scipy.spatial is slow to import
+
+    qs = np.asarray(q_scaled, dtype=np.float64)
+    n = len(qs)
+    kk = min((int(1.5 * int(k)) if candidates is None else int(candidates)) + 1, n)
+    _, near = cKDTree(qs).query(qs, k=kk)
+    near = np.asarray(near, dtype=np.int64).reshape(n, kk)
+    own = near == np.arange(n)[:, None]
+    # Without the sample itself: it is among its nearest commands, first unless duplicated.
+    keep = np.where(own.any(axis=1)[:, None], ~own, np.arange(kk)[None, :] < kk - 1)
+    cand = near[keep].reshape(n, kk - 1)
+    return rerank(features, features, cand, min(int(k), kk - 1))
 
 
 def graph_from_neighbours(
