@@ -160,6 +160,46 @@ def test_other_version_is_refused(saved):
         IRepresentation.load(saved)
 
 
+def test_the_fidelity_verdict_is_stored_and_read_back(irep, saved):
+    """discover measures joint_fidelity once; the file keeps it, and the distinguishability
+    check is recomputed from the stored neighbours to the same verdict."""
+    assert irep.fidelity is not None
+    back = IRepresentation.load(saved)
+    assert back.fidelity is not None
+    assert back.fidelity.joints == irep.fidelity.joints
+    assert (back.fidelity.dof, back.fidelity.command_dof) == (irep.dof, irep.fidelity.command_dof)
+    assert back.fidelity.summary() == irep.fidelity.summary()
+    assert len(back.fidelity.distinguishability) == len(irep.fidelity.distinguishability)
+
+
+def test_a_version_1_file_loads_without_the_fidelity_record(saved):
+    members = _members(saved)
+    header = _header(members)
+    del header["fidelity"]
+    header["version"] = 1
+    _write(saved, _with_header(members, header))
+    back = IRepresentation.load(saved)
+    assert back.fidelity is None and back.dof == header["dof"]
+
+
+@pytest.mark.parametrize(
+    "damage",
+    [
+        lambda f: f.update(joints="all"),
+        lambda f: f["joints"][0].update(resolved="yes"),
+        lambda f: f["joints"][0].pop("span"),
+        lambda f: f.update(dof=[2]),
+    ],
+)
+def test_a_malformed_fidelity_record_is_refused(saved, damage):
+    members = _members(saved)
+    header = _header(members)
+    damage(header["fidelity"])
+    _write(saved, _with_header(members, header))
+    with pytest.raises(FileFormatError, match="inconsistent i-representation"):
+        IRepresentation.load(saved)
+
+
 def test_pickled_object_is_refused(saved):
     members = _members(saved)
     evil = np.array([{"__reduce__": "os.system"}], dtype=object)

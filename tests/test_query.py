@@ -123,6 +123,22 @@ def test_query_of_a_sighting_returns_its_own_v_and_q(disk):
         assert np.all(np.abs(r.q - train.q[i]) < 0.03 * span)
 
 
+def test_fitted_sightings_located_from_the_fit_neighbours_equal_a_fresh_search(disk):
+    """locate_fitted reuses the fit's neighbour lists; a leave-one-out search finds the same
+    neighbours, weights and coordinates."""
+    _, train, _, irep = disk
+    vq = irep.querier
+    probes = np.array([0, 5, 17, 400, len(train) - 1])
+    fresh = vq.locate_features(vq.features_[probes], exclude=probes)
+    reused = vq.locate_fitted(probes)
+    np.testing.assert_array_equal(reused[2], fresh[2])
+    for a, b in zip(reused[:2] + reused[3:], fresh[:2] + fresh[3:], strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+    assert not np.any(reused[2] == probes[:, None])
+    with pytest.raises(InputError, match="fitted sightings"):
+        vq.locate_fitted([len(train)])
+
+
 def test_unlike_images_are_flagged_unknown(disk):
     scene, train, _, irep = disk
     empty = scene.background()

@@ -119,7 +119,6 @@ def _discover(args: argparse.Namespace) -> int:
     from vcs.app.plots import scree_plot
     from vcs.errors import InputError
     from vcs.irep.discovery import discover
-    from vcs.irep.fidelity import joint_fidelity
     from vcs.world import Sightings
 
     source = Path(args.images)
@@ -150,7 +149,8 @@ def _discover(args: argparse.Namespace) -> int:
     )
     out = irep.save(args.out)
     print(f"{len(sightings)} sightings from {source}: DOF {irep.dof} ({irep.dof_evidence})")
-    print(joint_fidelity(irep).summary())
+    assert irep.fidelity is not None  # discover measures it
+    print(irep.fidelity.summary())
     if args.dof is None:
         scree = scree_plot(
             irep.residual_variance,

@@ -117,7 +117,6 @@ def run_demo(
     from vcs.app.plots import scree_plot
     from vcs.app.report import animation, filmstrip, roadmap_figure, write_index, write_summary
     from vcs.irep.discovery import discover
-    from vcs.irep.fidelity import joint_fidelity
     from vcs.maps.figure6 import figure6, plot_figure6
     from vcs.plan.pictures import PictureRoadmap
 
@@ -157,7 +156,8 @@ def run_demo(
     )
     lap("discover")
     log(f"{name}: {n} sightings; estimated DOF {irep.dof} (true {true_dof}); {irep!r}")
-    fidelity = joint_fidelity(irep)
+    fidelity = irep.fidelity
+    assert fidelity is not None  # discover measures it
     if fidelity.unresolved:
         log(f"{name}: joints not resolved from pictures: {', '.join(fidelity.unresolved)}")
     figures: list[tuple[str, Path]] = []

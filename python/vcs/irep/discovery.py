@@ -19,6 +19,7 @@ from vcs import _core
 from vcs._joints import joint_span
 from vcs._validation import check_images, check_q
 from vcs.errors import InputError
+from vcs.irep.fidelity import joint_fidelity
 from vcs.irep.representation import IRepresentation
 from vcs.irep.settings import DiscoverSettings
 from vcs.maps.query import VisualQuery
@@ -111,7 +112,7 @@ def discover(
     k = s.n_neighbors
     if n < k + 2:
         raise InputError(f"{n} sightings; discover needs at least n_neighbors + 2 = {k + 2}")
-    steps = tqdm(total=5, desc="discover", disable=not progress, leave=False)
+    steps = tqdm(total=6, desc="discover", disable=not progress, leave=False)
 
     steps.set_postfix_str("silhouettes")
     seg = s.segmentation
@@ -176,11 +177,8 @@ def discover(
     forward_map = SensorimotorMap(**map_params).fit(qa, v)
     inverse_map = SensorimotorMap(**map_params).fit(v, qa)
     steps.update()
-    steps.set_postfix_str("done")
-    steps.update()
-    steps.close()
 
-    return IRepresentation(
+    irep = IRepresentation(
         dof=n_dof,
         images=imgs,
         masks=mask_arr,
@@ -196,6 +194,15 @@ def discover(
         n_fitted=n,
         settings=s,
     )
+    # What the camera sees of each joint, measured once here so that every user of the
+    # representation (the file, the command line, the report) is told the same.
+    steps.set_postfix_str("joint fidelity")
+    irep.fidelity = joint_fidelity(irep)
+    steps.update()
+    steps.set_postfix_str("done")
+    steps.update()
+    steps.close()
+    return irep
 
 
 #: Coordinates beyond the DOF among which the non-harmonic ones are chosen: a base joint's

@@ -1,4 +1,4 @@
-"""The i-representation's file (format version 1).
+"""The i-representation's file (format version 2; version 1 is read too).
 
 One zip archive of ``.npy`` members (an ``.npz``, readable by ``numpy.load(...,
 allow_pickle=False)``), deflate-compressed. Its first member, ``header``, is UTF-8 JSON in a
@@ -9,6 +9,9 @@ each other, and that each member's own ``.npy`` header and stored size agree wit
 declaration, before it reads (and allocates) any array (:class:`vcs.io.safe_npz.SafeArchive`).
 Files are written to a temporary file in the same folder, flushed to disk and renamed over
 the destination.
+
+Version 2 adds the header's ``fidelity`` record (per joint, how precisely pictures locate
+it: :class:`vcs.irep.fidelity_report.FidelityReport`); version 1 files load without it.
 """
 
 from __future__ import annotations
@@ -25,10 +28,19 @@ from vcs.errors import FileFormatError
 from vcs.io.safe_npz import SafeArchive, write_npz
 from vcs.maps.sensorimotor import SensorimotorMap
 
-__all__ = ["FORMAT_NAME", "FORMAT_VERSION", "MAP_NAMES", "read_members", "write_members"]
+__all__ = [
+    "FORMAT_NAME",
+    "FORMAT_VERSION",
+    "MAP_NAMES",
+    "READABLE_VERSIONS",
+    "read_members",
+    "write_members",
+]
 
 FORMAT_NAME = "vcs-irep"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: Versions this reader understands: 1 lacks only the fidelity record.
+READABLE_VERSIONS = (1, 2)
 MAP_NAMES = ("forward", "inverse")
 _KIND = "vcs i-representation"
 _MAX_HEADER_BYTES = 1 << 20
@@ -72,10 +84,10 @@ def read_members(path: str | os.PathLike[str]) -> tuple[dict[str, Any], dict[str
         if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
             raise FileFormatError(f"{what}: not a {_KIND} (no {FORMAT_NAME!r} marker)")
         version = header.get("version")
-        if version != FORMAT_VERSION:
+        if isinstance(version, bool) or version not in READABLE_VERSIONS:
             raise FileFormatError(
                 f"{what}: i-representation file version {version!r}; this vcs "
-                f"reads version {FORMAT_VERSION}"
+                f"reads versions {', '.join(map(str, READABLE_VERSIONS))}"
             )
         try:
             declared = {

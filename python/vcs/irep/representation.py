@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from vcs._validation import check_images, check_q
 from vcs.errors import FileFormatError, InputError
+from vcs.irep.fidelity_report import FidelityReport
 from vcs.irep.file_format import MAP_NAMES, read_members, write_members
 from vcs.irep.settings import DiscoverSettings
 from vcs.maps.distinguishability import DistinguishabilityReport, distinguishability, plot_pairs
@@ -54,7 +55,7 @@ class IRepresentation:
     joint_names : tuple of str
         One name per joint.
     graph : NeighbourhoodGraph
-        The symmetric k-NN graph of the sightings in image space.
+        The symmetric neighbourhood graph of the sightings (image-distance edge lengths).
     forward_map : SensorimotorMap
         ``f: q -> v``.
     inverse_map : SensorimotorMap
@@ -69,6 +70,10 @@ class IRepresentation:
         Sightings the manifold was fitted on; the rest were added without refitting.
     settings : DiscoverSettings
         The settings :func:`vcs.discover` ran with (:func:`vcs.refit` reuses them).
+    fidelity : FidelityReport or None
+        Per joint, how precisely pictures locate it, the DOF against the commands and the
+        distinguishability check (:func:`vcs.joint_fidelity`), measured by :func:`discover`
+        on the fitted sightings; None for files of format version 1.
     """
 
     def __init__(
@@ -88,6 +93,7 @@ class IRepresentation:
         dof_evidence: str,
         n_fitted: int,
         settings: DiscoverSettings,
+        fidelity: FidelityReport | None = None,
     ) -> None:
         self.dof = int(dof)
         self.images = images
@@ -103,6 +109,7 @@ class IRepresentation:
         self.dof_evidence = dof_evidence
         self.n_fitted = int(n_fitted)
         self.settings = settings
+        self.fidelity = fidelity
 
     # -- what it holds --------------------------------------------------------------------
 
@@ -350,6 +357,7 @@ class IRepresentation:
             "joint_names": list(self.joint_names),
             "dof_evidence": self.dof_evidence,
             "settings": self.settings.to_dict(),
+            "fidelity": None if self.fidelity is None else self.fidelity.to_record(),
             "querier": {
                 "n_neighbors": int(vq.n_neighbors),
                 "reg": float(vq.reg),
@@ -429,7 +437,7 @@ class IRepresentation:
         graph = NeighbourhoodGraph(
             arrays["graph_indptr"], arrays["graph_indices"], arrays["graph_weights"]
         )
-        return cls(
+        irep = cls(
             dof=int(header["dof"]),
             images=arrays["images"],
             masks=unpack_masks(arrays["masks"], (h, w)),
@@ -445,3 +453,7 @@ class IRepresentation:
             n_fitted=int(header["n_fitted"]),
             settings=DiscoverSettings.from_dict(header["settings"]),
         )
+        record = header.get("fidelity")
+        if record is not None:
+            irep.fidelity = FidelityReport.from_record(record, irep.check_distinguishability())
+        return irep

@@ -415,6 +415,30 @@ class VisualQuery:
             cand = cand[keep].reshape(len(F), k)
         # Nearest first by exact distance: the core's float32 order can swap near-ties.
         idx = rerank(F, self.features_, cand, k).indices
+        return self._reconstruct(F, idx)
+
+    def locate_fitted(
+        self, indices: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
+        """Fitted sightings located as if they were new (leave-one-out), from the neighbours
+        the fit found: what ``locate_features(features_[indices], exclude=indices)`` gives,
+        without a new search. Valid while no sightings were added (their neighbours are not
+        in the fit's lists); the returns are those of :meth:`locate_features`."""
+        self._check_fitted()
+        rows = np.asarray(indices, dtype=np.int64).reshape(-1)
+        if rows.size and (rows.min() < 0 or rows.max() >= self.n_fitted_):
+            raise InputError(f"indices must be fitted sightings, 0..{self.n_fitted_ - 1}")
+        if self.n_fitted_ != len(self.features_):
+            raise InputError("sightings were added since the fit; use locate_features")
+        idx = np.ascontiguousarray(self.knn_indices_[rows, : self.n_neighbors])
+        return self._reconstruct(np.ascontiguousarray(self.features_[rows]), idx)
+
+    def _reconstruct(
+        self, F: NDArray[np.float32], idx: NDArray[np.int64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
+        """Reconstruction weights of each query from its neighbours ``idx``, and the VCS
+        coordinates and residual they give."""
+        k = idx.shape[1]
         v = np.empty((len(F), self.v_.shape[1]))
         residual = np.empty(len(F))
         w = np.empty((len(F), k))
