@@ -94,6 +94,28 @@ def test_the_default_vcs_keeps_the_last_joint_of_the_3_link_arm(arm3_settings_pa
     assert today_err[2] < 0.5 * paper_err[2]
 
 
+def test_the_default_vcs_keeps_the_scara_wrist():
+    """The SCARA under its ceiling camera (1500 sightings, 100 epochs): the paper's VCS
+    leaves the wrist near chance (27% of its range); today's holds it (8%; 6.4% at 3000
+    sightings, benches/fidelity.py). The quill, seen only as a change of scale from above,
+    stays poorly resolved either way (13-26%), which joint_fidelity reports."""
+    from vcs.world import demo_scene, sample
+
+    s = sample(demo_scene("scara", obstacles=False), 1500, seed=0, progress=False)
+    span = s.q.max(0) - s.q.min(0)
+    errors = {
+        name: discover(s.images, s.q, progress=False, max_epochs=100, **kw)
+        for name, kw in (("paper", dict(neighbourhoods="images", axes="leading")), ("today", {}))
+    }
+    paper, today = (errors[k].inverse_map.validation_rmse_ / span for k in ("paper", "today"))
+    assert errors["today"].dof == 4
+    assert paper[3] > 0.2
+    assert today[3] < 0.12 and today[3] < 0.5 * paper[3]
+    assert np.all(today[:2] < 0.05)
+    assert errors["today"].fidelity is not None
+    assert "q2" in errors["today"].fidelity.unresolved  # the quill
+
+
 def test_old_files_keep_the_paper_vcs():
     """Settings read from a file written before these fields keep the graph and coordinates
     that file was built with."""
