@@ -141,7 +141,12 @@ def test_failures_exit_non_zero_with_a_message(irep_file, tmp_path, capsys):
     base = ["plan", str(irep_file), "--obstacle", obstacle]
     on_table = ["--start-q", "0.5", "0.55", "--goal-q", "0.2", "0.2"]
     assert main(base + on_table) == EXIT_NO_PATH
-    assert "overlaps an obstacle" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "(start_blocked)" in err and "start: the pose overlaps an obstacle" in err
+    # A goal far outside the sighted room is refused, not planned to.
+    far = ["--start-q", "0.2", "0.2", "--goal-q", "5", "5"]
+    assert main(base + far) == EXIT_NO_PATH
+    assert "(outside_sighted_space) goal" in capsys.readouterr().err.replace(":", "")
     assert main(["plan", str(tmp_path / "missing.vcs"), "--obstacle", obstacle]) == (EXIT_BAD_INPUT)
     assert "missing.vcs" in capsys.readouterr().err
     small = _write_png(tmp_path / "small.png", np.zeros((32, 32, 3), np.uint8))

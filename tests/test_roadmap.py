@@ -160,11 +160,30 @@ def test_bad_input_is_refused_and_the_roadmap_stays_usable():
     block = np.zeros((4, 8), bool)
     block[0, 0:2] = True
     roadmap.add_obstacle(block)
-    with pytest.raises(vcs.PlanningError, match="start pose overlaps"):
+    with pytest.raises(vcs.PlanningError, match="start: the pose overlaps") as err:
         roadmap.plan([0.0], [3.0])
+    assert (err.value.reason, err.value.side) == (vcs.PlanReason.START_BLOCKED, "start")
     assert roadmap.plan([1.0], [3.0]).length == pytest.approx(2.0)
     with pytest.raises(vcs.InputError, match="no obstacle 7"):
         roadmap.remove_obstacle(7)
+
+
+def test_a_pose_beyond_the_sightings_is_refused_not_planned_to():
+    """Nodes at q = 0..3 joined by edges of 1: a goal more than an edge from every node is
+    outside what was sighted; one within an edge of the last node is planned to."""
+    import pickle
+
+    roadmap = _toy(1)
+    with pytest.raises(vcs.PlanningError, match="goal: the pose is outside the sighted") as err:
+        roadmap.plan([0.0], [4.5])
+    assert (err.value.reason, err.value.side) == (vcs.PlanReason.OUTSIDE_SIGHTED_SPACE, "goal")
+    assert "[" not in str(err.value)  # no arrays in messages
+    with pytest.raises(vcs.PlanningError) as err:
+        roadmap.plan([-50.0], [3.0])
+    assert err.value.reason == "outside_sighted_space" and err.value.side == "start"
+    back = pickle.loads(pickle.dumps(err.value))  # across processes (Dask) too
+    assert (back.reason, back.side, str(back)) == (err.value.reason, "start", str(err.value))
+    assert roadmap.plan([0.0], [3.4]).q[-1, 0] == pytest.approx(3.4)  # within an edge: planned
 
 
 def test_an_empty_roadmap_is_reported_and_recovers():
@@ -188,8 +207,9 @@ def test_an_empty_roadmap_is_reported_and_recovers():
         return out
 
     roadmap.senses = CameraSenses(roadmap.senses.observe, segment, mask_shape=(4, 8))
-    with pytest.raises(vcs.PlanningError, match="roadmap is empty"):
+    with pytest.raises(vcs.PlanningError, match="roadmap is empty") as err:
         roadmap.plan([0.4], [2.6])
+    assert err.value.reason is vcs.PlanReason.ROADMAP_EMPTY
     roadmap.remove_obstacle(oid)
     assert roadmap.plan([0.0], [3.0]).length == pytest.approx(3.0)
 
@@ -355,7 +375,7 @@ def test_a_custom_senses_object_is_what_the_planner_consults():
     everywhere.silhouettes = lambda q: np.ones((1, _G, _G), bool)
     roadmap.senses = everywhere
     assert not roadmap.pose_free(pairs[0][0])
-    with pytest.raises(vcs.PlanningError, match="start pose overlaps"):
+    with pytest.raises(vcs.PlanningError, match="start: the pose overlaps"):
         roadmap.plan(*pairs[0])
 
 

@@ -69,8 +69,9 @@ def test_a_pose_on_the_table_is_refused_and_the_roadmap_stays_usable(disk, roadm
     # Something the sightings never showed, clear of the table: a big square, not the disk.
     stranger = scene.observe(None, "obstacles")
     stranger[2:22, 2:22] = (230, 40, 200)
-    with pytest.raises(vcs.PlanningError, match="outside the sighted space"):
+    with pytest.raises(vcs.PlanningError, match="goal: the pictured pose is outside") as err:
         roadmap.plan(a, stranger)
+    assert (err.value.reason, err.value.side) == (vcs.PlanReason.NOT_LOCATED, "goal")
     with pytest.raises(vcs.InputError, match="start or goal picture must be"):
         roadmap.plan(a, stranger[:32])
     roadmap.plan(a, scene.observe(a + [0.02, 0.0] if a[0] < 0.8 else a - [0.02, 0.0], "both"))

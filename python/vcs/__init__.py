@@ -38,6 +38,7 @@ from vcs.errors import (
     KernelError,
     NotFittedError,
     PlanningError,
+    PlanReason,
     VcsError,
 )
 from vcs.io import Sightings
@@ -108,6 +109,7 @@ __all__ = [
     "KernelError",
     "NotFittedError",
     "PlanningError",
+    "PlanReason",
 ]
 
 if TYPE_CHECKING:  # what __getattr__ below provides, for type checkers and IDEs

@@ -7,6 +7,8 @@ against scikit-learn's conventions (``except ValueError``) keeps working.
 
 from __future__ import annotations
 
+from enum import StrEnum
+
 from sklearn.exceptions import NotFittedError as SklearnNotFittedError
 
 __all__ = [
@@ -17,6 +19,7 @@ __all__ = [
     "FileFormatError",
     "NotFittedError",
     "PlanningError",
+    "PlanReason",
     "KernelError",
 ]
 
@@ -59,8 +62,48 @@ class NotFittedError(VcsError, SklearnNotFittedError):
     """
 
 
+class PlanReason(StrEnum):
+    """Why no plan was made, for programs to count and act on (:attr:`PlanningError.reason`)."""
+
+    #: The start (goal) overlaps an obstacle, or is hidden by one, in every view.
+    START_BLOCKED = "start_blocked"
+    GOAL_BLOCKED = "goal_blocked"
+    #: None of the start's (goal's) nearest free nodes is reachable by a free motion.
+    START_CUT_OFF = "start_cut_off"
+    GOAL_CUT_OFF = "goal_cut_off"
+    #: Start and goal lie in free regions that no free edge joins.
+    DISCONNECTED = "disconnected"
+    #: The start or goal is farther from every sighting than the roadmap's edges reach.
+    OUTSIDE_SIGHTED_SPACE = "outside_sighted_space"
+    #: A picture of the start or goal is unlike the sightings, or leaves a joint uncertain.
+    NOT_LOCATED = "not_located"
+    #: No robot in the picture of the start or goal (out of view, or hidden).
+    NOT_VISIBLE = "not_visible"
+    #: Every roadmap node overlaps an obstacle.
+    ROADMAP_EMPTY = "roadmap_empty"
+    #: No free sighted pose touches the target of :meth:`~vcs.plan.MaskRoadmap.reach`.
+    NO_TARGET = "no_target"
+
+
 class PlanningError(VcsError):
-    """No plan could be made: start or goal in collision, outside the sighted space, or cut off."""
+    """No plan could be made: start or goal in collision, outside the sighted space, or cut off.
+
+    Attributes
+    ----------
+    reason : PlanReason
+        Why, for a program to read.
+    side : {"start", "goal"} or None
+        Which end the reason concerns, when it concerns one.
+    """
+
+    def __init__(self, message: str, reason: PlanReason, side: str | None = None) -> None:
+        super().__init__(message)
+        self.reason = PlanReason(reason)
+        self.side = side
+
+    def __reduce__(self):  # type: ignore[no-untyped-def]
+        # Exceptions pickle their args only; keep the reason and side across processes.
+        return (type(self), (str(self), self.reason, self.side))
 
 
 class KernelError(VcsError, RuntimeError):

@@ -386,7 +386,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.run(args))
     except PlanningError as exc:
-        print(f"vcs: no plan: {exc}", file=sys.stderr)
+        print(f"vcs: no plan ({exc.reason}): {exc}", file=sys.stderr)
         return EXIT_NO_PATH
     except (VcsError, OSError) as exc:
         print(f"vcs: error: {exc}", file=sys.stderr)

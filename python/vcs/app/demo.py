@@ -229,7 +229,7 @@ def run_demo(
             p = roadmap.plan(a, b)
             trials.append({"found": True, "safe": _route_free(scene, p.q), "length": p.length})
         except PlanningError as e:
-            trials.append({"found": False, "reason": str(e).split(":")[0]})
+            trials.append({"found": False, "reason": str(e.reason)})
     found = [t for t in trials if t["found"]]
     reasons: dict[str, int] = {}
     for t in trials:

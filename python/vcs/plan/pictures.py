@@ -40,7 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from vcs._joints import joint_span
 from vcs._validation import check_choice, check_images, check_number
-from vcs.errors import InputError, PlanningError
+from vcs.errors import InputError, PlanningError, PlanReason
 from vcs.maps.query import reconstruction_weights
 from vcs.plan.roadmap import MaskRoadmap, Reach, RoadmapPath
 from vcs.plan.senses import CameraSenses, NearestSightingSenses, Observe, Senses
@@ -381,7 +381,8 @@ class PictureSenses:
         if not pose.known:
             raise PlanningError(
                 f"the pictured pose is outside the sighted space: its query residual is "
-                f"{pose.residual:.2f}, above the threshold {irep.querier.threshold_:.2f}"
+                f"{pose.residual:.2f}, above the threshold {irep.querier.threshold_:.2f}",
+                PlanReason.NOT_LOCATED,
             )
         share = pose.spread / joint_span(irep.q)
         vague = np.flatnonzero(share > self.locate_tolerance)
@@ -393,7 +394,8 @@ class PictureSenses:
                 f"the pictured pose cannot be located precisely enough: the sightings that "
                 f"look like it leave {joints} uncertain, and the planner trusts "
                 f"{100 * self.locate_tolerance:g}%. Give this pose as commands instead (a "
-                "q array in Python, --start-q/--goal-q on the command line)"
+                "q array in Python, --start-q/--goal-q on the command line)",
+                PlanReason.NOT_LOCATED,
             )
         return pose.q, pose.v
 

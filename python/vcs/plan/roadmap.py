@@ -31,10 +31,11 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import dijkstra
+from scipy.spatial import cKDTree
 
 from vcs import _core
 from vcs._joints import joint_span
-from vcs.errors import InputError, PlanningError
+from vcs.errors import InputError, PlanningError, PlanReason
 from vcs.plan.senses import CameraSenses, LocatingSenses, Observe, Segment, Senses
 from vcs.space.graph import NeighbourhoodGraph
 
@@ -215,6 +216,7 @@ class MaskRoadmap:
         # The commands the robot was sighted at bound every command it is sent: a located
         # pose or a point of f^-1 may stray past them (past a joint limit, even).
         self._q_lo, self._q_hi = self.q.min(axis=0), self.q.max(axis=0)
+        self._sighted: tuple[cKDTree, NDArray[np.float64], float] | None = None
         self._obstacles: dict[int, _Obstacle] = {}
         self._next_id = 0
         self._edges_free: dict[tuple[int, int], bool] = {}
@@ -483,13 +485,18 @@ class MaskRoadmap:
         """Free nodes that ``end`` reaches through the local planner, nearest first in q."""
         free = np.flatnonzero(self.node_free)
         if free.size == 0:
-            raise PlanningError("every roadmap node overlaps an obstacle: the roadmap is empty")
+            raise PlanningError(
+                "every roadmap node overlaps an obstacle: the roadmap is empty",
+                PlanReason.ROADMAP_EMPTY,
+            )
         order = free[np.argsort(np.linalg.norm(self.q[free] - end.q, axis=1))[:k]]
         reached = [int(i) for i in order if self._motion_free(end, self._node(int(i)), counters)]
         if not reached:
             raise PlanningError(
-                f"the {side} pose is cut off: none of its {len(order)} nearest free nodes can be "
-                "reached without overlapping an obstacle"
+                f"{side}: the pose is cut off: none of its {len(order)} nearest free nodes can "
+                "be reached without overlapping an obstacle",
+                PlanReason.START_CUT_OFF if side == "start" else PlanReason.GOAL_CUT_OFF,
+                side,
             )
         return reached
 
@@ -513,7 +520,9 @@ class MaskRoadmap:
             )
             total = dist[goals] + to_goal
             if not np.isfinite(total).any():
-                raise PlanningError(self._cut_off_reason(graph, starts, goals))
+                raise PlanningError(
+                    self._cut_off_reason(graph, starts, goals), PlanReason.DISCONNECTED
+                )
             end = goals[int(np.argmin(total))]
             nodes = [end]
             while nodes[-1] != source[end]:
@@ -530,7 +539,9 @@ class MaskRoadmap:
     def _check_free(self, end: _End, side: str, counters: _Counters) -> None:
         if not self.pose_free(end.q, counters):
             raise PlanningError(
-                f"the {side} pose overlaps an obstacle (or is hidden by one) in every view"
+                f"{side}: the pose overlaps an obstacle (or is hidden by one) in every view",
+                PlanReason.START_BLOCKED if side == "start" else PlanReason.GOAL_BLOCKED,
+                side,
             )
 
     def _check_mode(self, mode: str) -> bool:
@@ -622,7 +633,7 @@ class MaskRoadmap:
         s = self._end(start, "start")
         targets = self.touching(target_masks, part_masks)
         if targets.size == 0:
-            raise PlanningError("no free sighted pose touches the target")
+            raise PlanningError("no free sighted pose touches the target", PlanReason.NO_TARGET)
         counters = _Counters()
         self._check_free(s, "start", counters)
         starts = self._connect(s, "start", counters, n_connect)
@@ -654,19 +665,26 @@ class MaskRoadmap:
             robot = np.asarray(self._senses.pictured(arr), dtype=bool)
             if not robot.any():
                 raise PlanningError(
-                    "the robot is not visible in the picture: hidden by an obstacle, or out of view"
+                    f"{name}: the robot is not visible in the picture: hidden by an obstacle, "
+                    "or out of view",
+                    PlanReason.NOT_VISIBLE,
+                    name,
                 )
             if not self.silhouettes_free(robot):
                 raise PlanningError(
-                    "the pictured pose overlaps an obstacle in every view it was pictured in"
+                    f"{name}: the pictured pose overlaps an obstacle in every view it was "
+                    "pictured in",
+                    PlanReason.START_BLOCKED if name == "start" else PlanReason.GOAL_BLOCKED,
+                    name,
                 )
             try:
                 q, v = self._senses.locate(arr)
             except PlanningError as exc:
-                raise PlanningError(f"{name}: {exc}") from None
+                raise PlanningError(f"{name}: {exc}", exc.reason, name) from None
             qq = np.clip(self._command(q, name), self._q_lo, self._q_hi)
             return _End(qq, np.asarray(v, dtype=np.float64))
         qq = self._command(x, name)
+        self._check_sighted(qq, name)
         v_end = None if self._maps is None else self._maps[0](qq[None])[0]
         return _End(qq, v_end)
 
@@ -674,9 +692,31 @@ class MaskRoadmap:
         qq = np.asarray(q, dtype=np.float64).ravel()
         if qq.shape != (self.q.shape[1],) or not np.isfinite(qq).all():
             raise InputError(
-                f"{name} must be {self.q.shape[1]} finite joint values, got {np.asarray(q)!r}"
+                f"{name} must be {self.q.shape[1]} finite joint values, got shape "
+                f"{np.asarray(q).shape}" + ("" if np.isfinite(qq).all() else " with NaN or inf")
             )
         return qq
+
+    def _check_sighted(self, q: NDArray[np.float64], name: str) -> None:
+        """Refuse a command farther from every sighting than the roadmap's edges reach: the
+        sightings say nothing of what the robot looks like there, so neither its collisions
+        nor a motion to it can be checked (offline), nor trusted to the nearest node."""
+        if self._sighted is None:
+            span = joint_span(self.q)
+            scaled = self.q / span
+            rows = np.repeat(np.arange(self.graph.n_nodes), np.diff(self.graph.indptr))
+            reach = float(np.max(np.linalg.norm(scaled[rows] - scaled[self.graph.indices], axis=1)))
+            self._sighted = (cKDTree(scaled), span, reach)
+        tree, span, reach = self._sighted
+        gap, nearest = tree.query(q / span)
+        if gap > reach:
+            raise PlanningError(
+                f"{name}: the pose is outside the sighted space: the nearest sighting is "
+                f"{gap:.3g} away in commands scaled by their ranges, and the roadmap's edges "
+                f"reach {reach:.3g}. Film sightings there, or plan to a pose inside",
+                PlanReason.OUTSIDE_SIGHTED_SPACE,
+                name,
+            )
 
     def _shortcut(self, ends: list[_End], counters: _Counters) -> list[int]:
         """Greedy shortcutting: from each kept waypoint, jump to the furthest of the next
