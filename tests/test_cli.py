@@ -108,6 +108,13 @@ def test_plan_prints_collision_free_via_points(irep_file, tmp_path, capsys):
     assert np.linalg.norm(route[0] - start) < 0.03  # located from the picture
     assert not any(scene.collides(q) for q in route)  # the table lies between them
     assert cv2.imread(str(tmp_path / "report" / "vcs.png")) is not None
+    # The filmstrip shows the robot in the workspace with the table, not the empty room.
+    with_table, empty = scene.observe(None, "obstacles"), scene.observe(None, "empty")
+    table = with_table[np.any(with_table != empty, axis=-1)]
+    colours, counts = np.unique(table, axis=0, return_counts=True)
+    table_rgb = colours[np.argmax(counts)]
+    strip = cv2.cvtColor(cv2.imread(str(tmp_path / "report" / "filmstrip.png")), cv2.COLOR_BGR2RGB)
+    assert np.all(strip == table_rgb, axis=-1).sum() > 100
 
 
 def test_plan_with_obstacle_pictures_that_show_the_robot(irep_file, tmp_path, capsys):
@@ -133,6 +140,41 @@ def test_plan_with_obstacle_pictures_that_show_the_robot(irep_file, tmp_path, ca
     assert code == 0
     route = np.loadtxt(tmp_path / "route.csv", delimiter=",", skiprows=1)
     assert not any(scene.collides(q) for q in route)
+
+
+def test_plan_many_pairs_in_one_run(irep_file, tmp_path, capsys):
+    """--pairs plans each row on one roadmap; the summary gives each row's outcome and reason,
+    judged here by the simulator's ground truth."""
+    scene = demo_scene("disk")
+    obstacle = _write_png(tmp_path / "table.png", scene.observe(None, "obstacles"))
+    _write_png(tmp_path / "start.png", scene.observe(np.array([0.2, 0.8]), "both"))
+    rows = [
+        "start,start_x,start_y,goal_x,goal_y",
+        ",0.2,0.2,0.8,0.8",  # free: planned
+        ",0.2,0.2,0.5,0.55",  # the goal on the table
+        ",0.2,0.2,5,5",  # far outside the room
+        "start.png,,,0.8,0.2",  # a picture of the start
+    ]
+    (tmp_path / "pairs.csv").write_text("\n".join(rows) + "\n")
+    out = tmp_path / "plans"
+    base = ["plan", str(irep_file), "--obstacle", obstacle, "--pairs", str(tmp_path / "pairs.csv")]
+    code = main([*base, "--out", str(out), "--margin", "1"])
+    assert code == EXIT_NO_PATH  # not every pair planned
+    lines = (out / "summary.csv").read_text().splitlines()
+    assert lines[0] == "row,found,reason,length,via_points"
+    outcome = {int(r.split(",")[0]): r.split(",")[1:3] for r in lines[1:]}
+    assert outcome == {
+        1: ["yes", ""],
+        2: ["no", "goal_blocked"],
+        3: ["no", "outside_sighted_space"],
+        4: ["yes", ""],
+    }
+    for row in (1, 4):
+        route = np.loadtxt(out / f"pair-{row:04d}.csv", delimiter=",", skiprows=1)
+        assert not any(scene.collides(q) for q in route)
+    assert "planned 2 of 4 pairs" in capsys.readouterr().err
+    assert main(base) == EXIT_BAD_INPUT  # --out is needed
+    assert "--pairs needs --out" in capsys.readouterr().err
 
 
 def test_failures_exit_non_zero_with_a_message(irep_file, tmp_path, capsys):

@@ -436,3 +436,50 @@ def test_offline_senses_plug_into_the_mask_roadmap():
     with pytest.raises(vcs.PlanningError, match="cut off|no path|overlaps"):
         offline.plan([0.0], [3.0])
     assert offline.plan([0.0], [1.4]).length == pytest.approx(roadmap.plan([0.0], [1.4]).length)
+
+
+def _bar_world(margin: int):
+    """Nodes at q = 0..3 on a line; the robot at command x is the pixel column round(2 x) of
+    a 4 x 8 view, so the obstacle in column 7 touches the robot at x >= 3.25 and its
+    one-pixel margin x >= 2.75."""
+    q = np.array([[0.0], [1.0], [2.0], [3.0]])
+
+    def silhouette(x: float) -> np.ndarray:
+        m = np.zeros((1, 4, 8), bool)
+        m[0, :, int(np.floor(2 * x + 0.5))] = True
+        return m
+
+    masks = np.stack([silhouette(x) for x in q[:, 0]])
+    graph = NeighbourhoodGraph.from_edges(4, [0, 1, 2], [1, 2, 3], [1.0, 1.0, 1.0])
+    roadmap = VisualRoadmap(
+        q,
+        masks,
+        graph,
+        observe=lambda qq: np.full((1, 4, 8, 3), qq[0] * 40, np.uint8),
+        segment=lambda images: silhouette(images[0, 0, 0, 0] / 40),
+        margin=margin,
+        resolution=0.05,
+    )
+    wall = np.zeros((4, 8), bool)
+    wall[:, 7] = True
+    roadmap.add_obstacle(wall)
+    return roadmap
+
+
+def test_a_goal_within_the_margin_is_planned_by_leaving_the_margin():
+    """The roadmap's nodes keep a pixel from the obstacle; the robot's own goal need not: it
+    is tested as pictured, and the motion to it may cross the margin through poses free as
+    pictured (MoveIt's FixStartStateCollision). Ground truth: the robot touches the wall
+    only at x >= 3.25."""
+    roadmap = _bar_world(margin=1)
+    np.testing.assert_array_equal(roadmap.node_free, [True, True, True, False])
+    path = roadmap.plan([0.0], [3.1])
+    assert path.q[-1, 0] == pytest.approx(3.1)
+    assert np.all(np.floor(2 * path.q[:, 0] + 0.5) < 7)  # never in the wall's column
+    # A motion between two own poses that stays within the margin, free as pictured.
+    assert roadmap.plan([2.8], [3.1]).length == pytest.approx(0.3)
+    with pytest.raises(vcs.PlanningError) as err:
+        roadmap.plan([0.0], [3.3])  # in the wall as pictured
+    assert err.value.reason is vcs.PlanReason.GOAL_BLOCKED
+    # Nodes still keep the margin: the local planner between nodes refuses x >= 2.75.
+    assert not roadmap.segment_free([2.0], [3.0])

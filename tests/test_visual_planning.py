@@ -342,3 +342,26 @@ def test_a_plan_starts_where_the_robot_is_or_is_refused(arm3):
         assert np.all(np.abs(start - q) < 0.06 * span)  # within 3 tolerances of the truth
     # the same poses given as commands plan (proprioception needs no picture)
     assert roadmap.plan(poses[0], goal).q.shape[1] == 3
+
+
+def test_an_obstacle_picture_with_the_bolted_robot_in_it_is_warned_about():
+    """A robot whose base is part of every silhouette (the workspace pictured without it)
+    and an obstacle picture with the robot standing in it: the obstacle then holds the base,
+    which every pose overlaps. The warning says so; a picture of the box alone is quiet."""
+    import warnings
+
+    empty, scene = demo_scene("arm2", obstacles=False), demo_scene("arm2")
+    s = sample(empty, 400, seed=0, progress=False)
+    irep = vcs.discover(
+        s.images, s.q, progress=False, max_epochs=5, background=empty.render(None, "empty")
+    )
+    assert irep.masks.mean(axis=0).max() == 1.0  # the base is in every silhouette
+    roadmap = PictureRoadmap.offline(irep)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", vcs.ObstaclePictureWarning)
+        box = roadmap.add_obstacle_picture(scene.render(None, "obstacles"))
+    roadmap.remove_obstacle(box)
+    with pytest.warns(vcs.ObstaclePictureWarning, match="fixed base"):
+        roadmap.add_obstacle_picture(scene.render(s.q[0], "both"))
+    # What the warning foresees: hardly a node is left free.
+    assert roadmap.mask_roadmap.node_free.mean() < 0.05

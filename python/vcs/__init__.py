@@ -37,6 +37,7 @@ from vcs.errors import (
     InputTypeError,
     KernelError,
     NotFittedError,
+    ObstaclePictureWarning,
     PlanningError,
     PlanReason,
     VcsError,
@@ -110,6 +111,7 @@ __all__ = [
     "NotFittedError",
     "PlanningError",
     "PlanReason",
+    "ObstaclePictureWarning",
 ]
 
 if TYPE_CHECKING:  # what __getattr__ below provides, for type checkers and IDEs

@@ -21,6 +21,7 @@ __all__ = [
     "PlanningError",
     "PlanReason",
     "KernelError",
+    "ObstaclePictureWarning",
 ]
 
 
@@ -109,3 +110,9 @@ class PlanningError(VcsError):
 class KernelError(VcsError, RuntimeError):
     """A Rust kernel failed in a way the input checks did not foresee (for example an eigen
     solver that did not converge)."""
+
+
+class ObstaclePictureWarning(UserWarning):
+    """An obstacle picture's segmented obstacle covers pixels the robot covers in most
+    sightings: the robot's fixed base is in it (the robot cannot leave the scene), or the
+    picture lacks something every sighting shows. Every pose would then overlap it."""

@@ -17,12 +17,13 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import get_args
 
 import numpy as np
 
-from vcs.errors import PlanningError, VcsError
+from vcs.errors import ObstaclePictureWarning, PlanningError, VcsError
 from vcs.irep.settings import Axes, Disconnected, DiscoverSettings, NeighbourhoodSource
 from vcs.space.graph import Geodesics
 
@@ -196,15 +197,21 @@ def _plan(args: argparse.Namespace) -> int:
 
     if not args.obstacle:
         raise InputError("give at least one --obstacle picture")
+    if args.pairs is not None:
+        if args.out is None:
+            raise InputError("--pairs needs --out, the folder for each pair's via-points")
+        Path(args.out).mkdir(parents=True, exist_ok=True)  # before the work, not after it
     irep = IRepresentation.load(args.irep)
-    start = _end(args.start, args.start_q, "start")
-    goal = _end(args.goal, args.goal_q, "goal")
     # No robot to move from the command line: the local planner checks poses against the
     # nearest sightings' silhouettes (PictureRoadmap.offline).
-    roadmap = PictureRoadmap.offline(irep, interpolate=args.interpolate)
+    roadmap = PictureRoadmap.offline(irep, interpolate=args.interpolate, margin=args.margin)
     for spec in args.obstacle:
         pictures = np.stack([_read_image(p) for p in spec.split(",")])
         roadmap.add_obstacle_picture(pictures if len(pictures) > 1 else pictures[0])
+    if args.pairs is not None:
+        return _plan_pairs(args, irep, roadmap)
+    start = _end(args.start, args.start_q, "start")
+    goal = _end(args.goal, args.goal_q, "goal")
     path = roadmap.plan(start, goal, mode=args.mode)
     if args.csv is None:
         sys.stdout.write(via_points_csv(path.q, irep.joint_names))
@@ -214,8 +221,12 @@ def _plan(args: argparse.Namespace) -> int:
         folder = Path(args.report)
         roadmap_figure(irep, roadmap.mask_roadmap, path.q, folder / "vcs.png")
         sightings = NearestSightingSenses(irep.q, irep.masks)
-        nearest = [sightings.nearest(q) for q in path.q]
-        filmstrip(irep.images[nearest], folder / "filmstrip.png")
+        nearest = np.array([sightings.nearest(q) for q in path.q])
+        # The nearest sightings were filmed in the empty workspace: put the robot in front of
+        # the workspace with its obstacles, as the plan will meet them.
+        scene = roadmap.workspace.scene_picture(0)
+        robot = irep.masks[nearest][..., None]
+        filmstrip(np.where(robot, irep.images[nearest], scene[None]), folder / "filmstrip.png")
         print(f"figures: {folder / 'vcs.png'}, {folder / 'filmstrip.png'}", file=sys.stderr)
     print(
         f"planned: {len(path.nodes)} roadmap nodes, {len(path.q)} via-points, length "
@@ -223,6 +234,69 @@ def _plan(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     return 0
+
+
+def _pair_end(row: dict[str, str], side: str, joints: tuple[str, ...], folder: Path):  # type: ignore[no-untyped-def]
+    """One end of a --pairs row: the picture in column ``side`` (relative to the CSV's
+    folder), or the commands in columns ``side_<joint>``."""
+    from vcs.errors import InputError
+
+    picture = (row.get(side) or "").strip()
+    if picture:
+        return _read_image(str(folder / picture))
+    try:
+        return np.array([float(row[f"{side}_{j}"]) for j in joints])
+    except (KeyError, TypeError, ValueError):
+        columns = ", ".join(f"{side}_{j}" for j in joints)
+        raise InputError(
+            f"--pairs row needs a {side} picture or the columns {columns} as numbers"
+        ) from None
+
+
+def _plan_pairs(args: argparse.Namespace, irep, roadmap) -> int:  # type: ignore[no-untyped-def]
+    """Plan every row of the --pairs CSV on one roadmap: the sightings are loaded and the
+    obstacles segmented once. Writes ``pair-<row>.csv`` per planned pair and
+    ``summary.csv`` (row, found, reason, length, via-points)."""
+    import csv
+    import io
+
+    from vcs.errors import InputError
+    from vcs.io.atomic import atomic_write
+    from vcs.io.via_points import write_via_points
+
+    source = Path(args.pairs)
+    try:
+        with source.open(newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise InputError(f"{source}: cannot read the pairs ({exc})") from None
+    if not rows:
+        raise InputError(f"{source}: no pairs (a header row and one row per pair)")
+    out = Path(args.out)
+    summary = io.StringIO()
+    table = csv.writer(summary, lineterminator="\n")
+    table.writerow(["row", "found", "reason", "length", "via_points"])
+    found = 0
+    for number, row in enumerate(rows, start=1):
+        start = _pair_end(row, "start", irep.joint_names, source.parent)
+        goal = _pair_end(row, "goal", irep.joint_names, source.parent)
+        try:
+            path = roadmap.plan(start, goal, mode=args.mode)
+        except PlanningError as exc:
+            table.writerow([number, "no", str(exc.reason), "", ""])
+            print(f"pair {number}: no plan ({exc.reason}): {exc}", file=sys.stderr)
+            continue
+        except InputError as exc:
+            table.writerow([number, "no", "bad_input", "", ""])
+            print(f"pair {number}: {exc}", file=sys.stderr)
+            continue
+        found += 1
+        write_via_points(out / f"pair-{number:04d}.csv", path.q, irep.joint_names)
+        table.writerow([number, "yes", "", f"{path.length:.6g}", len(path.q)])
+    data = summary.getvalue().encode()
+    atomic_write(out / "summary.csv", lambda fh: fh.write(data))
+    print(f"planned {found} of {len(rows)} pairs; {out / 'summary.csv'}", file=sys.stderr)
+    return 0 if found == len(rows) else EXIT_NO_PATH
 
 
 # -- vcs dof ---------------------------------------------------------------------------------
@@ -368,6 +442,20 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--interpolate", choices=["q", "v"], default="q")
     plan.add_argument("--csv", help="write the via-points here instead of stdout")
     plan.add_argument("--report", help="folder for the VCS figure and the filmstrip")
+    plan.add_argument(
+        "--pairs",
+        help="CSV of many start/goal pairs planned on one roadmap: a header, then per row "
+        "start and goal pictures (columns start, goal; paths relative to the CSV) or commands "
+        "(columns start_<joint>, goal_<joint>)",
+    )
+    plan.add_argument("--out", help="folder for --pairs: pair-<row>.csv and summary.csv")
+    plan.add_argument(
+        "--margin",
+        type=int,
+        default=1,
+        help="pixels the roadmap's poses keep from the obstacles (default 1); the start and "
+        "goal are tested as pictured",
+    )
     plan.set_defaults(run=_plan)
 
     dof = sub.add_parser("dof", help="estimate the degrees of freedom of a built-in robot")
@@ -381,10 +469,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_vcs_warning(message, category, filename, lineno, file=None, line=None):  # type: ignore[no-untyped-def]
+    """vcs's own warnings as one line a person reads; others as Python shows them."""
+    if issubclass(category, ObstaclePictureWarning):
+        print(f"vcs: warning: {message}", file=sys.stderr)
+    else:
+        _python_showwarning(message, category, filename, lineno, file, line)
+
+
+_python_showwarning = warnings.showwarning
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return int(args.run(args))
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_vcs_warning
+            return int(args.run(args))
     except PlanningError as exc:
         print(f"vcs: no plan ({exc.reason}): {exc}", file=sys.stderr)
         return EXIT_NO_PATH

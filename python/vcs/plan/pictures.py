@@ -29,6 +29,7 @@ an edge is free when it is free in at least one of them.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -40,7 +41,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from vcs._joints import joint_span
 from vcs._validation import check_choice, check_images, check_number
-from vcs.errors import InputError, PlanningError, PlanReason
+from vcs.errors import InputError, ObstaclePictureWarning, PlanningError, PlanReason
 from vcs.maps.query import reconstruction_weights
 from vcs.plan.roadmap import MaskRoadmap, Reach, RoadmapPath
 from vcs.plan.senses import CameraSenses, NearestSightingSenses, Observe, Senses
@@ -136,6 +137,7 @@ class Workspace:
         self.masks = per_camera[0][:, None] if len(per_camera) == 1 else np.stack(per_camera, 1)
         self._obstacles: dict[int, PicturedObstacle] = {}
         self._scene: list[BackgroundSubtractor] = list(self._empty)
+        self._robot_share: dict[int, NDArray[np.float64]] = {}
 
     def _view(self, images: ArrayLike, camera: int) -> NDArray[np.uint8]:
         irep = self.irep
@@ -216,6 +218,27 @@ class Workspace:
         robot = np.stack([cv2.dilate(masks[i].astype(np.uint8), kernel) > 0 for i in nearest])
         return stays & ~robot.all(axis=0)
 
+    def robot_share(self, camera: int = 0) -> NDArray[np.float64]:
+        """The share of the sightings whose robot silhouette covers each pixel of
+        ``camera``, ``(H, W)``: near 1 on a base bolted in view."""
+        if self._robot_share.get(camera) is None:
+            self._robot_share[camera] = self.masks[:, camera].mean(axis=0)
+        return self._robot_share[camera]
+
+    def robot_in_obstacle(self, masks: NDArray[np.bool_]) -> list[str]:
+        """What is wrong with an obstacle's silhouettes ``(n_cameras, H, W)``, per camera
+        whose obstacle covers pixels the robot covers in at least half the sightings (a few
+        such pixels are noise: at least 4, and 2% of the obstacle)."""
+        problems = []
+        for c in range(self.n_cameras):
+            hits = int(np.count_nonzero(masks[c] & (self.robot_share(c) >= _ROBOT_SHARE)))
+            if hits >= max(4, 0.02 * np.count_nonzero(masks[c])):
+                problems.append(
+                    f"camera {c}: the obstacle covers {hits} pixels that the robot covers in "
+                    f"at least {_ROBOT_SHARE:.0%} of the sightings (its fixed base, most likely)"
+                )
+        return problems
+
     def add(self, oid: int, obstacle: PicturedObstacle) -> None:
         """Record an obstacle under the roadmap's id; the robot is then segmented against the
         workspace with it."""
@@ -237,6 +260,11 @@ class Workspace:
             scenes.append(self.irep.subtractor(picture))
         self._scene = scenes
 
+    def scene_picture(self, camera: int = 0) -> NDArray[np.uint8]:
+        """The workspace with every pictured obstacle and without the robot, as ``camera``
+        sees it, ``(H, W, 3)`` uint8: what the robot is segmented against now."""
+        return np.asarray(self._scene[camera].background_, dtype=np.uint8)
+
     def obstacle_mask(self, camera: int = 0) -> NDArray[np.bool_]:
         """Every pictured obstacle's silhouette in ``camera``, together, ``(H, W)`` bool."""
         out = np.zeros(self.mask_shape, dtype=bool)
@@ -251,6 +279,10 @@ class Workspace:
         ``len(images)`` cameras): what differs from the workspace with its obstacles."""
         return np.stack([s.transform(i) for s, i in zip(self._scene, images, strict=False)])
 
+
+#: A pixel the robot covers in at least this share of the sightings is the robot's (its base):
+#: an obstacle there blocks every pose.
+_ROBOT_SHARE = 0.5
 
 #: A pictured start or goal is trusted when its located command is stable within this share
 #: of each joint's range (:attr:`LocatedPose.spread`): the project's fidelity target.
@@ -621,6 +653,18 @@ class PictureRoadmap:
         """
         pictures = self.workspace.per_camera(images)
         masks = self.workspace.segment_obstacle(pictures)
+        problems = self.workspace.robot_in_obstacle(masks)
+        if problems:
+            warnings.warn(
+                "obstacle picture: "
+                + "; ".join(problems)
+                + ". Every pose would overlap it. Take the obstacle pictures with the robot "
+                "in them and moved between pictures (what the robot explains is then left "
+                "out), with a background picture that shows what the sightings always show, "
+                "or give the obstacle as masks (add_obstacle)",
+                ObstaclePictureWarning,
+                stacklevel=2,
+            )
         oid = self.mask_roadmap.add_obstacle(masks)
         self.workspace.add(oid, PicturedObstacle(pictures, masks))
         return oid

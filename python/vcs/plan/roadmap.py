@@ -96,16 +96,20 @@ class Reach:
 
 @dataclass(frozen=True)
 class _End:
-    """A start or goal: its command and, when the maps are known, its VCS coordinates."""
+    """An end of a motion: its command and, when the maps are known, its VCS coordinates.
+    ``own`` marks the robot's own start or goal (not a roadmap node): it may stand within
+    the safety margin of an obstacle, and a motion from it may leave the margin."""
 
     q: NDArray[np.float64]
     v: NDArray[np.float64] | None
+    own: bool = False
 
 
 @dataclass
 class _Obstacle:
-    bits: NDArray[np.uint64]  # (n_cameras, n_words)
+    bits: NDArray[np.uint64]  # (n_cameras, n_words), grown by the margin
     node_hits: NDArray[np.bool_]  # (n_nodes, n_cameras)
+    exact_bits: NDArray[np.uint64]  # (n_cameras, n_words), as given
 
 
 @dataclass
@@ -282,7 +286,7 @@ class MaskRoadmap:
 
     # -- obstacles -------------------------------------------------------------------------
 
-    def _obstacle_bits(self, masks: ArrayLike) -> NDArray[np.uint64]:
+    def _obstacle_bits(self, masks: ArrayLike, grow: bool = True) -> NDArray[np.uint64]:
         m = np.asarray(masks, dtype=bool)
         if m.ndim == 2:
             m = m[None]
@@ -291,7 +295,7 @@ class MaskRoadmap:
                 f"obstacle masks must be ({self.n_cameras}, {self.mask_shape[0]}, "
                 f"{self.mask_shape[1]}) (one per camera), got {np.shape(masks)}"
             )
-        if self.margin > 0:
+        if grow and self.margin > 0:
             kernel = np.ones((2 * self.margin + 1,) * 2, np.uint8)
             m = np.stack([cv2.dilate(c.astype(np.uint8), kernel) > 0 for c in m])
         return _core.pack_masks(np.ascontiguousarray(m).view(np.uint8))
@@ -312,7 +316,7 @@ class MaskRoadmap:
         )
         oid = self._next_id
         self._next_id += 1
-        self._obstacles[oid] = _Obstacle(bits, hits)
+        self._obstacles[oid] = _Obstacle(bits, hits, self._obstacle_bits(masks, grow=False))
         # Edges found free may now be blocked; edges found blocked stay blocked.
         self._edges_free = {e: ok for e, ok in self._edges_free.items() if not ok}
         return oid
@@ -345,7 +349,11 @@ class MaskRoadmap:
     # -- one pose (the state validity checker) ------------------------------------------------
 
     def silhouettes_free(
-        self, masks: ArrayLike, cameras: Sequence[int] | range | None = None
+        self,
+        masks: ArrayLike,
+        cameras: Sequence[int] | range | None = None,
+        *,
+        exact: bool = False,
     ) -> bool:
         """Whether silhouettes miss every obstacle in at least one view (the Visual Collision
         Theorem).
@@ -357,6 +365,9 @@ class MaskRoadmap:
         cameras : sequence of int, optional
             The views to consider, default all of ``masks``'. A view in which the robot is
             not seen at all (hidden under a table, say) is no evidence of freedom.
+        exact : bool, default=False
+            Test against the obstacles as pictured, without the safety margin: for the
+            robot's own start and goal, which are where it is.
 
         Returns
         -------
@@ -379,7 +390,9 @@ class MaskRoadmap:
             if not m[c].any():
                 # Not seen at all (hidden under a table, say): no evidence of freedom.
                 continue
-            obstacles = np.stack([o.bits[c] for o in self._obstacles.values()])
+            obstacles = np.stack(
+                [(o.exact_bits if exact else o.bits)[c] for o in self._obstacles.values()]
+            )
             if not _core.overlap_any(bits[c : c + 1], obstacles).any():
                 return True  # free in this view: free (Visual Collision Theorem)
         return False
@@ -433,13 +446,49 @@ class MaskRoadmap:
         return np.clip(along, self._q_lo, self._q_hi)
 
     def _motion_free(self, a: _End, b: _End, counters: _Counters | None) -> bool:
-        points = self._between(a, b, self._subdivision(a.q, b.q))
-        return all(self.pose_free(p, counters) for p in points)
+        t = self._subdivision(a.q, b.q)
+        if not (a.own or b.own):
+            return all(self.pose_free(p, counters) for p in self._between(a, b, t))
+        # The robot's own start or goal may stand within the margin of an obstacle: the
+        # motion leaves it through poses free as pictured, and from the first pose clear of
+        # the margin on it keeps the margin (MoveIt's FixStartStateCollision adapter).
+        t = np.sort(t)
+        points = self._between(a, b, t)
+        first, last = 0, len(t)  # points[first:last] must keep the margin
+        if a.own:
+            i = self._escape(points, counters)
+            if i < 0:
+                return False
+            first = i + 1
+        if b.own and first < len(t):
+            j = self._escape(points[first:][::-1], counters)
+            if j < 0:
+                return False
+            last = len(t) - 1 - j
+        middle = points[first : max(first, last)]
+        # Nearest the middle first, as the subdivision order: a blocked pose is found soon.
+        order = np.argsort(np.abs(t[first : max(first, last)] - 0.5), kind="stable")
+        return all(self.pose_free(middle[i], counters) for i in order)
+
+    def _escape(self, points: NDArray[np.float64], counters: _Counters | None) -> int:
+        """Walk ``points`` from the first: the index of the first clear of the margin, with
+        every earlier one free as pictured; -1 when one before it overlaps an obstacle;
+        ``len(points)`` when none is clear of the margin but all are free as pictured."""
+        for i, p in enumerate(points):
+            masks = self._look(p)
+            if counters is not None:
+                counters.observations += 1
+            if self.silhouettes_free(masks):
+                return i
+            if not self.silhouettes_free(masks, exact=True):
+                return -1
+        return len(points)
 
     def segment_free(self, qa: ArrayLike, qb: ArrayLike, counters: _Counters | None = None) -> bool:
         """Local planner: whether the motion qa -> qb is free, testing interpolated poses by
         subdivision (paper, section V-B). Straight in q (or in the VCS, given the maps)."""
-        return self._motion_free(self._end(qa, "qa"), self._end(qb, "qb"), counters)
+        a, b = self._end(qa, "qa", own=False), self._end(qb, "qb", own=False)
+        return self._motion_free(a, b, counters)
 
     def _node(self, i: int) -> _End:
         return _End(self.q[i], None if self.v is None else self.v[i])
@@ -537,7 +586,9 @@ class MaskRoadmap:
                 return nodes
 
     def _check_free(self, end: _End, side: str, counters: _Counters) -> None:
-        if not self.pose_free(end.q, counters):
+        masks = self._look(end.q)
+        counters.observations += 1
+        if not self.silhouettes_free(masks, exact=True):
             raise PlanningError(
                 f"{side}: the pose overlaps an obstacle (or is hidden by one) in every view",
                 PlanReason.START_BLOCKED if side == "start" else PlanReason.GOAL_BLOCKED,
@@ -653,7 +704,7 @@ class MaskRoadmap:
             f"{int(size[labels[goals[0]]])}, and no free edge joins them"
         )
 
-    def _end(self, x: ArrayLike, name: str) -> _End:
+    def _end(self, x: ArrayLike, name: str, *, own: bool = True) -> _End:
         """A start or goal given as a command, or as a picture when the senses locate."""
         arr = np.asarray(x)
         if arr.dtype == np.uint8 and arr.ndim >= 3:
@@ -670,7 +721,7 @@ class MaskRoadmap:
                     PlanReason.NOT_VISIBLE,
                     name,
                 )
-            if not self.silhouettes_free(robot):
+            if not self.silhouettes_free(robot, exact=True):
                 raise PlanningError(
                     f"{name}: the pictured pose overlaps an obstacle in every view it was "
                     "pictured in",
@@ -682,11 +733,12 @@ class MaskRoadmap:
             except PlanningError as exc:
                 raise PlanningError(f"{name}: {exc}", exc.reason, name) from None
             qq = np.clip(self._command(q, name), self._q_lo, self._q_hi)
-            return _End(qq, np.asarray(v, dtype=np.float64))
+            return _End(qq, np.asarray(v, dtype=np.float64), own=own)
         qq = self._command(x, name)
-        self._check_sighted(qq, name)
+        if own:
+            self._check_sighted(qq, name)
         v_end = None if self._maps is None else self._maps[0](qq[None])[0]
-        return _End(qq, v_end)
+        return _End(qq, v_end, own=own)
 
     def _command(self, q: ArrayLike, name: str) -> NDArray[np.float64]:
         qq = np.asarray(q, dtype=np.float64).ravel()
