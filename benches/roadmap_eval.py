@@ -284,7 +284,7 @@ def evaluate(case: Case, n_pairs: int, runs: int) -> dict:
             found.append(False)
             lengths.append(np.nan)
             # Split by whether the ground truth has a path: only those failures count.
-            key = ("exists: " if has else "none in truth: ") + str(e).split(":")[0]
+            key = ("exists: " if has else "none in truth: ") + str(e.reason)
             reasons[key] = reasons.get(key, 0) + 1
             continue
         found.append(True)

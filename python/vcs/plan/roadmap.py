@@ -37,6 +37,7 @@ from vcs import _core
 from vcs._joints import joint_span
 from vcs.errors import InputError, PlanningError, PlanReason
 from vcs.plan.senses import CameraSenses, LocatingSenses, Observe, Segment, Senses
+from vcs.sense.masks import unpack_masks
 from vcs.space.graph import NeighbourhoodGraph
 
 __all__ = ["MaskRoadmap", "VisualRoadmap", "RoadmapPath", "Reach", "Observe", "Segment"]
@@ -110,6 +111,7 @@ class _Obstacle:
     bits: NDArray[np.uint64]  # (n_cameras, n_words), grown by the margin
     node_hits: NDArray[np.bool_]  # (n_nodes, n_cameras)
     exact_bits: NDArray[np.uint64]  # (n_cameras, n_words), as given
+    band: NDArray[np.bool_]  # (n_cameras, H, W): the margin around it, itself excluded
 
 
 @dataclass
@@ -316,7 +318,10 @@ class MaskRoadmap:
         )
         oid = self._next_id
         self._next_id += 1
-        self._obstacles[oid] = _Obstacle(bits, hits, self._obstacle_bits(masks, grow=False))
+        exact = self._obstacle_bits(masks, grow=False)
+        given = np.asarray(masks, dtype=bool).reshape(self.n_cameras, *self.mask_shape)
+        grown = unpack_masks(bits, self.mask_shape) if self.margin > 0 else given
+        self._obstacles[oid] = _Obstacle(bits, hits, exact, grown & ~given)
         # Edges found free may now be blocked; edges found blocked stay blocked.
         self._edges_free = {e: ok for e, ok in self._edges_free.items() if not ok}
         return oid
@@ -456,12 +461,12 @@ class MaskRoadmap:
         points = self._between(a, b, t)
         first, last = 0, len(t)  # points[first:last] must keep the margin
         if a.own:
-            i = self._escape(points, counters)
+            i = self._escape(a.q, points, counters)
             if i < 0:
                 return False
             first = i + 1
         if b.own and first < len(t):
-            j = self._escape(points[first:][::-1], counters)
+            j = self._escape(b.q, points[first:][::-1], counters)
             if j < 0:
                 return False
             last = len(t) - 1 - j
@@ -470,19 +475,32 @@ class MaskRoadmap:
         order = np.argsort(np.abs(t[first : max(first, last)] - 0.5), kind="stable")
         return all(self.pose_free(middle[i], counters) for i in order)
 
-    def _escape(self, points: NDArray[np.float64], counters: _Counters | None) -> int:
-        """Walk ``points`` from the first: the index of the first clear of the margin, with
-        every earlier one free as pictured; -1 when one before it overlaps an obstacle;
-        ``len(points)`` when none is clear of the margin but all are free as pictured."""
+    def _escape(
+        self, own: NDArray[np.float64], points: NDArray[np.float64], counters: _Counters | None
+    ) -> int:
+        """Walk ``points`` away from the robot's own pose ``own``: the index of the first
+        clear of the margin, every earlier one free as pictured and no deeper in the margin
+        than the one before (the robot's own pose is free; a pose no nearer the obstacle
+        than it is too, where one merely free as pictured may touch it by less than a
+        pixel). -1 when one is not; ``len(points)`` when none clears the margin."""
+        allowed = self._margin_pixels(self._look(own))
+        if counters is not None:
+            counters.observations += 1
         for i, p in enumerate(points):
             masks = self._look(p)
             if counters is not None:
                 counters.observations += 1
             if self.silhouettes_free(masks):
                 return i
-            if not self.silhouettes_free(masks, exact=True):
+            depth = self._margin_pixels(masks)
+            if depth > allowed or not self.silhouettes_free(masks, exact=True):
                 return -1
+            allowed = depth
         return len(points)
+
+    def _margin_pixels(self, masks: NDArray[np.bool_]) -> int:
+        """Pixels of the silhouettes inside the obstacles' margins."""
+        return int(sum(np.count_nonzero(masks & o.band) for o in self._obstacles.values()))
 
     def segment_free(self, qa: ArrayLike, qb: ArrayLike, counters: _Counters | None = None) -> bool:
         """Local planner: whether the motion qa -> qb is free, testing interpolated poses by
