@@ -19,7 +19,7 @@ import sys
 import time
 import warnings
 from pathlib import Path
-from typing import get_args
+from typing import BinaryIO, get_args
 
 import numpy as np
 
@@ -294,7 +294,11 @@ def _plan_pairs(args: argparse.Namespace, irep, roadmap) -> int:  # type: ignore
         write_via_points(out / f"pair-{number:04d}.csv", path.q, irep.joint_names)
         table.writerow([number, "yes", "", f"{path.length:.6g}", len(path.q)])
     data = summary.getvalue().encode()
-    atomic_write(out / "summary.csv", lambda fh: fh.write(data))
+
+    def write(fh: BinaryIO) -> None:
+        fh.write(data)
+
+    atomic_write(out / "summary.csv", write)
     print(f"planned {found} of {len(rows)} pairs; {out / 'summary.csv'}", file=sys.stderr)
     return 0 if found == len(rows) else EXIT_NO_PATH
 
