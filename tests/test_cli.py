@@ -154,6 +154,8 @@ def test_plan_many_pairs_in_one_run(irep_file, tmp_path, capsys):
         ",0.2,0.2,0.5,0.55",  # the goal on the table
         ",0.2,0.2,5,5",  # far outside the room
         "start.png,,,0.8,0.2",  # a picture of the start
+        ",0.2,zero,0.8,0.8",  # not a number: that row alone fails
+        "missing.png,,,0.8,0.2",  # no such picture
     ]
     (tmp_path / "pairs.csv").write_text("\n".join(rows) + "\n")
     out = tmp_path / "plans"
@@ -168,11 +170,13 @@ def test_plan_many_pairs_in_one_run(irep_file, tmp_path, capsys):
         2: ["no", "goal_blocked"],
         3: ["no", "outside_sighted_space"],
         4: ["yes", ""],
+        5: ["no", "bad_input"],
+        6: ["no", "bad_input"],
     }
     for row in (1, 4):
         route = np.loadtxt(out / f"pair-{row:04d}.csv", delimiter=",", skiprows=1)
         assert not any(scene.collides(q) for q in route)
-    assert "planned 2 of 4 pairs" in capsys.readouterr().err
+    assert "planned 2 of 6 pairs" in capsys.readouterr().err
     assert main(base) == EXIT_BAD_INPUT  # --out is needed
     assert "--pairs needs --out" in capsys.readouterr().err
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import vcs
-from vcs.plan.roadmap import MaskRoadmap, VisualRoadmap
+from vcs.plan.roadmap import _ESCAPE_PIXELS, MaskRoadmap, VisualRoadmap
 from vcs.plan.senses import CameraSenses, NearestSightingSenses
 from vcs.sense.segmentation import BackgroundSubtractor, segment_obstacle
 from vcs.space.graph import NeighbourhoodGraph
@@ -483,3 +483,153 @@ def test_a_goal_within_the_margin_is_planned_by_leaving_the_margin():
     assert err.value.reason is vcs.PlanReason.GOAL_BLOCKED
     # Nodes still keep the margin: the local planner between nodes refuses x >= 2.75.
     assert not roadmap.segment_free([2.0], [3.0])
+
+
+def test_leaving_the_robots_own_pose_cannot_slide_along_the_margin():
+    """A pixel robot at q = (x, y) is pixel (round(2 y), round(2 x)) of an 8 x 8 view, beside
+    a wall in column 7 whose margin is column 6 (2.75 <= x < 3.25). Start and goal both stand
+    in the margin, free as pictured; the straight motion between them slides along it, where
+    a picture cannot tell grazing the wall from clearing it. The escape from each end may
+    stay in the margin for a few steps only, so the plan goes round through the nodes."""
+    xs, ys = np.meshgrid(np.arange(4.0), np.arange(4.0), indexing="ij")
+    q = np.column_stack([xs.ravel(), ys.ravel()])
+
+    def silhouette(x: float, y: float) -> np.ndarray:
+        m = np.zeros((1, 8, 8), bool)
+        m[0, int(np.floor(2 * y + 0.5)), int(np.floor(2 * x + 0.5))] = True
+        return m
+
+    rows, cols = [], []
+    for i in range(len(q)):
+        for j in range(i + 1, len(q)):
+            if np.abs(q[i] - q[j]).sum() == 1:
+                rows.append(i)
+                cols.append(j)
+    graph = NeighbourhoodGraph.from_edges(len(q), rows, cols, np.ones(len(rows)))
+    roadmap = VisualRoadmap(
+        q,
+        np.stack([silhouette(*p) for p in q]),
+        graph,
+        observe=lambda qq: np.asarray(qq, np.float64).reshape(1, 1, 2),
+        segment=lambda images: silhouette(*np.ravel(images)[:2]),
+        margin=1,
+        resolution=0.05,
+    )
+    wall = np.zeros((8, 8), bool)
+    wall[:, 7] = True
+    roadmap.add_obstacle(wall)
+    assert not roadmap.segment_free([3.0, 0.0], [3.0, 3.0])
+    path = roadmap.plan([3.0, 0.0], [3.0, 3.0])
+    in_margin = np.floor(2 * path.q[:, 0] + 0.5) >= 6
+    assert np.all(np.floor(2 * path.q[:, 0] + 0.5) < 7)
+    # The route leaves the margin; only poses pictured next to the ends stand in it.
+    assert path.q[:, 0].min() < 2.75
+    pixel = np.floor(2 * path.q + 0.5)
+    from_ends = np.minimum(
+        np.linalg.norm(pixel - pixel[0], axis=1), np.linalg.norm(pixel - pixel[-1], axis=1)
+    )
+    assert in_margin[0] and in_margin[-1]
+    assert np.all(from_ends[in_margin] <= roadmap.margin + _ESCAPE_PIXELS)
+
+
+def _square_world():
+    """A 5 x 5 px robot square in a 16 x 32 view: rows 6-10, columns round(2 x) ..
+    round(2 x) + 4; nodes at x = 0 .. 10."""
+    q = np.arange(11.0)[:, None]
+
+    def silhouette(x: float) -> np.ndarray:
+        m = np.zeros((1, 16, 32), bool)
+        left = int(np.floor(2 * x + 0.5))
+        m[0, 6:11, left : left + 5] = True
+        return m
+
+    graph = NeighbourhoodGraph.from_edges(11, range(10), range(1, 11), np.ones(10))
+    return VisualRoadmap(
+        q,
+        np.stack([silhouette(x) for x in q[:, 0]]),
+        graph,
+        observe=lambda qq: np.full((1, 1, 1, 3), 0, np.uint8) + np.uint8(round(20 * qq[0])),
+        segment=lambda images: silhouette(images.reshape(-1)[0] / 20),
+        margin=1,
+        resolution=0.02,
+    ), silhouette
+
+
+def test_the_robots_own_pose_may_touch_an_obstacle_but_not_stand_in_it():
+    """A box in columns 20-27: a robot square at x = 8 covers columns 16-20 and shares the
+    box's edge column, a touch the pixels cannot tell from a sliver of clearance. Its own
+    start there is planned, leaving by a motion; one pixel deeper (x = 8.5) it shares the
+    box's inside and is refused, and a one-pixel pole has no inside to judge a touch by."""
+    roadmap, silhouette = _square_world()
+    box = np.zeros((16, 32), bool)
+    box[4:13, 20:28] = True
+    roadmap.add_obstacle(box)
+    touch, deeper = silhouette(8.0), silhouette(8.5)
+    assert not roadmap.silhouettes_free(touch, exact=True)
+    assert roadmap.silhouettes_free(touch, contact=True)
+    assert not roadmap.silhouettes_free(deeper, contact=True)
+    path = roadmap.plan([8.0], [2.0])
+    assert path.q[0, 0] == 8.0 and path.q[-1, 0] == 2.0
+    with pytest.raises(vcs.PlanningError) as err:
+        roadmap.plan([8.5], [2.0])
+    assert err.value.reason is vcs.PlanReason.START_BLOCKED
+    # A thin pole across the robot's edge: nothing inside it to tell a touch by.
+    roadmap, silhouette = _square_world()
+    pole = np.zeros((16, 32), bool)
+    pole[:, 20] = True
+    roadmap.add_obstacle(pole)
+    assert not roadmap.silhouettes_free(silhouette(8.0), contact=True)
+    assert roadmap.silhouettes_free(silhouette(7.5), contact=True)
+
+
+def test_parts_the_graph_leaves_apart_are_bridged_by_a_free_motion():
+    """A pixel robot at q = (x, y) is pixel (round(2 y), round(2 x)) of a 12 x 16 view; a
+    wall hangs from the top in columns 7-8 down to row 6. Nodes stand on a U round it (x = 0,
+    y = 5, x = 7) and the k-NN graph lacks the edge (3, 5)-(4, 5), as near an obstacle whose
+    margin deleted the nodes between. The planner tries the straight motion between the
+    nearest nodes of the two parts, finds it free by pictures, and plans round the wall.
+    With the bottom walled off too the parts stay apart: refused as disconnected."""
+    u = [(0.0, y) for y in range(5)] + [(x, 5.0) for x in range(8)] + [(7.0, y) for y in range(5)]
+    q = np.array(u, dtype=np.float64)
+    index = {tuple(p): i for i, p in enumerate(q.tolist())}
+    rows, cols = [], []
+    for i, a in enumerate(q):
+        for j in range(i + 1, len(q)):
+            gap = np.abs(q[j] - a).sum()
+            if gap == 1 and {tuple(a), tuple(q[j])} != {(3.0, 5.0), (4.0, 5.0)}:
+                rows.append(i)
+                cols.append(j)
+
+    def silhouette(x: float, y: float) -> np.ndarray:
+        m = np.zeros((1, 12, 16), bool)
+        m[0, int(np.floor(2 * y + 0.5)), int(np.floor(2 * x + 0.5))] = True
+        return m
+
+    def roadmap():
+        graph = NeighbourhoodGraph.from_edges(len(q), rows, cols, np.ones(len(rows)))
+        r = VisualRoadmap(
+            q,
+            np.stack([silhouette(*p) for p in q]),
+            graph,
+            observe=lambda qq: np.asarray(qq, np.float64).reshape(1, 1, 2),
+            segment=lambda images: silhouette(*np.ravel(images)[:2]),
+            margin=1,
+            resolution=0.02,
+        )
+        wall = np.zeros((12, 16), bool)
+        wall[:7, 7:9] = True
+        r.add_obstacle(wall)
+        return r
+
+    path = roadmap().plan([0.0, 0.0], [7.0, 0.0], shortcut=False)
+    assert path.q[0].tolist() == [0.0, 0.0] and path.q[-1].tolist() == [7.0, 0.0]
+    nodes = list(path.nodes)
+    left, right = index[(3.0, 5.0)], index[(4.0, 5.0)]
+    assert right in nodes and nodes.index(right) == nodes.index(left) + 1
+    walled = roadmap()
+    bottom = np.zeros((12, 16), bool)
+    bottom[7:, 7:9] = True
+    walled.add_obstacle(bottom)
+    with pytest.raises(vcs.PlanningError) as err:
+        walled.plan([0.0, 0.0], [7.0, 0.0])
+    assert err.value.reason is vcs.PlanReason.DISCONNECTED

@@ -278,9 +278,10 @@ def _plan_pairs(args: argparse.Namespace, irep, roadmap) -> int:  # type: ignore
     table.writerow(["row", "found", "reason", "length", "via_points"])
     found = 0
     for number, row in enumerate(rows, start=1):
-        start = _pair_end(row, "start", irep.joint_names, source.parent)
-        goal = _pair_end(row, "goal", irep.joint_names, source.parent)
         try:
+            # A bad row (a missing picture, a word for a number) fails that row alone.
+            start = _pair_end(row, "start", irep.joint_names, source.parent)
+            goal = _pair_end(row, "goal", irep.joint_names, source.parent)
             path = roadmap.plan(start, goal, mode=args.mode)
         except PlanningError as exc:
             table.writerow([number, "no", str(exc.reason), "", ""])

@@ -23,7 +23,7 @@ closed along the way.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import cv2
@@ -44,6 +44,25 @@ __all__ = ["MaskRoadmap", "VisualRoadmap", "RoadmapPath", "Reach", "Observe", "S
 
 #: Waypoints ahead that shortcutting tries to jump to (furthest first).
 _SHORTCUT_WINDOW = 12
+
+#: How far (pixels, beyond the margin) the robot's silhouette may move from its own start or
+#: goal while a motion leaves the margin. Inside the margin a picture cannot tell a pose that
+#: clears the obstacle by a sliver from one that grazes it, so only the poses next to one the
+#: robot truly stands in are trusted: the two-arm carrier slid its box along the hole's edge
+#: for ten steps at constant margin depth, free as pictured and colliding in truth, before
+#: the escape was bounded.
+_ESCAPE_PIXELS = 1.5
+#: And at most this many poses, for a joint that moves the robot without moving its picture.
+_ESCAPE_STEPS = 16
+
+#: When the free graph cuts the start off from the goal, the local planner tries straight
+#: motions between the nearest nodes of the two parts, at most this many per plan...
+_BRIDGE_TRIES = 32
+#: ... joining nodes at most this many times the longest k-NN edge apart (commands scaled by
+#: their ranges). The k-NN graph joins each sighting to its nearest in the picture; near an
+#: obstacle the margin deletes some, and a pocket of free nodes may hang on edges through
+#: the margin while a longer straight motion beside it is free (2-link arm, 3 of 108 pairs).
+_BRIDGE_REACH = 3.0
 
 #: A sensorimotor map applied to rows: ``(m, n_dof) -> (m, dof)`` or back.
 Map = Callable[[NDArray[np.float64]], NDArray[np.float64]]
@@ -104,6 +123,8 @@ class _End:
     q: NDArray[np.float64]
     v: NDArray[np.float64] | None
     own: bool = False
+    # An own pose's silhouettes, once looked at: every motion from it starts from them.
+    masks: NDArray[np.bool_] | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass
@@ -111,7 +132,23 @@ class _Obstacle:
     bits: NDArray[np.uint64]  # (n_cameras, n_words), grown by the margin
     node_hits: NDArray[np.bool_]  # (n_nodes, n_cameras)
     exact_bits: NDArray[np.uint64]  # (n_cameras, n_words), as given
-    band: NDArray[np.bool_]  # (n_cameras, H, W): the margin around it, itself excluded
+    given: NDArray[np.bool_]  # (n_cameras, H, W)
+    core: NDArray[np.bool_]  # (n_cameras, H, W): as given less its one-pixel edge
+    near_core: NDArray[np.bool_]  # (n_cameras, H, W): the core grown by a pixel
+    grown: NDArray[np.bool_]  # (n_cameras, H, W): as given and its margin
+
+
+def _eroded(masks: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Each ``(H, W)`` mask less the pixels on its edge (those with a 8-neighbour outside;
+    the image border is not an edge)."""
+    kernel = np.ones((3, 3), np.uint8)
+    return np.stack([cv2.erode(m.astype(np.uint8), kernel) > 0 for m in masks])
+
+
+def _dilated(masks: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Each ``(H, W)`` mask grown by a pixel (8-neighbours)."""
+    kernel = np.ones((3, 3), np.uint8)
+    return np.stack([cv2.dilate(m.astype(np.uint8), kernel) > 0 for m in masks])
 
 
 @dataclass
@@ -226,6 +263,8 @@ class MaskRoadmap:
         self._obstacles: dict[int, _Obstacle] = {}
         self._next_id = 0
         self._edges_free: dict[tuple[int, int], bool] = {}
+        # Edges the planner added between parts the k-NN graph left apart (bridges).
+        self._bridges: set[tuple[int, int]] = set()
         if (v is None) != (maps is None):
             raise InputError("v and maps go together: give both or neither")
         self.v: NDArray[np.float64] | None = None
@@ -321,7 +360,8 @@ class MaskRoadmap:
         exact = self._obstacle_bits(masks, grow=False)
         given = np.asarray(masks, dtype=bool).reshape(self.n_cameras, *self.mask_shape)
         grown = unpack_masks(bits, self.mask_shape) if self.margin > 0 else given
-        self._obstacles[oid] = _Obstacle(bits, hits, exact, grown & ~given)
+        core = _eroded(given)
+        self._obstacles[oid] = _Obstacle(bits, hits, exact, given, core, _dilated(core), grown)
         # Edges found free may now be blocked; edges found blocked stay blocked.
         self._edges_free = {e: ok for e, ok in self._edges_free.items() if not ok}
         return oid
@@ -359,6 +399,7 @@ class MaskRoadmap:
         cameras: Sequence[int] | range | None = None,
         *,
         exact: bool = False,
+        contact: bool = False,
     ) -> bool:
         """Whether silhouettes miss every obstacle in at least one view (the Visual Collision
         Theorem).
@@ -371,8 +412,13 @@ class MaskRoadmap:
             The views to consider, default all of ``masks``'. A view in which the robot is
             not seen at all (hidden under a table, say) is no evidence of freedom.
         exact : bool, default=False
-            Test against the obstacles as pictured, without the safety margin: for the
-            robot's own start and goal, which are where it is.
+            Test against the obstacles as pictured, without the safety margin.
+        contact : bool, default=False
+            Test as pictured, but let a view count as free where the robot and an obstacle
+            share only pixels on the edges of both (:func:`_in_contact`): for the robot's
+            own start and goal. Two silhouettes that clear each other by less than a pixel
+            may share the pixel between them (2-link arm starts 0.3 px from a box did);
+            a pose a pixel deep in an obstacle, or across a thin one, shares more.
 
         Returns
         -------
@@ -390,17 +436,39 @@ class MaskRoadmap:
         views = range(len(m)) if cameras is None else cameras
         if not self._obstacles:
             return True
+        if contact:
+            return any(m[c].any() and self._in_contact(m[c], c) for c in views)
         bits = _core.pack_masks(np.ascontiguousarray(m).view(np.uint8))
         for c in views:
             if not m[c].any():
                 # Not seen at all (hidden under a table, say): no evidence of freedom.
                 continue
             obstacles = np.stack(
-                [(o.exact_bits if exact else o.bits)[c] for o in self._obstacles.values()]
+                [
+                    (o.core_bits if contact else o.exact_bits if exact else o.bits)[c]
+                    for o in self._obstacles.values()
+                ]
             )
             if not _core.overlap_any(bits[c : c + 1], obstacles).any():
                 return True  # free in this view: free (Visual Collision Theorem)
         return False
+
+    def _in_contact(self, robot: NDArray[np.bool_], camera: int) -> bool:
+        """Whether the robot's silhouette in one view meets the obstacles at most along
+        the edges of both: every shared pixel is on the edge of each and borders the inside
+        of each. Then the view cannot tell a touch, or a sliver of clearance, from overlap.
+        A part or an obstacle too thin to have an inside (under three pixels) is never
+        judged in contact: there sharing a pixel may be lying across it."""
+        inside = _eroded(robot[None])[0]
+        near_inside = _dilated(inside[None])[0]
+        for o in self._obstacles.values():
+            shared = robot & o.given[camera]
+            if not shared.any():
+                continue
+            on_edges = ~(o.core[camera] | inside)
+            if np.any(shared & ~(on_edges & near_inside & o.near_core[camera])):
+                return False
+        return True
 
     def pose_free(self, q: ArrayLike, counters: _Counters | None = None) -> bool:
         """Have the senses look at the robot at ``q`` and test its silhouettes against the
@@ -461,12 +529,12 @@ class MaskRoadmap:
         points = self._between(a, b, t)
         first, last = 0, len(t)  # points[first:last] must keep the margin
         if a.own:
-            i = self._escape(a.q, points, counters)
+            i = self._escape(a, points, counters)
             if i < 0:
                 return False
             first = i + 1
         if b.own and first < len(t):
-            j = self._escape(b.q, points[first:][::-1], counters)
+            j = self._escape(b, points[first:][::-1], counters)
             if j < 0:
                 return False
             last = len(t) - 1 - j
@@ -475,32 +543,51 @@ class MaskRoadmap:
         order = np.argsort(np.abs(t[first : max(first, last)] - 0.5), kind="stable")
         return all(self.pose_free(middle[i], counters) for i in order)
 
-    def _escape(
-        self, own: NDArray[np.float64], points: NDArray[np.float64], counters: _Counters | None
-    ) -> int:
+    def _escape(self, own: _End, points: NDArray[np.float64], counters: _Counters | None) -> int:
         """Walk ``points`` away from the robot's own pose ``own``: the index of the first
-        clear of the margin, every earlier one free as pictured and no deeper in the margin
-        than the one before (the robot's own pose is free; a pose no nearer the obstacle
-        than it is too, where one merely free as pictured may touch it by less than a
-        pixel). -1 when one is not; ``len(points)`` when none clears the margin."""
-        allowed = self._margin_pixels(self._look(own))
-        if counters is not None:
-            counters.observations += 1
+        clear of the margin, every earlier one free as the robot's own poses are (in
+        contact at most, :meth:`silhouettes_free`), no deeper in the margin than the one
+        before (the robot's own pose is free; a pose no nearer the obstacle than it is too,
+        where one merely free as pictured may touch it by less than a pixel) and pictured
+        within ``margin +`` :data:`_ESCAPE_PIXELS` of the own pose's silhouette. -1 when one
+        is not; ``len(points)`` when none clears the margin."""
+        own_masks = own.masks
+        if own_masks is None:
+            own_masks = self._look(own.q)
+            if counters is not None:
+                counters.observations += 1
+        allowed = self._margin_pixels(own_masks)
+        # Distance of every pixel to the own pose's silhouette, per view that sees it.
+        away = [
+            cv2.distanceTransform((~m).astype(np.uint8), cv2.DIST_L2, 3) if m.any() else None
+            for m in own_masks
+        ]
+        reach = self.margin + _ESCAPE_PIXELS
         for i, p in enumerate(points):
+            if i == _ESCAPE_STEPS:
+                return -1
             masks = self._look(p)
             if counters is not None:
                 counters.observations += 1
             if self.silhouettes_free(masks):
                 return i
             depth = self._margin_pixels(masks)
-            if depth > allowed or not self.silhouettes_free(masks, exact=True):
+            moved = max(
+                (
+                    float(d[m].max())
+                    for d, m in zip(away, masks, strict=True)
+                    if d is not None and m.any()
+                ),
+                default=0.0,
+            )
+            if depth > allowed or moved > reach or not self.silhouettes_free(masks, contact=True):
                 return -1
             allowed = depth
         return len(points)
 
     def _margin_pixels(self, masks: NDArray[np.bool_]) -> int:
-        """Pixels of the silhouettes inside the obstacles' margins."""
-        return int(sum(np.count_nonzero(masks & o.band) for o in self._obstacles.values()))
+        """Pixels of the silhouettes on the obstacles or inside their margins."""
+        return int(sum(np.count_nonzero(masks & o.grown) for o in self._obstacles.values()))
 
     def segment_free(self, qa: ArrayLike, qb: ArrayLike, counters: _Counters | None = None) -> bool:
         """Local planner: whether the motion qa -> qb is free, testing interpolated poses by
@@ -527,6 +614,9 @@ class MaskRoadmap:
             for j in g.neighbours(int(i)):
                 if j > i and free[j]:
                     self._edge_free(int(i), int(j), counters)
+        for a, b in self._bridges:
+            if free[a] and free[b]:
+                self._edge_free(a, b, counters)
         return counters.observations
 
     # -- planning ----------------------------------------------------------------------------
@@ -538,6 +628,10 @@ class MaskRoadmap:
         n = g.n_nodes
         rows = np.repeat(np.arange(n), np.diff(g.indptr))
         cols = g.indices
+        if self._bridges:
+            extra = np.array(sorted(self._bridges), dtype=np.int64)
+            rows = np.concatenate([rows, extra[:, 0], extra[:, 1]])
+            cols = np.concatenate([cols, extra[:, 1], extra[:, 0]])
         keys = np.minimum(rows, cols) * n + np.maximum(rows, cols)
         blocked = np.fromiter(
             (a * n + b for (a, b), ok in self._edges_free.items() if not ok), dtype=np.int64
@@ -580,6 +674,7 @@ class MaskRoadmap:
         edges of each candidate, deletes the blocked ones and searches again."""
         if not lazy:
             self.check_edges()
+        tries = [_BRIDGE_TRIES]
         while True:
             graph = self._free_graph()
             dist, pred, source = dijkstra(
@@ -587,6 +682,8 @@ class MaskRoadmap:
             )
             total = dist[goals] + to_goal
             if not np.isfinite(total).any():
+                if self._bridge(graph, starts, goals, tries, counters):
+                    continue
                 raise PlanningError(
                     self._cut_off_reason(graph, starts, goals), PlanReason.DISCONNECTED
                 )
@@ -603,15 +700,54 @@ class MaskRoadmap:
             if not blocked:
                 return nodes
 
-    def _check_free(self, end: _End, side: str, counters: _Counters) -> None:
-        masks = self._look(end.q)
-        counters.observations += 1
-        if not self.silhouettes_free(masks, exact=True):
+    def _bridge(
+        self,
+        graph: sp.csr_matrix,
+        starts: list[int],
+        goals: list[int],
+        tries: list[int],
+        counters: _Counters,
+    ) -> bool:
+        """Join the start's part of the free graph to the goal's by a straight motion the
+        local planner finds free, nearest pairs of nodes first (new pictures along it, the
+        way a PRM adds edges); ``tries[0]`` is the motions left to try. Whether one was
+        added."""
+        from scipy.sparse.csgraph import connected_components
+
+        _, labels = connected_components(graph, directed=False)
+        ours = np.flatnonzero(np.isin(labels, labels[starts]))
+        theirs = np.flatnonzero(np.isin(labels, labels[goals]))
+        small, large = (ours, theirs) if len(ours) <= len(theirs) else (theirs, ours)
+        _, span, reach = self._sighted_index()
+        scaled = self.q / span
+        k = min(4, len(large))
+        gap, nearest = cKDTree(scaled[large]).query(scaled[small], k=k)
+        gap, nearest = np.reshape(gap, (len(small), k)), np.reshape(nearest, (len(small), k))
+        for flat in np.argsort(gap, axis=None, kind="stable"):
+            if tries[0] <= 0 or gap.flat[flat] > _BRIDGE_REACH * reach:
+                return False
+            i, j = int(small[flat // k]), int(large[nearest.flat[flat]])
+            key = (min(i, j), max(i, j))
+            if key in self._edges_free:
+                continue  # tried before (a graph edge, or a bridge found blocked)
+            tries[0] -= 1
+            if self._edge_free(i, j, counters):
+                self._bridges.add(key)
+                return True
+        return False
+
+    def _check_free(self, end: _End, side: str, counters: _Counters) -> _End:
+        """``end``, with the silhouettes it was judged by, when it is free as the robot's
+        own pose; else the planning error."""
+        masks = self._look(end.q) if end.masks is None else end.masks
+        counters.observations += end.masks is None
+        if not self.silhouettes_free(masks, contact=True):
             raise PlanningError(
                 f"{side}: the pose overlaps an obstacle (or is hidden by one) in every view",
                 PlanReason.START_BLOCKED if side == "start" else PlanReason.GOAL_BLOCKED,
                 side,
             )
+        return replace(end, masks=masks)
 
     def _check_mode(self, mode: str) -> bool:
         if mode not in ("lazy", "eager"):
@@ -651,8 +787,8 @@ class MaskRoadmap:
         if np.array_equal(s.q, g.q):
             raise InputError("start equals goal: there is nothing to plan")
         counters = _Counters()
-        self._check_free(s, "start", counters)
-        self._check_free(g, "goal", counters)
+        s = self._check_free(s, "start", counters)
+        g = self._check_free(g, "goal", counters)
         if self._motion_free(s, g, counters):
             return self._path([], s, g, counters)
         starts = self._connect(s, "start", counters, n_connect)
@@ -704,7 +840,7 @@ class MaskRoadmap:
         if targets.size == 0:
             raise PlanningError("no free sighted pose touches the target", PlanReason.NO_TARGET)
         counters = _Counters()
-        self._check_free(s, "start", counters)
+        s = self._check_free(s, "start", counters)
         starts = self._connect(s, "start", counters, n_connect)
         nodes = self._shortest(starts, list(targets), np.zeros(targets.size), lazy, counters)
         end = nodes[-1]
@@ -739,7 +875,7 @@ class MaskRoadmap:
                     PlanReason.NOT_VISIBLE,
                     name,
                 )
-            if not self.silhouettes_free(robot, exact=True):
+            if not self.silhouettes_free(robot, contact=True):
                 raise PlanningError(
                     f"{name}: the pictured pose overlaps an obstacle in every view it was "
                     "pictured in",
@@ -771,13 +907,7 @@ class MaskRoadmap:
         """Refuse a command farther from every sighting than the roadmap's edges reach: the
         sightings say nothing of what the robot looks like there, so neither its collisions
         nor a motion to it can be checked (offline), nor trusted to the nearest node."""
-        if self._sighted is None:
-            span = joint_span(self.q)
-            scaled = self.q / span
-            rows = np.repeat(np.arange(self.graph.n_nodes), np.diff(self.graph.indptr))
-            reach = float(np.max(np.linalg.norm(scaled[rows] - scaled[self.graph.indices], axis=1)))
-            self._sighted = (cKDTree(scaled), span, reach)
-        tree, span, reach = self._sighted
+        tree, span, reach = self._sighted_index()
         gap, nearest = tree.query(q / span)
         if gap > reach:
             raise PlanningError(
@@ -787,6 +917,17 @@ class MaskRoadmap:
                 PlanReason.OUTSIDE_SIGHTED_SPACE,
                 name,
             )
+
+    def _sighted_index(self) -> tuple[cKDTree, NDArray[np.float64], float]:
+        """The sightings' commands scaled by their ranges (a k-d tree), the ranges, and the
+        longest k-NN edge in those units."""
+        if self._sighted is None:
+            span = joint_span(self.q)
+            scaled = self.q / span
+            rows = np.repeat(np.arange(self.graph.n_nodes), np.diff(self.graph.indptr))
+            reach = float(np.max(np.linalg.norm(scaled[rows] - scaled[self.graph.indices], axis=1)))
+            self._sighted = (cKDTree(scaled), span, reach)
+        return self._sighted
 
     def _shortcut(self, ends: list[_End], counters: _Counters) -> list[int]:
         """Greedy shortcutting: from each kept waypoint, jump to the furthest of the next
