@@ -21,6 +21,7 @@ __all__ = [
     "PlanningError",
     "PlanReason",
     "KernelError",
+    "MissingDependencyError",
     "ObstaclePictureWarning",
 ]
 
@@ -110,6 +111,12 @@ class PlanningError(VcsError):
 class KernelError(VcsError, RuntimeError):
     """A Rust kernel failed in a way the input checks did not foresee (for example an eigen
     solver that did not converge)."""
+
+
+class MissingDependencyError(VcsError, ImportError):
+    """An optional library a feature needs is not installed; the message names the extra
+    (``pip install 'visual-cspace[ros]'``) that brings it. Also an :class:`ImportError`, as
+    Python code expects of a missing module."""
 
 
 class ObstaclePictureWarning(UserWarning):
