@@ -2,13 +2,16 @@
 
 * :mod:`~vcs.io.sightings` -- :class:`Sightings`: images and commands, from a folder, a video
   or a file;
+* :mod:`~vcs.io.bags` -- :func:`read_bag`: sightings from a ROS bag, frames paired with joint
+  states (needs the ``ros`` extra), with :mod:`~vcs.io.ros_images` decoding the frames;
 * :mod:`~vcs.io.store` -- :class:`SightingStore`: many sightings on disk, in chunks;
 * :mod:`~vcs.io.safe_npz` -- reading ``.npz`` archives from strangers without trusting them;
 * :mod:`~vcs.io.atomic` -- writing so that a crash never leaves a half-written file;
 * :mod:`~vcs.io.figures` -- figures written as PNG.
 """
 
+from vcs.io.bags import BagReading, BagReport, read_bag
 from vcs.io.sightings import Sightings, read_q_csv
 from vcs.io.store import SightingStore
 
-__all__ = ["SightingStore", "Sightings", "read_q_csv"]
+__all__ = ["BagReading", "BagReport", "SightingStore", "Sightings", "read_bag", "read_q_csv"]

@@ -2,7 +2,8 @@
 
 Sightings are the paper's input to algorithm 1: images ``I^(i)`` and commands ``q^(i)``. They
 come from :func:`vcs.world.sample` or from a user's own robot (a folder of images or a video,
-with a CSV of ``q`` per frame), and are kept in one ``.npz`` file.
+with a CSV of ``q`` per frame; or a ROS bag, :mod:`vcs.io.bags`), and are kept in one ``.npz``
+file.
 
 File format (version 1): a deflate-compressed numpy ``.npz`` archive,
 readable with ``allow_pickle=False``, with entries ``format`` (the string
@@ -260,6 +261,47 @@ class Sightings:
         return cls._with_csv(
             frames, q_csv, f"{len(frames)} frames in {video}", camera_name, joint_names
         )
+
+    @classmethod
+    def from_bag(
+        cls,
+        path: str | os.PathLike[str],
+        image_topic: str,
+        joint_topic: str,
+        *,
+        joints: Sequence[str] | None = None,
+        max_lag: float | None = None,
+        camera_name: str | None = None,
+        progress: bool = False,
+    ) -> Sightings:
+        """Sightings from a ROS bag (ROS 1 ``.bag``, ROS 2 sqlite3 or mcap): each frame of
+        ``image_topic`` with the ``sensor_msgs/JointState`` of ``joint_topic`` nearest to it in
+        header time, frames farther than ``max_lag`` seconds from every joint state dropped.
+
+        Needs the rosbags library (``pip install 'visual-cspace[ros]'``). The parameters are
+        those of :func:`vcs.io.bags.read_bag`, which also returns the counts of frames paired,
+        dropped and skipped (:class:`vcs.io.bags.BagReport`).
+
+        Raises
+        ------
+        InputError
+            No such file, topic or joint, an unsupported encoding, or no frame paired.
+        FileFormatError
+            Not a ROS bag, or a damaged one.
+        MissingDependencyError
+            rosbags is not installed.
+        """
+        from vcs.io.bags import read_bag  # imports this module: only on use
+
+        return read_bag(
+            path,
+            image_topic,
+            joint_topic,
+            joints=joints,
+            max_lag=max_lag,
+            camera_name=camera_name,
+            progress=progress,
+        ).sightings
 
     @classmethod
     def _with_csv(cls, frames, q_csv, what, camera_name, joint_names) -> Sightings:
