@@ -3,6 +3,7 @@ encoding, read back and checked against the pictures written and a brute-force p
 
 from __future__ import annotations
 
+import functools
 import sys
 from dataclasses import dataclass
 
@@ -15,6 +16,8 @@ pytest.importorskip("rosbags", reason="the ros extra: pip install 'visual-cspace
 from ros_bags import IMAGE_TOPIC, JOINT_TOPIC, NS, STORAGES, RosBag  # noqa: E402  (rosbags)
 
 import vcs  # noqa: E402
+from vcs.app import cli  # noqa: E402
+from vcs.app.cli import EXIT_BAD_INPUT, main  # noqa: E402
 from vcs.io.bags import read_bag  # noqa: E402
 from vcs.world import demo_scene, sample  # noqa: E402
 
@@ -253,3 +256,52 @@ def test_without_rosbags_the_error_names_the_extra(tmp_path, monkeypatch):
     with pytest.raises(vcs.MissingDependencyError, match=r"visual-cspace\[ros\]") as caught:
         vcs.Sightings.from_bag(tmp_path, IMAGE_TOPIC, JOINT_TOPIC)
     assert isinstance(caught.value, ImportError)
+
+
+# -- vcs discover --bag ----------------------------------------------------------------------
+
+
+def test_discover_reads_a_bag(tmp_path, capsys, monkeypatch):
+    # The bag is what is tested here, not the maps: a short training keeps the test short.
+    short = functools.partial(cli.DiscoverSettings, max_epochs=30)
+    monkeypatch.setattr(cli, "DiscoverSettings", short)
+    s = sample(demo_scene("disk", obstacles=False), 150, seed=0, progress=False)
+    bag = RosBag(tmp_path, "sqlite3")
+    for i, (picture, q) in enumerate(zip(s.images, s.q, strict=True)):
+        bag.image(T0 + i * 100 * MS, picture)
+        bag.joint_state(T0 + i * 100 * MS + 3 * MS, ["y", "x"], q[::-1])
+    bag.image(T0 + 150 * 100 * MS, s.images[0])  # after the last joint state: dropped
+    out = tmp_path / "bag.vcs"
+    args = ["discover", "--bag", str(bag.close()), "--image-topic", IMAGE_TOPIC]
+    args += ["--joint-topic", JOINT_TOPIC, "--joints", "x,y", "--max-lag", "0.01"]
+    assert main([*args, "--out", str(out), "--dof", "2", "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert "151 frames on /camera/image_raw: 150 paired with /joint_states within 0.01 s" in printed
+    assert "1 dropped" in printed
+    irep = vcs.IRepresentation.load(out)
+    assert irep.joint_names == ("x", "y") and irep.n_sightings == 150
+    np.testing.assert_array_equal(irep.q, s.q)
+
+
+def test_discover_bag_options_are_checked(tmp_path, capsys):
+    path = RosBag(tmp_path, "ros1")
+    path.image(T0, np.zeros((8, 8, 3), np.uint8))
+    path.joint_state(T0, ["x"], [0.0])
+    bag = str(path.close())
+    topics = ["--image-topic", IMAGE_TOPIC, "--joint-topic", JOINT_TOPIC]
+    cases = [
+        (["--bag", bag, *topics, "--images", "frames", "--q", "q.csv"], "--bag replaces"),
+        (["--bag", bag, "--image-topic", IMAGE_TOPIC], "--bag needs --joint-topic"),
+        (["--images", "frames", "--q", "q.csv", "--max-lag", "0.1"], "--max-lag goes with --bag"),
+        ([], "give the sightings as --images"),
+        (["--bag", str(tmp_path / "none.bag"), *topics], "none.bag does not exist"),
+        (
+            ["--bag", bag, "--image-topic", "/nope", "--joint-topic", JOINT_TOPIC],
+            "no topic '/nope'",
+        ),
+        (["--bag", bag, *topics, "--joints", " , "], "--joints needs joint names"),
+    ]
+    for extra, message in cases:
+        assert main(["discover", *extra, "--out", str(tmp_path / "x.vcs")]) == EXIT_BAD_INPUT
+        err = capsys.readouterr().err
+        assert err.startswith("vcs: error: ") and message in err and err.count("\n") == 1, err

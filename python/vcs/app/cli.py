@@ -2,14 +2,16 @@
 
     vcs demo [disk|arm2|arm3|trajectory|scara|carrier|all] [--out vcs-report]
     vcs discover --images DIR|VIDEO --q FILE.csv --out irep.vcs
+    vcs discover --bag PATH --image-topic TOPIC --joint-topic TOPIC [--joints a,b,c]
+                 [--max-lag SECONDS] --out irep.vcs
     vcs plan irep.vcs --obstacle IMG [--obstacle IMG ...] --start IMG|--start-q ...
              --goal IMG|--goal-q ...
     vcs dof [--robot arm2]
 
 ``demo`` runs the whole paper on a built-in simulated robot and writes a report folder with an
-``index.html``; ``discover`` turns your own robot's pictures and commands into an
-i-representation file; ``plan`` plans on one, around obstacles given as pictures, and prints
-the joint via-points as CSV.
+``index.html``; ``discover`` turns your own robot's pictures and commands (or a ROS bag of
+them) into an i-representation file; ``plan`` plans on one, around obstacles given as
+pictures, and prints the joint via-points as CSV.
 """
 
 from __future__ import annotations
@@ -19,13 +21,16 @@ import sys
 import time
 import warnings
 from pathlib import Path
-from typing import BinaryIO, get_args
+from typing import TYPE_CHECKING, BinaryIO, get_args
 
 import numpy as np
 
 from vcs.errors import ObstaclePictureWarning, PlanningError, VcsError
 from vcs.irep.settings import Axes, Disconnected, DiscoverSettings, NeighbourhoodSource
 from vcs.space.graph import Geodesics
+
+if TYPE_CHECKING:
+    from vcs.io.sightings import Sightings
 
 __all__ = ["main", "build_parser", "EXIT_BAD_INPUT", "EXIT_NO_PATH"]
 
@@ -122,15 +127,26 @@ def _discover(args: argparse.Namespace) -> int:
     from vcs.irep.discovery import discover
     from vcs.world import Sightings
 
-    source = Path(args.images)
-    if not source.exists():
-        raise InputError(f"{source} does not exist")
-    if not Path(args.q).is_file():
-        raise InputError(f"{args.q} is not a file")
-    if source.is_dir():
-        sightings = Sightings.from_folder(source, args.q)
+    if args.bag is not None:
+        source, sightings = _bag_sightings(args)
     else:
-        sightings = Sightings.from_video(source, args.q)
+        for dest, flag in _BAG_OPTIONS.items():
+            if getattr(args, dest) is not None:
+                raise InputError(f"{flag} goes with --bag")
+        if args.images is None or args.q is None:
+            raise InputError(
+                "give the sightings as --images DIR|VIDEO with --q FILE.csv, "
+                "or as --bag PATH with --image-topic and --joint-topic"
+            )
+        source = Path(args.images)
+        if not source.exists():
+            raise InputError(f"{source} does not exist")
+        if not Path(args.q).is_file():
+            raise InputError(f"{args.q} is not a file")
+        if source.is_dir():
+            sightings = Sightings.from_folder(source, args.q)
+        else:
+            sightings = Sightings.from_video(source, args.q)
     settings = DiscoverSettings(
         n_neighbors=args.n_neighbors,
         dof=args.dof,
@@ -163,6 +179,43 @@ def _discover(args: argparse.Namespace) -> int:
     else:
         print(f"i-representation: {out} (DOF given, so no residual-variance curve to plot)")
     return 0
+
+
+#: The options that go with --bag, by their names among the parsed arguments.
+_BAG_OPTIONS = {
+    "image_topic": "--image-topic",
+    "joint_topic": "--joint-topic",
+    "joints": "--joints",
+    "max_lag": "--max-lag",
+}
+
+
+def _bag_sightings(args: argparse.Namespace) -> tuple[Path, Sightings]:
+    """The sightings of ``--bag``, its frames paired with joint states; prints the counts."""
+    from vcs.errors import InputError
+    from vcs.io.bags import read_bag
+
+    if args.images is not None or args.q is not None:
+        raise InputError("--bag replaces --images and --q; give one or the other")
+    missing = [_BAG_OPTIONS[d] for d in ("image_topic", "joint_topic") if getattr(args, d) is None]
+    if missing:
+        raise InputError(f"--bag needs {' and '.join(missing)}")
+    joints = None
+    if args.joints is not None:
+        joints = [j.strip() for j in args.joints.split(",") if j.strip()]
+        if not joints:
+            raise InputError("--joints needs joint names, comma-separated")
+    source = Path(args.bag)
+    sightings, report = read_bag(
+        source,
+        args.image_topic,
+        args.joint_topic,
+        joints=joints,
+        max_lag=args.max_lag,
+        progress=not args.quiet,
+    )
+    print(f"{source}: {report.summary()}")
+    return source, sightings
 
 
 # -- vcs plan --------------------------------------------------------------------------------
@@ -384,10 +437,32 @@ def build_parser() -> argparse.ArgumentParser:
         "discover",
         help="your robot's pictures and commands in, its i-representation out",
         description="Run algorithm 1 on a folder of images (sorted by name) or a video, with "
-        "a CSV of the commands q of each image (optional header row of joint names).",
+        "a CSV of the commands q of each image (optional header row of joint names); or on a "
+        "ROS bag's camera topic, each frame with the joint state nearest in time.",
     )
-    disc.add_argument("--images", required=True, help="folder of images, or a video file")
-    disc.add_argument("--q", required=True, help="CSV with one row of q per image")
+    disc.add_argument("--images", help="folder of images, or a video file")
+    disc.add_argument("--q", help="CSV with one row of q per image")
+    bag = disc.add_argument_group(
+        "ROS bag input (instead of --images and --q; needs pip install 'visual-cspace[ros]')"
+    )
+    bag.add_argument("--bag", help="ROS 1 .bag file, or ROS 2 bag folder (sqlite3 or mcap)")
+    bag.add_argument(
+        "--image-topic",
+        help="sensor_msgs/Image (rgb8, bgr8, rgba8, bgra8, mono8) or CompressedImage topic",
+    )
+    bag.add_argument("--joint-topic", help="sensor_msgs/JointState topic")
+    bag.add_argument(
+        "--joints",
+        metavar="A,B,C",
+        help="joints to take, by name, in this order (default: all of the first joint state)",
+    )
+    bag.add_argument(
+        "--max-lag",
+        type=float,
+        metavar="SECONDS",
+        help="drop frames farther than this from every joint state (default: the median time "
+        "between joint states)",
+    )
     disc.add_argument("--out", required=True, help="i-representation file to write")
     defaults = DiscoverSettings()
     disc.add_argument("--dof", type=int, default=None, help="skip the DOF estimate")
