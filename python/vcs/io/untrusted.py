@@ -1,0 +1,141 @@
+"""Opening files that may come from anyone: what every vcs reader does before it parses.
+
+A path handed to a loader may be a folder, a FIFO that blocks forever, a device that never
+ends, a JSON text nested a million levels deep, or a file whose arrays would need more
+memory than the machine has. The helpers here turn each of those into a
+:class:`~vcs.errors.FileFormatError` naming the file (or ``FileNotFoundError`` for a path
+that is not there), so the formats (:mod:`vcs.io.safe_npz`, :mod:`vcs.io.store`,
+:mod:`vcs.io.sightings`) never meet them.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+import sys
+from pathlib import Path
+from typing import Any, BinaryIO
+
+from vcs.errors import FileFormatError
+
+__all__ = ["memory_budget", "open_regular", "parse_json", "read_capped"]
+
+# Where neither the machine's free memory nor an address-space limit can be read (not
+# Linux), arrays are bounded by the file's own consistency checks and this much in total.
+_FALLBACK_BUDGET = 1 << 36
+
+
+def open_regular(path: str | os.PathLike[str], kind: str) -> BinaryIO:
+    """``path`` opened for reading, refused unless it is a regular file.
+
+    The file is opened without blocking and checked on the open descriptor, so a FIFO
+    (whose ``open`` would wait for a writer) or a path swapped between a check and the open
+    is refused, never waited on.
+
+    Raises
+    ------
+    FileNotFoundError
+        ``path`` does not exist.
+    PermissionError
+        ``path`` may not be read.
+    FileFormatError
+        ``path`` is a folder, a FIFO, a device, a socket or a symlink loop.
+    """
+    path = Path(path)
+    if path.is_dir():  # os.open cannot open a folder on every platform; say what it is
+        raise FileFormatError(f"{path}: is a folder, not a {kind}")
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
+    try:
+        fd = os.open(path, flags)
+    except IsADirectoryError:
+        raise FileFormatError(f"{path}: is a folder, not a {kind}") from None
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: no such file") from None
+    except PermissionError:
+        raise
+    except OSError as exc:  # a symlink loop, a name too long, a device that refuses
+        raise FileFormatError(f"{path}: cannot be opened as a {kind} ({exc.strerror})") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISDIR(mode):
+            raise FileFormatError(f"{path}: is a folder, not a {kind}")
+        if not stat.S_ISREG(mode):
+            raise FileFormatError(f"{path}: is not a regular file (a FIFO or device), not a {kind}")
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def read_capped(path: str | os.PathLike[str], kind: str, max_bytes: int) -> bytes:
+    """The whole of a small regular file (a ``meta.json``), refused beyond ``max_bytes``."""
+    with open_regular(path, kind) as fh:
+        data = fh.read(max_bytes + 1)
+    if len(data) > max_bytes:
+        raise FileFormatError(f"{path}: more than {max_bytes} bytes, too large for a {kind}")
+    return data
+
+
+def parse_json(raw: bytes, what: str) -> Any:
+    """JSON text from a file, or :class:`FileFormatError` naming ``what``.
+
+    Besides malformed text, Python's parser raises ``RecursionError`` on deeply nested
+    arrays and ``ValueError`` on integers of more than 4300 digits; both are the file's
+    fault, not the program's.
+    """
+    try:
+        return json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise FileFormatError(f"{what}: is not UTF-8 text ({exc})") from None
+    except RecursionError:
+        raise FileFormatError(f"{what}: JSON nested too deeply") from None
+    except ValueError as exc:  # json.JSONDecodeError, or an integer too long to convert
+        raise FileFormatError(f"{what}: is not valid JSON ({exc})") from None
+
+
+def _meminfo_available() -> int | None:
+    try:
+        with open("/proc/meminfo", "rb") as fh:
+            for line in fh:
+                if line.startswith(b"MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def _address_space_left() -> int | None:
+    """What ``RLIMIT_AS`` leaves this process (Linux: the limit less ``VmSize``)."""
+    try:
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+        if soft == resource.RLIM_INFINITY:
+            return None
+        with open("/proc/self/statm", "rb") as fh:
+            used = int(fh.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+        return max(0, soft - used)
+    except (ImportError, OSError, ValueError, IndexError):
+        return None
+
+
+def memory_budget() -> int:
+    """Bytes the arrays of one file may take together: half of what this process can still
+    allocate (the machine's available memory, or what an address-space limit leaves, the
+    smaller).
+
+    Why half: the loaders build objects beside the arrays (unpacked masks, torch copies of
+    the map weights), and a file that would take all the memory there is can only end in a
+    ``MemoryError`` or the kernel's out-of-memory killer. Refusing it before allocating
+    anything turns both into a :class:`FileFormatError` that says how much it wanted.
+    """
+    known = [b for b in (_meminfo_available(), _address_space_left()) if b is not None]
+    if not known and sys.platform != "linux" and hasattr(os, "sysconf"):
+        try:
+            known = [os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")]
+        except (ValueError, OSError):
+            known = []
+    return min(known) // 2 if known else _FALLBACK_BUDGET
