@@ -160,7 +160,7 @@ def test_from_video(tmp_path, sightings):
     _write_csv(tmp_path / "long.csv", np.vstack([sightings.q, sightings.q[:1]]))
     with pytest.raises(InputError, match="frames"):
         Sightings.from_video(path, tmp_path / "long.csv")
-    with pytest.raises(InputError, match="cannot open"):
+    with pytest.raises(FileNotFoundError, match="nope.avi"):
         Sightings.from_video(tmp_path / "nope.avi", tmp_path / "q.csv")
 
 
@@ -171,11 +171,54 @@ def test_read_q_csv(tmp_path):
     np.testing.assert_array_equal(q, [[1, 2], [3, 4.5]])
     assert names == ("x", "y")
     p.write_text("1,2\n3\n")
-    with pytest.raises(InputError, match="line 2"):
+    with pytest.raises(FileFormatError, match="line 2"):
         read_q_csv(p)
     p.write_text("1,2\n3,abc\n")
-    with pytest.raises(InputError, match="line 2"):
+    with pytest.raises(FileFormatError, match="line 2"):
         read_q_csv(p)
     p.write_text("1,2\n3,inf\n")
-    with pytest.raises(InputError, match="finite"):
+    with pytest.raises(FileFormatError, match="finite"):
         read_q_csv(p)
+
+
+def test_damaged_pictures_csvs_and_videos_are_file_errors_without_library_lines(
+    tmp_path, sightings, capfd
+):
+    """A picture libpng cannot decode, a CSV that is not text, a folder in place of a file: a
+    FileFormatError naming the file, and nothing printed by OpenCV or libpng."""
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for i in range(3):
+        bgr = cv2.cvtColor(sightings.images[i], cv2.COLOR_RGB2BGR)
+        assert cv2.imwrite(str(folder / f"f{i}.png"), bgr)
+    _write_csv(tmp_path / "q.csv", sightings.q[:3])
+    capfd.readouterr()
+    png = bytearray((folder / "f1.png").read_bytes())
+    png[100] ^= 0xFF  # inside the image data: libpng reports it on stderr
+    (folder / "f1.png").write_bytes(bytes(png))
+    with pytest.raises(FileFormatError, match=r"f1.png: cannot be decoded.*libpng"):
+        Sightings.from_folder(folder, tmp_path / "q.csv")
+    (folder / "f1.png").unlink()
+    (folder / "f1.png").mkdir()
+    with pytest.raises(FileFormatError, match="f1.png: is a folder"):
+        Sightings.from_folder(folder, tmp_path / "q.csv")
+    (folder / "f1.png").rmdir()
+    (tmp_path / "latin1.csv").write_bytes("x,y\n1,2\n\xe9\n".encode("latin1"))
+    with pytest.raises(FileFormatError, match="latin1.csv: not UTF-8"):
+        Sightings.from_folder(folder, tmp_path / "latin1.csv")
+    (tmp_path / "junk.avi").write_bytes(b"\x00" * 1000)
+    with pytest.raises(FileFormatError, match="junk.avi: cannot be opened as a video"):
+        Sightings.from_video(tmp_path / "junk.avi", tmp_path / "q.csv")
+    with pytest.raises(FileNotFoundError, match="missing.csv"):
+        read_q_csv(tmp_path / "missing.csv")
+    assert capfd.readouterr().err == ""
+
+
+def test_a_picture_declaring_more_pixels_than_memory_allows_is_refused_undecoded(tmp_path):
+    from vcs.io.images import read_image
+
+    png = cv2.imencode(".png", np.zeros((4, 4, 3), np.uint8))[1].tobytes()
+    bomb = png[:16] + (200_000).to_bytes(4, "big") * 2 + png[24:]  # IHDR: 200000 x 200000
+    (tmp_path / "bomb.png").write_bytes(bomb)
+    with pytest.raises(FileFormatError, match="200000x200000 picture, more pixels"):
+        read_image(tmp_path / "bomb.png")

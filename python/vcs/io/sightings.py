@@ -24,7 +24,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from vcs.errors import FileFormatError, InputError
 from vcs.io.atomic import atomic_write
-from vcs.io.safe_npz import SafeArchive
+from vcs.io.images import read_image
+from vcs.io.safe_npz import NpyHeader, SafeArchive
+from vcs.io.untrusted import memory_budget, open_regular
 
 __all__ = ["Sightings", "read_q_csv", "FORMAT_NAME", "FORMAT_VERSION"]
 
@@ -205,8 +207,12 @@ class Sightings:
         Raises
         ------
         InputError
-            No images, unreadable image, images of different sizes, or a row count that does
-            not match the image count.
+            No images, images of different sizes, or a row count that does not match the
+            image count.
+        FileFormatError
+            An image or the CSV is damaged or not what it should be
+            (:func:`vcs.io.images.read_image`, :func:`read_q_csv`), or the images would take
+            more memory than this process can give them.
         """
         folder = Path(folder)
         if not folder.is_dir():
@@ -215,13 +221,13 @@ class Sightings:
         if not files:
             raise InputError(f"{folder} holds no images ({sorted(_IMAGE_SUFFIXES)})")
         frames: list[NDArray[np.uint8]] = []
+        room = memory_budget()
         for p in files:
-            img = cv2.imread(str(p), cv2.IMREAD_COLOR)
-            if img is None:
-                raise InputError(f"cannot read image {p}")
+            img = read_image(p)
             if frames and img.shape != frames[0].shape:
                 raise InputError(f"image {p.name} is {img.shape}, the first one {frames[0].shape}")
-            frames.append(np.asarray(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), dtype=np.uint8))
+            frames.append(img)
+            room = _take(room, 2 * img.nbytes, f"the images in {folder}")
         return cls._with_csv(
             frames, q_csv, f"{len(frames)} images in {folder}", camera_name, joint_names
         )
@@ -239,24 +245,33 @@ class Sightings:
 
         Raises
         ------
+        FileNotFoundError
+            ``video`` does not exist.
+        FileFormatError
+            ``video`` is not a regular file, cannot be opened or has no frames, its frames
+            would take more memory than this process can give them, or the CSV is damaged.
         InputError
-            The video cannot be opened or has no frames, or the CSV's row count differs from
-            the frame count.
+            The CSV's row count differs from the frame count.
         """
+        # open_regular refuses a missing path, a folder or a FIFO before OpenCV sees it (a
+        # missing file would print a warning of OpenCV's own and look like a bad video).
+        open_regular(video, "video").close()
         cap = cv2.VideoCapture(str(video))
         try:
             if not cap.isOpened():
-                raise InputError(f"cannot open video {video}")
+                raise FileFormatError(f"{video}: cannot be opened as a video")
             frames: list[NDArray[np.uint8]] = []
+            room = memory_budget()
             while True:
                 ok, frame = cap.read()
                 if not ok:
                     break
                 frames.append(np.asarray(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB), dtype=np.uint8))
+                room = _take(room, 2 * frames[-1].nbytes, f"the frames of {video}")
         finally:
             cap.release()
         if not frames:
-            raise InputError(f"video {video} has no readable frames")
+            raise FileFormatError(f"{video}: has no readable frames")
         return cls._with_csv(
             frames, q_csv, f"{len(frames)} frames in {video}", camera_name, joint_names
         )
@@ -270,6 +285,17 @@ class Sightings:
         return cls(np.stack(frames), q, (camera_name,), names)
 
 
+def _take(room: int, n_bytes: int, what: str) -> int:
+    """What is left of a memory budget once ``n_bytes`` more are held, or FileFormatError."""
+    if n_bytes > room:
+        raise FileFormatError(f"{what} would take more memory than this process can give them")
+    return room - n_bytes
+
+
+# A command row is a few numbers; a CSV of this size is not one of commands.
+_MAX_CSV_BYTES = 1 << 30
+
+
 def read_q_csv(path: str | os.PathLike[str]) -> tuple[NDArray[np.float64], tuple[str, ...] | None]:
     """Read a CSV of motor commands, one row per image; the header row is optional.
 
@@ -281,13 +307,26 @@ def read_q_csv(path: str | os.PathLike[str]) -> tuple[NDArray[np.float64], tuple
 
     Raises
     ------
-    InputError
-        Ragged rows, a value that is not a finite number (line number given), or no rows.
+    FileNotFoundError
+        ``path`` does not exist.
+    FileFormatError
+        Not a regular UTF-8 text file, ragged rows, a value that is not a finite number (line
+        number given), or no rows.
     """
-    with open(path, newline="") as fh:
-        rows = [(i + 1, r) for i, r in enumerate(csv.reader(fh)) if r and any(c.strip() for c in r)]
+    with open_regular(path, "CSV of commands") as fh:
+        raw = fh.read(_MAX_CSV_BYTES + 1)
+    if len(raw) > _MAX_CSV_BYTES:
+        raise FileFormatError(f"{path}: more than {_MAX_CSV_BYTES} bytes, not a CSV of commands")
+    try:
+        text = raw.decode("utf-8-sig")
+        lines = csv.reader(text.splitlines())
+        rows = [(i + 1, r) for i, r in enumerate(lines) if r and any(c.strip() for c in r)]
+    except UnicodeDecodeError as e:
+        raise FileFormatError(f"{path}: not UTF-8 text ({e})") from None
+    except csv.Error as e:
+        raise FileFormatError(f"{path}: not a CSV ({e})") from None
     if not rows:
-        raise InputError(f"{path} has no rows")
+        raise FileFormatError(f"{path} has no rows")
     header = None
     try:
         [float(c) for c in rows[0][1]]
@@ -295,24 +334,49 @@ def read_q_csv(path: str | os.PathLike[str]) -> tuple[NDArray[np.float64], tuple
         header = tuple(c.strip() for c in rows[0][1])
         rows = rows[1:]
     if not rows:
-        raise InputError(f"{path} has a header but no rows")
+        raise FileFormatError(f"{path} has a header but no rows")
     width = len(header) if header is not None else len(rows[0][1])
     q = np.empty((len(rows), width))
     for k, (line, row) in enumerate(rows):
         if len(row) != width:
-            raise InputError(f"{path}, line {line}: {len(row)} values, expected {width}")
+            raise FileFormatError(f"{path}, line {line}: {len(row)} values, expected {width}")
         try:
             q[k] = [float(c) for c in row]
         except ValueError as e:
-            raise InputError(f"{path}, line {line}: {e}") from e
+            raise FileFormatError(f"{path}, line {line}: {e}") from None
         if not np.all(np.isfinite(q[k])):
-            raise InputError(f"{path}, line {line}: values must be finite")
+            raise FileFormatError(f"{path}, line {line}: values must be finite")
     return q, header
+
+
+_MEMBERS = ("images", "q", "camera_names", "joint_names")
+
+
+def _check_headers(heads: dict[str, NpyHeader], what: str) -> None:
+    """Refuse members whose declared shapes cannot be one sightings set, before any of them
+    is read: images ``(N, H, W, 3)`` or ``(N, C, H, W, 3)`` with C camera names, ``q``
+    ``(N, D)`` with D joint names."""
+    images, q = heads["images"].shape, heads["q"].shape
+    cams, joints = heads["camera_names"].shape, heads["joint_names"].shape
+    n_cams = 1 if len(images) == 4 else images[1] if len(images) == 5 else -1
+    if (
+        n_cams < 1
+        or images[-1] != 3
+        or len(q) != 2
+        or q[0] != images[0]
+        or cams != (n_cams,)
+        or joints != (q[1],)
+    ):
+        raise FileFormatError(
+            f"{what}: members declare images {images}, q {q}, camera_names {cams} and "
+            f"joint_names {joints}: not one row of q and one name per joint and camera"
+        )
 
 
 def _read_archive(path: str | os.PathLike[str]) -> dict[str, NDArray]:
     """The four arrays of a sightings archive, checked for marker and version, read without
-    trusting the file (:class:`vcs.io.safe_npz.SafeArchive`)."""
+    trusting the file (:class:`vcs.io.safe_npz.SafeArchive`): every member's header is
+    checked against the others before any array is allocated."""
     kind = "vcs sightings file"
     with SafeArchive.open(path, kind) as archive:
         what = archive.what
@@ -325,18 +389,16 @@ def _read_archive(path: str | os.PathLike[str]) -> dict[str, NDArray]:
             raise FileFormatError(
                 f"{what}: sightings file version {version}; this vcs reads version {FORMAT_VERSION}"
             )
-        missing = {"images", "q", "camera_names", "joint_names"} - archive.names
-        if missing:
-            raise FileFormatError(f"{what}: sightings file lacks {sorted(missing)}")
-        images = archive.read("images", "|u1")
-        q = archive.read("q", ("<f8", "<f4"))
-        if images.ndim not in (4, 5) or q.ndim != 2 or len(q) != len(images):
+        members = archive.names - {"format", "version"}
+        if members != set(_MEMBERS):
+            missing, extra = set(_MEMBERS) - members, members - set(_MEMBERS)
             raise FileFormatError(
-                f"{what}: images {images.shape} and q {q.shape} are not one row of q per sighting"
+                f"{what}: sightings file lacks {sorted(missing)} / holds unknown {sorted(extra)}"
             )
+        _check_headers({name: archive.header(name) for name in _MEMBERS}, what)
         return {
-            "images": images,
-            "q": q,
+            "images": archive.read("images", "|u1"),
+            "q": archive.read("q", ("<f8", "<f4")),
             "camera_names": archive.read("camera_names", "<U"),
             "joint_names": archive.read("joint_names", "<U"),
         }
