@@ -245,6 +245,85 @@ def test_huge_declared_sizes_are_refused_before_allocation(saved):
         IRepresentation.load(saved)
 
 
+def test_a_feature_matrix_wider_than_the_images_allow_is_refused_unread(saved):
+    """The feature width follows from the image size and the query's blur: a file cannot
+    declare (and make the reader allocate) a wider one."""
+    members = _members(saved)
+    header = _header(members)
+    n, d = header["arrays"]["features"]["shape"]
+    header["arrays"]["features"]["shape"] = [n, d * 1000]
+    _write(saved, _with_header(members, header))
+    wide = rf"features as <f4 \({n}, {d * 1000}\).*\({n}, {d}\)"
+    with pytest.raises(FileFormatError, match=wide):
+        IRepresentation.load(saved)
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("threshold_in_use", float("nan")),
+        ("threshold_in_use", -1.0),
+        ("threshold", float("inf")),
+        ("residual_scale", 0.0),
+        ("reg", -1.0),
+        ("n_neighbors", 800),
+    ],
+)
+def test_query_settings_out_of_range_are_refused(saved, field, value):
+    members = _members(saved)
+    header = _header(members)
+    header["querier"][field] = value
+    _write(saved, _with_header(members, header))
+    with pytest.raises(FileFormatError, match=f"querier.{field}"):
+        IRepresentation.load(saved)
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("blur", -0.5, "blur"),
+        ("hidden", [0], "hidden layer width"),
+        ("geodesics", "teleport", "geodesics"),
+        ("segmentation", {"threshold": -1}, "threshold"),
+    ],
+)
+def test_invalid_settings_are_refused_on_load(saved, field, value, match):
+    members = _members(saved)
+    header = _header(members)
+    header["settings"][field] = value
+    _write(saved, _with_header(members, header))
+    with pytest.raises(FileFormatError, match=f"invalid settings.*{match}"):
+        IRepresentation.load(saved)
+
+
+def test_members_swapped_for_others_of_their_shape_are_found(saved):
+    """q and v are both (800, 2) float64: only the header's checksums tell them apart."""
+    members = _members(saved)
+    members["q.npy"], members["v.npy"] = members["v.npy"], members["q.npy"]
+    _write(saved, members)
+    with pytest.raises(FileFormatError, match="member q does not match its checksum"):
+        IRepresentation.load(saved)
+
+
+def test_a_file_without_checksums_still_loads(irep, saved):
+    """Files written before the member checksums have none in their header."""
+    members = _members(saved)
+    header = _header(members)
+    for spec in header["arrays"].values():
+        del spec["crc32"]
+    _write(saved, _with_header(members, header))
+    np.testing.assert_array_equal(IRepresentation.load(saved).v, irep.v)
+
+
+def test_hostile_header_json_is_refused(saved):
+    members = _members(saved)
+    for text, match in [(b"[" * 100_000, "nested too deeply"), (b"7" * 5000, "not valid JSON")]:
+        members["header.npy"] = _npy(np.frombuffer(text, np.uint8))
+        _write(saved, members)
+        with pytest.raises(FileFormatError, match=match):
+            IRepresentation.load(saved)
+
+
 def test_extra_or_missing_members_are_refused(saved):
     members = _members(saved)
     _write(saved, {**members, "extra.npy": _npy(np.zeros(2))})

@@ -7,7 +7,8 @@
 * :mod:`~vcs.irep.settings` -- :class:`DiscoverSettings`, the settings of algorithm 1;
 * :mod:`~vcs.irep.fidelity` -- :func:`joint_fidelity`: how precisely pictures locate each
   joint, and whether poses look alike;
-* :mod:`~vcs.irep.file_format` -- the i-representation's file.
+* :mod:`~vcs.irep.file_format` -- the i-representation's file, and
+  :mod:`~vcs.irep.file_header` -- what its header may say.
 
 The settings import without torch; the rest (the maps) loads it on first use.
 """

@@ -17,7 +17,31 @@ from numpy.typing import ArrayLike, NDArray
 
 from vcs.errors import InputError
 
-__all__ = ["estimate_noise_std", "preprocess_images"]
+__all__ = ["estimate_noise_std", "feature_width", "preprocess_images"]
+
+
+def _downsampled(h: int, w: int, blur: float, downsample: bool) -> tuple[float, int, int, int]:
+    """Gaussian sigma, downsampling factor and output height and width for ``h x w`` images."""
+    sigma = float(blur) * max(h, w)
+    factor = max(1, int(np.floor(sigma))) if downsample else 1
+    return sigma, factor, max(1, h // factor), max(1, w // factor)
+
+
+def feature_width(image_shape: tuple[int, ...], blur: float, *, downsample: bool = True) -> int:
+    """Number of features :func:`preprocess_images` makes of one image of ``image_shape``
+    (``(H, W)`` or ``(H, W, C)``): what a stored feature matrix must be as wide as.
+
+    Raises
+    ------
+    InputError
+        A negative ``blur`` or an image shape that is not ``(H, W[, C])`` of positive sizes.
+    """
+    if len(image_shape) not in (2, 3) or min(image_shape) < 1:
+        raise InputError(f"image_shape must be (H, W[, C]) of positive sizes, got {image_shape}")
+    if not blur >= 0:
+        raise InputError(f"blur: must be >= 0, got {blur}")
+    _, _, h, w = _downsampled(int(image_shape[0]), int(image_shape[1]), blur, downsample)
+    return h * w * (int(image_shape[2]) if len(image_shape) == 3 else 1)
 
 
 def preprocess_images(
@@ -64,11 +88,10 @@ def preprocess_images(
             raise InputError(f"mask: shape {m.shape} does not match images {(n, h, w)}")
         m = np.broadcast_to(m, (n, h, w))
         imgs = imgs * (m[..., None] if imgs.ndim == 4 else m)
-    sigma = float(blur) * max(h, w)
     if blur < 0:
         raise InputError(f"blur: must be >= 0, got {blur}")
-    factor = max(1, int(np.floor(sigma))) if downsample else 1
-    size = (max(1, w // factor), max(1, h // factor))
+    sigma, factor, out_h, out_w = _downsampled(h, w, blur, downsample)
+    size = (out_w, out_h)
     out = None
     for i in range(n):
         im = imgs[i]
