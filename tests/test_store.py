@@ -285,7 +285,7 @@ def _edit_meta(folder, **changes):
         ({"image_shape": [6, 8, 3]}, "images.npy: holds"),
         ({"n_dof": 3, "joint_names": ["a", "b", "c"]}, "q.npy: holds"),
         ({"joint_names": ["a"]}, "joint_names"),
-        ({"mask_words": 1}, "masks.npy is missing"),
+        ({"mask_words": 1}, "the arrays are .*masks"),
         ({"mask_words": 7}, "mask_words"),
         ({"camera_names": ["a", "a"]}, "camera_names"),
     ],
@@ -351,3 +351,120 @@ def test_opening_a_large_store_reads_nothing(tmp_path):
     assert proc.memory_info().rss - before < 32 << 20  # ...not read by opening
     np.testing.assert_array_equal(big.images[:100], first)
     assert big.complete == 100
+
+
+# -- checksums and files from strangers --------------------------------------------------
+
+
+@pytest.fixture()
+def small_blocks(monkeypatch):
+    """Blocks of 3 rows of 8x6 images, so that a 10-row store has four."""
+    from vcs.io import store_checksums
+
+    monkeypatch.setattr(store_checksums, "_BLOCK_BYTES", 3 * 8 * 6 * 3)
+
+
+def _flip(path, offset_from_end):
+    data = bytearray(path.read_bytes())
+    data[-offset_from_end] ^= 0x01
+    path.write_bytes(bytes(data))
+
+
+def test_a_flipped_byte_is_found_in_the_block_that_holds_it(tmp_path, small_blocks):
+    rng = np.random.default_rng(3)
+    store = _small(tmp_path / "s", masks=True)
+    imgs, q = _chunk(rng, 10)
+    store.write(0, imgs[:7], q[:7], np.zeros((7, 8, 6), bool))
+    store.write(7, imgs[7:], q[7:], np.ones((3, 8, 6), bool))
+    store.close()
+    assert json.loads((tmp_path / "s" / "meta.json").read_text())["checksums"]["block_rows"] == 3
+    _flip(tmp_path / "s" / "images.npy", 1)  # the last pixel of row 9, in block 3
+    back = SightingStore.open(tmp_path / "s")
+    assert back.verified
+    np.testing.assert_array_equal(back.to_sightings(slice(0, 9)).images, imgs[:9])
+    with pytest.raises(FileFormatError, match=r"images.npy: rows 9..9 do not match"):
+        back.to_sightings([9])
+    with pytest.raises(FileFormatError, match="images.npy"):
+        back.verify()
+    _flip(tmp_path / "s" / "images.npy", 1)
+    _flip(tmp_path / "s" / "masks.npy", 8 * 5)  # a word of row 5, block 1
+    back = SightingStore.open(tmp_path / "s")
+    assert back.to_sightings().images.shape == (10, 8, 6, 3)
+    with pytest.raises(FileFormatError, match=r"masks.npy: rows 3..5 do not match"):
+        back.silhouettes(slice(4, 6))
+
+
+def test_rewritten_rows_keep_their_checksums_right(tmp_path, small_blocks):
+    rng = np.random.default_rng(4)
+    store = _small(tmp_path / "s")
+    imgs, q = _chunk(rng, 10)
+    store.write(0, imgs[:5], q[:5])
+    store.write(2, imgs[2:8], q[2:8])  # rows 2..4 again, and a block begun before
+    imgs2, q2 = _chunk(rng, 2)
+    store.write(4, imgs2, q2)
+    store.close()
+    imgs[4:6], q[4:6] = imgs2, q2
+    back = SightingStore.open(tmp_path / "s")
+    back.verify()
+    np.testing.assert_array_equal(back.to_sightings().images, imgs[:8])
+    np.testing.assert_array_equal(back.to_sightings().q, q[:8])
+
+
+def test_a_changed_field_of_meta_json_is_found_by_its_checksum(tmp_path):
+    store = _small(tmp_path / "s")
+    store.close()
+    _edit_meta(tmp_path / "s", joint_names=["a", "c"])  # consistent, but not what was written
+    with pytest.raises(FileFormatError, match="meta.json: does not match its checksum"):
+        SightingStore.open(tmp_path / "s")
+
+
+def test_a_version_1_store_is_read_unverified_and_upgraded_by_a_write(tmp_path, small_blocks):
+    rng = np.random.default_rng(5)
+    store = _small(tmp_path / "s")
+    imgs, q = _chunk(rng, 10)
+    store.write(0, imgs[:6], q[:6])
+    store.close()
+    meta = json.loads((tmp_path / "s" / "meta.json").read_text())
+    del meta["checksums"], meta["meta_crc32"]
+    (tmp_path / "s" / "meta.json").write_text(json.dumps({**meta, "version": 1}))
+    old = SightingStore.open(tmp_path / "s", "r+")
+    assert not old.verified
+    np.testing.assert_array_equal(old.to_sightings().images, imgs[:6])
+    old.write(6, imgs[6:], q[6:])
+    old.close()
+    meta = json.loads((tmp_path / "s" / "meta.json").read_text())
+    assert meta["version"] == STORE_VERSION == 2 and len(meta["checksums"]["images"]) == 4
+    new = SightingStore.open(tmp_path / "s")
+    assert new.verified
+    new.verify()
+
+
+def test_sizes_that_overflow_int64_are_refused(tmp_path):
+    """n * H * W * 3 of a store claiming 2**62 rows wraps around in numpy's int64; the check
+    is done in Python integers."""
+    from vcs.io.store_meta import meta_crc32
+
+    store = _small(tmp_path / "s")
+    store.close()
+    meta = json.loads((tmp_path / "s" / "meta.json").read_text())
+    meta["n"] = 2**62
+    meta["meta_crc32"] = meta_crc32(meta)
+    (tmp_path / "s" / "meta.json").write_text(json.dumps(meta))
+    for name in ("images.npy", "q.npy"):
+        path = tmp_path / "s" / name
+        data = path.read_bytes()
+        path.write_bytes(data.replace(b"(10,", b"(4611686018427387904,".ljust(5), 1)[: len(data)])
+    with pytest.raises(FileFormatError, match="truncated"):
+        SightingStore.open(tmp_path / "s")
+
+
+def test_a_file_in_place_of_the_folder_or_of_an_array_is_refused(tmp_path):
+    store = _small(tmp_path / "s")
+    store.close()
+    (tmp_path / "f").write_text("{}")
+    with pytest.raises(FileFormatError, match="is a file, not a sighting store"):
+        SightingStore.open(tmp_path / "f")
+    (tmp_path / "s" / "q.npy").unlink()
+    (tmp_path / "s" / "q.npy").mkdir()
+    with pytest.raises(FileFormatError, match="q.npy: is a folder"):
+        SightingStore.open(tmp_path / "s")

@@ -6,7 +6,7 @@ hold beside the k-NN search. A :class:`SightingStore` is a folder of uncompresse
 files that numpy maps into memory (:class:`numpy.memmap`): a reader touches only the pages of
 the rows it reads, and a writer fills the store chunk by chunk (:func:`sample_to_store`).
 
-Folder layout (format version 1):
+Folder layout (format version 2; version-1 stores, without checksums, are read too):
 
 ``images.npy``
     ``(N,) + image_shape`` uint8: ``(N, H, W, 3)`` for one camera, ``(N, n_cameras, H, W, 3)``
@@ -19,8 +19,20 @@ Folder layout (format version 1):
 ``meta.json``
     ``format`` (``"vcs-sighting-store"``), ``version``, ``n``, ``image_shape``, ``n_dof``,
     ``joint_names``, ``camera_names``, ``mask_words`` (null without masks), ``complete`` (rows
-    ``0 .. complete - 1`` are written) and ``sampling`` (what :func:`sample_to_store` needs to
-    resume; null for a store filled by hand).
+    ``0 .. complete - 1`` are written), ``sampling`` (what :func:`sample_to_store` needs to
+    resume; null for a store filled by hand), ``checksums`` (the CRC-32 of every block of
+    complete rows of each array, :mod:`vcs.io.store_checksums`) and ``meta_crc32`` (the
+    metadata's own, :mod:`vcs.io.store_meta`).
+
+A store may come from anyone: :meth:`SightingStore.open` checks the metadata field by field
+and against its checksum, parses each ``.npy`` header itself and checks the file holds the
+bytes the header declares (in Python integers: no size overflows), and maps the arrays with
+the offsets and shapes it checked, never numpy's own header parser. Reads through
+:meth:`SightingStore.to_sightings` and :meth:`SightingStore.silhouettes` check the blocks
+they touch against their checksums (:meth:`SightingStore.verify` checks all); the memory maps
+themselves (:attr:`SightingStore.images`, ...) are the raw files. A version-1 store has no
+checksums (:attr:`SightingStore.verified` is False); writing to it records them for every
+complete row and makes it version 2.
 
 Rows are committed in order: a chunk's arrays are flushed to disk before ``meta.json`` is
 replaced (atomically, :func:`vcs.io.atomic.atomic_write`) with the larger ``complete``, so a crash
@@ -29,55 +41,57 @@ can leave unwritten rows beyond ``complete`` but never a ``complete`` that claim
 
 from __future__ import annotations
 
-import json
+import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, BinaryIO, Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vcs.errors import FileFormatError, InputError
-from vcs.io.atomic import atomic_write
 from vcs.io.safe_npz import read_npy_header
 from vcs.io.sightings import Sightings
+from vcs.io.store_checksums import BlockChecksums, block_rows_for
+from vcs.io.store_meta import META as _META
+from vcs.io.store_meta import (
+    STORE_FORMAT,
+    STORE_VERSION,
+    check_image_shape,
+    check_meta_crc32,
+    mask_words,
+    read_meta,
+    write_meta,
+)
+from vcs.io.untrusted import open_regular
 from vcs.sense.masks import pack_masks, unpack_masks
 
 __all__ = ["SightingStore", "STORE_FORMAT", "STORE_VERSION"]
 
-STORE_FORMAT = "vcs-sighting-store"
-STORE_VERSION = 1
-_META = "meta.json"
 _FILES = {"images": "images.npy", "q": "q.npy", "masks": "masks.npy"}
-
-
-def _mask_words(image_shape: tuple[int, ...]) -> int:
-    h, w = image_shape[-3], image_shape[-2]
-    return -(-(h * w) // 64)
-
-
-def _check_image_shape(image_shape: Sequence[int], n_cameras: int) -> tuple[int, ...]:
-    shape = tuple(int(s) for s in image_shape)
-    want = 3 if n_cameras == 1 else 4
-    if len(shape) != want or shape[-1] != 3 or min(shape) < 1:
-        layout = "(H, W, 3)" if n_cameras == 1 else f"({n_cameras}, H, W, 3)"
-        raise InputError(
-            f"image_shape must be {layout} for {n_cameras} camera(s), got {tuple(image_shape)}"
-        )
-    if n_cameras > 1 and shape[0] != n_cameras:
-        raise InputError(f"image_shape has {shape[0]} cameras, camera_names {n_cameras}")
-    return shape
 
 
 def _npy_header(path: Path) -> tuple[tuple[int, ...], bool, np.dtype, int]:
     """Shape, Fortran order, dtype and data offset of a ``.npy`` file, from its header."""
-    try:
-        with open(path, "rb") as fh:
+    with open_regular(path, "sighting store's array file") as fh:
+        try:
             head = read_npy_header(fh, str(path))
             return head.shape, head.fortran, head.dtype, fh.tell()
-    except OSError as e:
-        raise FileFormatError(f"{path}: not a readable .npy file ({e})") from e
+        except OSError as e:
+            raise FileFormatError(f"{path}: not a readable .npy file ({e})") from None
+
+
+def _map(
+    path: Path, dtype: np.dtype, shape: tuple[int, ...], offset: int, mode: Literal["r", "r+"]
+) -> np.memmap:
+    """The array file mapped with the dtype, shape and offset :meth:`SightingStore.open`
+    checked. The mapping itself can fail for a file too large for the address space left
+    (a sparse file claiming terabytes, or a limit set by ``ulimit -v``)."""
+    try:
+        return np.memmap(path, dtype=dtype, mode=mode, offset=offset, shape=shape)
+    except (OSError, ValueError, OverflowError) as e:
+        raise FileFormatError(f"{path}: cannot be mapped into memory ({e})") from None
 
 
 class SightingStore:
@@ -101,17 +115,32 @@ class SightingStore:
         Read-only, or read-write.
     """
 
-    def __init__(self, folder: Path, meta: dict[str, Any], mode: Literal["r", "r+"]) -> None:
+    def __init__(
+        self,
+        folder: Path,
+        meta: dict[str, Any],
+        mode: Literal["r", "r+"],
+        offsets: dict[str, int],
+    ) -> None:
         self.folder = folder
         self.mode = mode
         self._meta = meta
-        self.images: np.memmap = np.lib.format.open_memmap(folder / _FILES["images"], mode=mode)
-        self.q: np.memmap = np.lib.format.open_memmap(folder / _FILES["q"], mode=mode)
-        self.masks: np.memmap | None = (
-            np.lib.format.open_memmap(folder / _FILES["masks"], mode=mode)
-            if meta["mask_words"] is not None
+        maps = {
+            name: _map(folder / _FILES[name], dtype, shape, offsets[name], mode)
+            for name, (dtype, shape) in self._expected(meta).items()
+        }
+        self.images: np.memmap = maps["images"]
+        self.q: np.memmap = maps["q"]
+        self.masks: np.memmap | None = maps.get("masks")
+        files = {name: folder / _FILES[name] for name in maps}
+        sums = meta.get("checksums")
+        self._sums = (
+            BlockChecksums(sums["block_rows"], {k: sums[k] for k in maps}, files)
+            if sums is not None
             else None
         )
+        # Rows written since the last commit, whose checksums the commit recomputes.
+        self._dirty: tuple[int, int] | None = None
 
     # -- making and opening --------------------------------------------------------------
 
@@ -170,7 +199,7 @@ class SightingStore:
         cams = tuple(str(c) for c in camera_names)
         if not cams or len(set(cams)) != len(cams):
             raise InputError(f"camera_names must be distinct and non-empty, got {cams}")
-        shape = _check_image_shape(image_shape, len(cams))
+        shape = check_image_shape(image_shape, len(cams))
         joints = (
             tuple(f"q{i}" for i in range(int(n_dof)))
             if joint_names is None
@@ -190,22 +219,32 @@ class SightingStore:
             "n_dof": int(n_dof),
             "joint_names": list(joints),
             "camera_names": list(cams),
-            "mask_words": _mask_words(shape) if masks else None,
+            "mask_words": mask_words(shape) if masks else None,
             "complete": 0,
             "sampling": None,
+            "checksums": {
+                "block_rows": block_rows_for(math.prod(shape)),
+                "images": [],
+                "q": [],
+                **({"masks": []} if masks else {}),
+            },
         }
+        offsets = {}
         for name, (dtype, full) in cls._expected(meta).items():
             mm = np.lib.format.open_memmap(folder / _FILES[name], "w+", dtype, full)
+            offsets[name] = mm.offset
             mm.flush()
             del mm
-        _write_meta(folder, meta)
-        return cls(folder, meta, "r+")
+        meta = write_meta(folder, meta)
+        return cls(folder, meta, "r+", offsets)
 
     @classmethod
     def open(cls, folder: str | os.PathLike[str], mode: Literal["r", "r+"] = "r") -> SightingStore:
         """Open a store, checking ``meta.json`` against the ``.npy`` files.
 
-        Nothing is read beyond the headers: the arrays are memory maps.
+        Nothing is read beyond the headers: the arrays are memory maps, whose rows are
+        checked against their checksums when :meth:`to_sightings` or :meth:`silhouettes`
+        first reads them.
 
         Parameters
         ----------
@@ -218,24 +257,21 @@ class SightingStore:
         FileNotFoundError
             ``folder`` holds no ``meta.json``.
         FileFormatError
-            ``meta.json`` is not JSON, not a store's, of another version or inconsistent; an
-            array file is missing, not a ``.npy``, of another shape or dtype than ``meta.json``
-            says, or truncated.
+            ``folder`` is a file; ``meta.json`` is not a regular file, not JSON, not a
+            store's, of another version, inconsistent or not matching its checksum; an array
+            file is missing, not a regular file, not a ``.npy``, of another shape or dtype
+            than ``meta.json`` says, truncated, or cannot be mapped into memory.
         """
         if mode not in ("r", "r+"):
             raise InputError(f"mode must be 'r' or 'r+', got {mode!r}")
         folder = Path(folder)
-        path = folder / _META
-        if not path.is_file():
-            raise FileNotFoundError(f"{folder} is not a sighting store (no {_META})")
-        try:
-            meta = json.loads(path.read_text(encoding="utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as e:
-            raise FileFormatError(f"{path}: not valid JSON ({e})") from e
-        _check_meta(meta, path)
+        if folder.exists() and not folder.is_dir():
+            raise FileFormatError(f"{folder}: is a file, not a sighting store (a folder)")
+        meta = read_meta(folder)
+        offsets = {}
         for name, (dtype, shape) in cls._expected(meta).items():
             file = folder / _FILES[name]
-            if not file.is_file():
+            if not os.path.lexists(file):
                 raise FileFormatError(f"{folder}: {_FILES[name]} is missing")
             got_shape, fortran, got_dtype, offset = _npy_header(file)
             if got_shape != shape or got_dtype != dtype or fortran:
@@ -243,12 +279,15 @@ class SightingStore:
                     f"{file}: holds {got_dtype} {got_shape}"
                     f"{' (Fortran order)' if fortran else ''}; {_META} says {dtype} {shape}"
                 )
-            size = offset + int(np.prod(shape)) * dtype.itemsize
+            # Python integers: n * H * W * 3 cannot wrap around as numpy's int64 would.
+            size = offset + math.prod(shape) * dtype.itemsize
             if file.stat().st_size < size:
                 raise FileFormatError(
                     f"{file}: truncated ({file.stat().st_size} bytes, header says {size})"
                 )
-        return cls(folder, meta, mode)
+            offsets[name] = offset
+        check_meta_crc32(meta, folder / _META)
+        return cls(folder, meta, mode, offsets)
 
     @staticmethod
     def _expected(meta: dict[str, Any]) -> dict[str, tuple[np.dtype, tuple[int, ...]]]:
@@ -291,6 +330,12 @@ class SightingStore:
     @property
     def camera_names(self) -> tuple[str, ...]:
         return tuple(self._meta["camera_names"])
+
+    @property
+    def verified(self) -> bool:
+        """Whether reads are checked against checksums: False for a version-1 store, written
+        before them (writing to it records them)."""
+        return self._sums is not None
 
     @property
     def sampling(self) -> dict[str, Any] | None:
@@ -342,6 +387,7 @@ class SightingStore:
             A row that is not complete.
         """
         sel = self._rows(rows)
+        self._verify(sel, ("images", "q"))
         # np.array copies: the Sightings must not keep the store's files mapped (or be
         # read-only because the store is).
         return Sightings(
@@ -359,10 +405,31 @@ class SightingStore:
         """
         if self.masks is None:
             raise InputError(f"{self.folder} keeps no masks")
-        bits = np.asarray(self.masks[self._rows(rows)])
+        sel = self._rows(rows)
+        self._verify(sel, ("masks",))
+        bits = np.asarray(self.masks[sel])
         h, w = self.image_shape[-3], self.image_shape[-2]
         flat = unpack_masks(bits.reshape(-1, bits.shape[-1]), (h, w))
         return flat.reshape(bits.shape[:-1] + (h, w))
+
+    def _arrays(self, names: Sequence[str] = ("images", "q", "masks")) -> dict[str, np.ndarray]:
+        every = {"images": self.images, "q": self.q, "masks": self.masks}
+        return {k: every[k] for k in names if every[k] is not None}  # type: ignore[misc]
+
+    def _verify(self, rows: slice | NDArray[np.int64], names: Sequence[str]) -> None:
+        if self._sums is not None:
+            blocks = self._sums.blocks(rows, self.complete)
+            self._sums.verify(self._arrays(names), blocks, self.complete)
+
+    def verify(self) -> None:
+        """Check every complete row against its checksum (reads the whole store once).
+
+        Raises
+        ------
+        FileFormatError
+            Rows that do not match their checksum.
+        """
+        self._verify(slice(0, self.complete), ("images", "q", "masks"))
 
     # -- writing -------------------------------------------------------------------------
 
@@ -428,6 +495,18 @@ class SightingStore:
         if not np.all(np.isfinite(qa)):
             raise InputError("q must be finite")
         bits = self._packed(masks, b)
+        if self._sums is not None:
+            # Rows of a block this chunk only partly rewrites keep their old checksum's
+            # trust: check them before the block's checksum is recomputed over them.
+            done, size = self.complete, self._sums.block_rows
+            blocks = [
+                k
+                for k in range(start // size, (start + b - 1) // size + 1)
+                if k * size < done and (k * size < start or min((k + 1) * size, done) > start + b)
+            ]
+            self._sums.verify(self._arrays(), blocks, done)
+        lo, hi = self._dirty or (start, start + b)
+        self._dirty = (min(lo, start), max(hi, start + b))
         self.images[start : start + b] = imgs
         self.q[start : start + b] = qa
         if bits is not None:
@@ -463,8 +542,16 @@ class SightingStore:
         meta = dict(self._meta, complete=int(complete))
         if sampling is not None:
             meta["sampling"] = sampling
-        _write_meta(self.folder, meta)
-        self._meta = meta
+        files = {name: self.folder / _FILES[name] for name in self._arrays()}
+        if self._sums is None:  # a version-1 store: checksum every complete row
+            rows = block_rows_for(int(np.prod(self.image_shape)))
+            self._sums = BlockChecksums(rows, {}, files)
+            self._dirty = (0, int(complete))
+        if self._dirty is not None:
+            self._sums.update(self._arrays(), *self._dirty, int(complete))
+            self._dirty = None
+        meta["checksums"] = self._sums.to_meta()
+        self._meta = write_meta(self.folder, meta)
 
     def flush(self) -> None:
         """Write the maps' dirty pages to disk (``msync``)."""
@@ -483,59 +570,6 @@ class SightingStore:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def _write_meta(folder: Path, meta: dict[str, Any]) -> None:
-    text = json.dumps(meta, indent=1).encode("utf-8")
-
-    def write(fh: BinaryIO) -> None:
-        fh.write(text)
-
-    atomic_write(folder / _META, write)
-
-
-def _check_meta(meta: object, path: Path) -> None:
-    """Refuse a ``meta.json`` that is not a version-1 store's or contradicts itself."""
-    if not isinstance(meta, dict) or meta.get("format") != STORE_FORMAT:
-        raise FileFormatError(f"{path}: not a vcs sighting store (no {STORE_FORMAT!r} marker)")
-    if meta.get("version") != STORE_VERSION:
-        raise FileFormatError(
-            f"{path}: sighting store version {meta.get('version')!r}; this vcs reads version "
-            f"{STORE_VERSION}"
-        )
-    keys = ("n", "image_shape", "n_dof", "joint_names", "camera_names", "mask_words")
-    missing = [k for k in (*keys, "complete", "sampling") if k not in meta]
-    if missing:
-        raise FileFormatError(f"{path}: lacks {missing}")
-
-    def is_int(v: object) -> bool:
-        return isinstance(v, int) and not isinstance(v, bool)
-
-    try:
-        if not (is_int(meta["n"]) and meta["n"] >= 1 and is_int(meta["n_dof"])):
-            raise InputError(f"n = {meta['n']!r}, n_dof = {meta['n_dof']!r}")
-        if not isinstance(meta["image_shape"], list) or not all(
-            is_int(s) for s in meta["image_shape"]
-        ):
-            raise InputError(f"image_shape = {meta['image_shape']!r}")
-        for key in ("joint_names", "camera_names"):
-            if not isinstance(meta[key], list) or not all(isinstance(s, str) for s in meta[key]):
-                raise InputError(f"{key} = {meta[key]!r}")
-        cams = meta["camera_names"]
-        if not cams or len(set(cams)) != len(cams):
-            raise InputError(f"camera_names = {cams!r}")
-        shape = _check_image_shape(meta["image_shape"], len(cams))
-        if len(meta["joint_names"]) != meta["n_dof"] or meta["n_dof"] < 1:
-            raise InputError(f"{len(meta['joint_names'])} joint_names for n_dof {meta['n_dof']}")
-        words = meta["mask_words"]
-        if words is not None and words != _mask_words(shape):
-            raise InputError(f"mask_words = {words!r} for images {shape}")
-        if not (is_int(meta["complete"]) and 0 <= meta["complete"] <= meta["n"]):
-            raise InputError(f"complete = {meta['complete']!r} for n = {meta['n']}")
-        if meta["sampling"] is not None and not isinstance(meta["sampling"], dict):
-            raise InputError(f"sampling = {meta['sampling']!r}")
-    except InputError as e:
-        raise FileFormatError(f"{path}: inconsistent sighting store metadata ({e})") from e
 
 
 # -- motor babbling into a store ---------------------------------------------------------
