@@ -4,17 +4,35 @@ i-representation, figures).
 The content goes to a temporary file in the destination's folder, is flushed to disk, and is
 renamed over the destination; the folder is synced so that the rename itself survives a power
 cut. A reader sees the old file or the new one, never a mixture.
+
+A save killed before its rename (SIGKILL, a power cut) leaves its temporary file behind.
+Each save sweeps the ones it can tell are abandoned from the folder it writes to
+(:func:`sweep_temporaries`); see there for how a dead writer's file is told from a live one's.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
+import re
+import socket
+import sys
 import tempfile
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import BinaryIO
 
-__all__ = ["atomic_write"]
+__all__ = ["atomic_write", "sweep_temporaries"]
+
+# A temporary's name says who writes it: ".<destination>.<host>-<pid>.<random>.tmp".
+_HOST = hashlib.blake2b(socket.gethostname().encode(), digest_size=4).hexdigest()
+_OURS = re.compile(r"\.(?P<dest>.+)\.(?P<host>[0-9a-f]{8})-(?P<pid>\d+)\.[a-z0-9_]{8}\.tmp")
+# Temporaries of vcs before the writer was named in them: ".<destination>.<random>.tmp".
+_UNNAMED = re.compile(r"\..+\.[a-z0-9_]{8}\.tmp")
+# A temporary not written to for this long is abandoned whoever wrote it: a save writes
+# continuously from its start to its rename.
+_ABANDONED_S = 3600.0
 
 
 def _fsync_dir(folder: Path) -> None:
@@ -42,8 +60,77 @@ def _read_umask() -> int:
 _UMASK = _read_umask()
 
 
+def _alive(pid: int) -> bool | None:
+    """Whether process ``pid`` of this machine runs; None where that cannot be asked."""
+    if sys.platform == "win32":
+        return None  # os.kill(pid, 0) would terminate the process there
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # another user's process
+    except OSError:
+        return None
+    return True
+
+
+def _abandoned(entry: os.DirEntry[str], now: float) -> bool:
+    m = _OURS.fullmatch(entry.name)
+    try:
+        idle = now - entry.stat(follow_symlinks=False).st_mtime
+    except OSError:
+        return False
+    if m is None:
+        return _UNNAMED.fullmatch(entry.name) is not None and idle > _ABANDONED_S
+    pid = int(m["pid"])
+    if m["host"] != _HOST or pid == os.getpid():
+        # Another machine's writer (a shared folder) cannot be asked about, and one of this
+        # process's own threads may be saving: only a long-idle file is theirs no more.
+        return idle > _ABANDONED_S
+    alive = _alive(pid)
+    # A live process may be a new one that got a dead writer's number: age decides then.
+    return idle > _ABANDONED_S if alive is None or alive else True
+
+
+def sweep_temporaries(folder: str | os.PathLike[str]) -> list[Path]:
+    """Remove the temporary files abandoned in ``folder`` by saves that never finished.
+
+    Only files named as :func:`atomic_write` names its temporaries are considered. The name
+    holds the writer's machine and process id: a file of this machine whose writer no
+    longer runs is removed at once (the next save after a crash cleans up); a file of
+    another machine, of a process still running (a concurrent save, or a new process that
+    got a dead writer's number) or of an older vcs (no writer in the name) is removed only
+    once nobody has written to it for an hour. A live save's file is never removed: it
+    writes from its start to its rename.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files removed.
+    """
+    removed: list[Path] = []
+    now = time.time()
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return removed
+    for entry in entries:
+        if entry.name.endswith(".tmp") and entry.is_file(follow_symlinks=False):
+            if _abandoned(entry, now):
+                try:
+                    os.unlink(entry.path)
+                    removed.append(Path(entry.path))
+                except OSError:
+                    pass  # another sweeper was first, or the folder is read-only
+    return removed
+
+
 def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], None]) -> Path:
     """Call ``write(file)`` on a temporary file, then move it to ``path`` atomically.
+
+    Temporaries abandoned in the folder by saves that were killed are swept first
+    (:func:`sweep_temporaries`).
 
     Parameters
     ----------
@@ -56,9 +143,24 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], None]
     -------
     pathlib.Path
         ``path``.
+
+    Raises
+    ------
+    FileNotFoundError
+        The destination's folder does not exist.
+    IsADirectoryError
+        ``path`` is a folder.
     """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    folder = path.parent
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{path}: cannot be written, the folder {folder} does not exist")
+    if path.is_dir():
+        raise IsADirectoryError(f"{path}: is a folder, it cannot be written as a file")
+    sweep_temporaries(folder)
+    fd, tmp = tempfile.mkstemp(
+        dir=folder, prefix=f".{path.name}.{_HOST}-{os.getpid()}.", suffix=".tmp"
+    )
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
