@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -225,3 +227,57 @@ def test_a_scree_plot_without_a_curve_still_marks_the_dof(tmp_path):
 
     png = scree_plot(np.full(6, np.nan), 3, tmp_path / "given.png")
     assert cv2.imread(str(png)) is not None
+
+
+def test_bad_input_is_one_line_exit_2_and_no_traceback(irep_file, robot_data, tmp_path, capfd):
+    """Bad pictures, paths and files: one ``vcs: error:`` line naming the culprit, exit 2, no
+    traceback and no line of OpenCV's or libpng's own."""
+    _, images, q_csv = robot_data
+    irep = str(irep_file)
+    table = _write_png(tmp_path / "table.png", demo_scene("disk").observe(None, "obstacles"))
+    small = _write_png(tmp_path / "small.png", np.zeros((32, 32, 3), np.uint8))
+    damaged = tmp_path / "damaged.png"
+    png = bytearray(Path(table).read_bytes())
+    png[100] ^= 0xFF
+    damaged.write_bytes(bytes(png))
+    latin1 = tmp_path / "latin1.csv"
+    latin1.write_bytes("x,y\n\xe9,1\n".encode("latin1"))
+    gone = str(tmp_path / "gone.png")
+    ends = ["--start-q", "0.2", "0.2", "--goal-q", "0.8", "0.8"]
+    cases = [
+        (["plan", irep, "--obstacle", f"{table},{small}", *ends], "of one size: .*64x64.*32x32"),
+        (["plan", irep, "--obstacle", gone, *ends], "gone.png: no such file"),
+        (["plan", irep, "--obstacle", str(damaged), *ends], "damaged.png: cannot be decoded"),
+        (["plan", irep, "--obstacle", table, "--start", gone, *ends[3:]], "gone.png"),
+        (
+            ["plan", irep, "--obstacle", table, *ends, "--csv", str(tmp_path / "no" / "p.csv")],
+            r"--csv .*p.csv: the folder .*no does not exist",
+        ),
+        (["plan", str(tmp_path), "--obstacle", table, *ends], "is a folder"),
+        (
+            ["discover", "--images", str(images), "--q", str(latin1), "--out", "x.vcs"],
+            "latin1.csv: not UTF-8",
+        ),
+    ]
+    capfd.readouterr()
+    for argv, match in cases:
+        code = main(argv)
+        err = capfd.readouterr().err
+        assert code == EXIT_BAD_INPUT, (argv, err)
+        assert re.search(match, err) and err.startswith("vcs: error: "), (argv, err)
+        assert err.count("\n") == 1 and "Traceback" not in err and "WARN" not in err, err
+
+
+def test_discover_checks_its_output_before_the_work(robot_data, tmp_path, capsys, monkeypatch):
+    _, images, q_csv = robot_data
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the sightings were read before --out was checked")
+
+    monkeypatch.setattr("vcs.io.sightings.Sightings.from_folder", no_work)
+    out = tmp_path / "missing_dir" / "a.vcs"
+    assert main(["discover", "--images", str(images), "--q", str(q_csv), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"--out {out}: the folder {out.parent} does not exist" in err and ".tmp" not in err
+    assert main(["discover", "--images", str(images), "--q", str(q_csv), "--out", str(tmp_path)])
+    assert "is a folder; give a file name" in capsys.readouterr().err

@@ -37,6 +37,41 @@ EXIT_NO_PATH = 3
 _TABLE_DIMS = 6
 
 
+# -- outputs, checked before the work --------------------------------------------------------
+
+
+def _output_file(path: str | None, option: str) -> None:
+    """Refuse, before any work, a file the command could not write at its end: a run of
+    minutes should not fail on a typo in its destination."""
+    import os
+
+    from vcs.errors import InputError
+
+    if path is None:
+        return
+    out = Path(path)
+    folder = out.parent
+    if out.is_dir():
+        raise InputError(f"{option} {out}: is a folder; give a file name")
+    if not folder.is_dir():
+        raise InputError(f"{option} {out}: the folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise InputError(f"{option} {out}: the folder {folder} is not writable")
+
+
+def _output_folder(path: str | None, option: str) -> None:
+    """Make an output folder before the work, so that a file in its place or a folder
+    that cannot be made is reported at once."""
+    from vcs.errors import InputError
+
+    if path is None:
+        return
+    try:
+        Path(path).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{option} {path}: cannot be made a folder ({exc.strerror})") from None
+
+
 # -- vcs demo --------------------------------------------------------------------------------
 
 
@@ -45,6 +80,7 @@ def _demo(args: argparse.Namespace) -> int:
     from vcs.app.report import write_index, write_summary
 
     names = list(DEMO_SETTINGS) if args.robot == "all" else [args.robot]
+    _output_folder(args.out, "--out")
     out = Path(args.out)
     summaries = []
     t0 = time.perf_counter()
@@ -127,6 +163,7 @@ def _discover(args: argparse.Namespace) -> int:
         raise InputError(f"{source} does not exist")
     if not Path(args.q).is_file():
         raise InputError(f"{args.q} is not a file")
+    _output_file(args.out, "--out")
     if source.is_dir():
         sightings = Sightings.from_folder(source, args.q)
     else:
@@ -169,14 +206,25 @@ def _discover(args: argparse.Namespace) -> int:
 
 
 def _read_image(path: str) -> np.ndarray:
-    import cv2
+    from vcs.io.images import read_image
 
+    return read_image(path)
+
+
+def _obstacle_pictures(spec: str) -> np.ndarray:
+    """The pictures of one --obstacle (comma-separated), one size for all."""
     from vcs.errors import InputError
 
-    img = cv2.imread(path, cv2.IMREAD_COLOR)
-    if img is None:
-        raise InputError(f"cannot read image {path}")
-    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+    paths = spec.split(",")
+    pictures = [_read_image(p) for p in paths]
+    sizes = {p.shape for p in pictures}
+    if len(sizes) > 1:
+        listed = ", ".join(
+            f"{path} {pic.shape[1]}x{pic.shape[0]}"
+            for path, pic in zip(paths, pictures, strict=True)
+        )
+        raise InputError(f"--obstacle pictures of one obstacle must be of one size: {listed}")
+    return np.stack(pictures) if len(pictures) > 1 else pictures[0]
 
 
 def _end(image: str | None, q: list[float] | None, side: str) -> np.ndarray:
@@ -197,17 +245,17 @@ def _plan(args: argparse.Namespace) -> int:
 
     if not args.obstacle:
         raise InputError("give at least one --obstacle picture")
-    if args.pairs is not None:
-        if args.out is None:
-            raise InputError("--pairs needs --out, the folder for each pair's via-points")
-        Path(args.out).mkdir(parents=True, exist_ok=True)  # before the work, not after it
+    if args.pairs is not None and args.out is None:
+        raise InputError("--pairs needs --out, the folder for each pair's via-points")
+    _output_file(args.csv, "--csv")
+    _output_folder(args.report, "--report")
+    _output_folder(args.out if args.pairs is not None else None, "--out")
     irep = IRepresentation.load(args.irep)
     # No robot to move from the command line: the local planner checks poses against the
     # nearest sightings' silhouettes (PictureRoadmap.offline).
     roadmap = PictureRoadmap.offline(irep, interpolate=args.interpolate, margin=args.margin)
     for spec in args.obstacle:
-        pictures = np.stack([_read_image(p) for p in spec.split(",")])
-        roadmap.add_obstacle_picture(pictures if len(pictures) > 1 else pictures[0])
+        roadmap.add_obstacle_picture(_obstacle_pictures(spec))
     if args.pairs is not None:
         return _plan_pairs(args, irep, roadmap)
     start = _end(args.start, args.start_q, "start")
@@ -313,6 +361,7 @@ def _dof(args: argparse.Namespace) -> int:
     from vcs.space.isomap import Isomap
     from vcs.world import demo_scene, sample
 
+    _output_folder(args.out, "--out")
     out = Path(args.out)
     scene = demo_scene(args.robot, obstacles=False)
     t0 = time.perf_counter()
