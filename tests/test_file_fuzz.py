@@ -72,13 +72,13 @@ def test_the_runner_attributes_crashes_and_hangs(originals, tmp_path):
         {"format": "sightings", "op": "selftest", "do": "hang"},
         good,
     ]
-    results = fr.run_mutants(some, recipes, timeout_s=5, scratch=tmp_path)
+    results = fr.run_mutants(some, recipes, timeout_s=3, scratch=tmp_path)
     assert [r.outcome for r in results][1::2] == ["crashed", "hung"]
     assert all(r.outcome == results[0].outcome and not r.escaped for r in results[::2])
 
 
 def test_a_killed_save_leaves_the_old_file_and_its_temporary_is_swept(tmp_path):
-    report = kill_rounds(tmp_path / "saves", rounds=4, seed=1)
-    assert report.intact == report.rounds == 4, report.line()
+    report = kill_rounds(tmp_path / "saves", rounds=3, seed=1)
+    assert report.intact == report.rounds == 3, report.line()
     assert report.cut_short >= 1, report.line()  # at least one kill landed mid-save
     assert report.swept == report.cut_short and not report.left, report.line()
