@@ -2,9 +2,15 @@
 
 * :mod:`~vcs.io.sightings` -- :class:`Sightings`: images and commands, from a folder, a video
   or a file;
-* :mod:`~vcs.io.store` -- :class:`SightingStore`: many sightings on disk, in chunks;
+* :mod:`~vcs.io.store` -- :class:`SightingStore`: many sightings on disk, in chunks, with
+  its metadata (:mod:`~vcs.io.store_meta`) and block checksums
+  (:mod:`~vcs.io.store_checksums`);
+* :mod:`~vcs.io.untrusted` -- what every reader does first with a file from a stranger
+  (regular files only, capped reads, guarded JSON, the memory budget);
 * :mod:`~vcs.io.safe_npz` -- reading ``.npz`` archives from strangers without trusting them;
-* :mod:`~vcs.io.atomic` -- writing so that a crash never leaves a half-written file;
+* :mod:`~vcs.io.images` -- reading one picture from a stranger's file;
+* :mod:`~vcs.io.atomic` -- writing so that a crash never leaves a half-written file, and
+  sweeping the temporaries of killed saves;
 * :mod:`~vcs.io.figures` -- figures written as PNG.
 """
 
