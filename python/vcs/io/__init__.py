@@ -4,9 +4,15 @@
   or a file;
 * :mod:`~vcs.io.bags` -- :func:`read_bag`: sightings from a ROS bag, frames paired with joint
   states (needs the ``ros`` extra), with :mod:`~vcs.io.ros_images` decoding the frames;
-* :mod:`~vcs.io.store` -- :class:`SightingStore`: many sightings on disk, in chunks;
+* :mod:`~vcs.io.store` -- :class:`SightingStore`: many sightings on disk, in chunks, with
+  its metadata (:mod:`~vcs.io.store_meta`) and block checksums
+  (:mod:`~vcs.io.store_checksums`);
+* :mod:`~vcs.io.untrusted` -- what every reader does first with a file from a stranger
+  (regular files only, capped reads, guarded JSON, the memory budget);
 * :mod:`~vcs.io.safe_npz` -- reading ``.npz`` archives from strangers without trusting them;
-* :mod:`~vcs.io.atomic` -- writing so that a crash never leaves a half-written file;
+* :mod:`~vcs.io.images` -- reading one picture from a stranger's file;
+* :mod:`~vcs.io.atomic` -- writing so that a crash never leaves a half-written file, and
+  sweeping the temporaries of killed saves;
 * :mod:`~vcs.io.figures` -- figures written as PNG.
 """
 
