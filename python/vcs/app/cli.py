@@ -361,7 +361,7 @@ def _plan_pairs(args: argparse.Namespace, irep, roadmap) -> int:  # type: ignore
     import csv
     import io
 
-    from vcs.errors import InputError
+    from vcs.errors import FileFormatError, InputError
     from vcs.io.atomic import atomic_write
     from vcs.io.via_points import write_via_points
 
@@ -388,7 +388,7 @@ def _plan_pairs(args: argparse.Namespace, irep, roadmap) -> int:  # type: ignore
             table.writerow([number, "no", str(exc.reason), "", ""])
             print(f"pair {number}: no plan ({exc.reason}): {exc}", file=sys.stderr)
             continue
-        except InputError as exc:
+        except (InputError, FileFormatError, FileNotFoundError) as exc:
             table.writerow([number, "no", "bad_input", "", ""])
             print(f"pair {number}: {exc}", file=sys.stderr)
             continue
