@@ -210,3 +210,36 @@ def test_bad_input_is_named(fitted, data):
         SensorimotorMap().fit(q[:2], v[:2])
     with pytest.raises(InputError, match="input_scale must be 'per_input' or 'shared'"):
         SensorimotorMap(input_scale="per_pixel").fit(q, v)
+
+
+def test_a_small_net_trains_on_one_thread_and_reports_each_epoch(data):
+    """The per-epoch callback sees every epoch in order, with the held-out error; a q -> v
+    net trains on one torch thread (its steps are too small to share), a net on image-sized
+    inputs on torch's own, and the caller's thread count is restored either way."""
+    q, v, *_ = data
+    before = torch.get_num_threads()
+    seen: list[tuple[int, int, float, int]] = []
+
+    def on_epoch(epoch: int, max_epochs: int, val_rmse: float) -> None:
+        seen.append((epoch, max_epochs, val_rmse, torch.get_num_threads()))
+
+    m = SensorimotorMap(max_epochs=12, patience=None, random_state=0).fit(q, v, on_epoch=on_epoch)
+    assert [s[0] for s in seen] == list(range(m.n_epochs_)) == list(range(12))
+    assert {s[1] for s in seen} == {12} and {s[3] for s in seen} == {1}
+    # The callback's error is the history's, over all outputs.
+    np.testing.assert_allclose([s[2] for s in seen], m.history_["val_rmse"])
+    assert torch.get_num_threads() == before
+    images = np.random.default_rng(0).random((40, 64 * 64 * 3))
+    seen.clear()
+    SensorimotorMap(max_epochs=2, patience=None).fit(images, q[:40], on_epoch=on_epoch)
+    assert {s[3] for s in seen} == {before} and torch.get_num_threads() == before
+
+
+def test_discover_draws_no_bars_into_a_log(capsys):
+    """progress=True draws bars on a terminal only: captured stderr (a pipe) gets none."""
+    import vcs
+    from vcs.world import demo_scene, sample
+
+    s = sample(demo_scene("disk", obstacles=False), 120, seed=0, progress=False)
+    vcs.discover(s.images, s.q, progress=True, max_epochs=3, dof=2)
+    assert capsys.readouterr().err == ""

@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from tqdm import tqdm
 
+from vcs._progress import progress_bar
 from vcs.errors import InputError, PlanningError
 from vcs.io.via_points import write_via_points
 from vcs.world import DEMOS, Scene, demo_scene, obstacle_pictures, sample
@@ -219,10 +219,10 @@ def run_demo(
     lap("roadmap and plan")
 
     trials: list[dict[str, Any]] = []
-    for a, b in tqdm(
+    for a, b in progress_bar(
         [tuple(scene.free_poses(rng, 2)) for _ in range(N_TRIALS)],
         desc="planning trials",
-        disable=not progress,
+        enabled=progress,
         leave=False,
     ):
         try:

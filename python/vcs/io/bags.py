@@ -22,8 +22,8 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
-from tqdm import tqdm
 
+from vcs._progress import progress_bar
 from vcs._validation import check_number
 from vcs.errors import FileFormatError, InputError, MissingDependencyError
 from vcs.io.ros_images import compressed_image_to_rgb, raw_image_to_rgb
@@ -307,8 +307,8 @@ def _read_frames(
     bag_time_used = joint_states.bag_time_used
     nearest_dropped = math.inf
     messages = reader.messages(connections=connections)
-    for connection, bag_ns, raw in tqdm(
-        messages, total=total, desc="bag frames", disable=not progress, leave=False
+    for connection, bag_ns, raw in progress_bar(
+        messages, total=total, desc="bag frames", enabled=progress
     ):
         msg: Any = reader.deserialize(raw, connection.msgtype)
         t, by_bag = _time(msg, bag_ns)

@@ -8,20 +8,22 @@ dimension ``n`` is the first ``n`` axes of classical MDS at any larger dimension
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from tqdm import tqdm
 
 from vcs import _core
 from vcs._joints import joint_span
+from vcs._progress import progress_bar
 from vcs._validation import check_images, check_q
 from vcs.errors import InputError
 from vcs.irep.fidelity import joint_fidelity
 from vcs.irep.representation import IRepresentation
 from vcs.irep.settings import DiscoverSettings
+from vcs.maps.joint_training import JointEpochCallback, fit_jointly
 from vcs.maps.query import VisualQuery
 from vcs.maps.sensorimotor import SensorimotorMap
 from vcs.sense.features import preprocess_images
@@ -70,7 +72,10 @@ def discover(
         The commands ``q^(i)`` that produced them. With ``neighbourhoods="commands"`` (the
         default) they choose which sightings the neighbourhood graph joins; its edge lengths,
         and so the VCS's geometry, are image distances. The maps (step 4) learn from them.
-        The DOF is estimated from the images alone.
+        The DOF estimate reads the residual-variance curve of that same graph (so with
+        ``"commands"`` the commands choose its neighbours, the images its lengths: a joint
+        the camera does not see adds no length and no dimension) beside estimators on the
+        image features alone (:mod:`vcs.space.dimension`).
     settings : DiscoverSettings, optional
         How to run each step; default ``DiscoverSettings()``.
     masks : array-like of shape (N, H, W), bool, optional
@@ -112,7 +117,9 @@ def discover(
     k = s.n_neighbors
     if n < k + 2:
         raise InputError(f"{n} sightings; discover needs at least n_neighbors + 2 = {k + 2}")
-    steps = tqdm(total=6, desc="discover", disable=not progress, leave=False)
+    steps = progress_bar(total=6, desc="discover", enabled=progress)
+    seconds: dict[str, float] = {}
+    lap = _Lap(seconds)
 
     steps.set_postfix_str("silhouettes")
     seg = s.segmentation
@@ -121,6 +128,7 @@ def discover(
     if sub.background_.shape != imgs.shape[1:]:
         raise InputError(f"background is {sub.background_.shape}, the images {imgs.shape[1:]}")
     mask_arr = sub.transform(imgs) if masks is None else _check_masks(masks, imgs.shape[:3])
+    lap("silhouettes")
     steps.update()
 
     # Step 1: the features and their neighbourhood graph, once for everything after.
@@ -135,6 +143,7 @@ def discover(
         else image_neighbours
     )
     knn = _graph(features, graph_neighbours, s.disconnected)
+    lap("neighbourhood graph")
     steps.update()
 
     # Steps 2-3: one eigendecomposition for the residual-variance curve and the VCS.
@@ -147,11 +156,13 @@ def discover(
         random_state=s.random_state,
     ).fit_graph(knn.graph)
     rv = np.asarray(iso.residual_variance_[: s.max_dim], dtype=np.float64)
+    lap("vcs")
     if s.dof is None:
         estimate = _estimate(features, rv, noise, neighbours, knn, s)
         n_dof, evidence = estimate.dof, estimate.evidence
     else:
         n_dof, evidence = s.dof, f"dof = {s.dof} given"
+    lap("dof")
     axes = (
         nonharmonic_axes(iso.embedding_[:, : n_dof + extra], n_dof)
         if s.axes == "nonharmonic"
@@ -161,7 +172,9 @@ def discover(
     if s.smoothing:
         steps.set_postfix_str("VCS (tangent smoothing)")
         v = smooth_embedding(features, v, knn.indices, strength=s.smoothing)
+    lap("smoothing")
     querier = VisualQuery(n_neighbors=k, blur=s.blur).fit(features, v, image_neighbours)
+    lap("query")
     steps.update()
 
     # Step 4: the sensorimotor maps.
@@ -174,8 +187,19 @@ def discover(
         random_state=s.random_state,
         device=device,
     )
-    forward_map = SensorimotorMap(**map_params).fit(qa, v)
-    inverse_map = SensorimotorMap(**map_params).fit(v, qa)
+    epochs = progress_bar(
+        total=2 * s.max_epochs, desc="maps", unit="epoch", enabled=progress, position=1
+    )
+    # Both maps in one loop: their steps are too small to keep the machine busy one by one.
+    forward_map, inverse_map = fit_jointly(
+        [SensorimotorMap(**map_params), SensorimotorMap(**map_params)],
+        [qa, v],
+        [v, qa],
+        on_epoch=_epoch_progress(epochs, ("f", "f^-1")),
+    )
+    epochs.update(2 * s.max_epochs - forward_map.n_epochs_ - inverse_map.n_epochs_)
+    epochs.close()
+    lap("maps")
     steps.update()
 
     irep = IRepresentation(
@@ -198,6 +222,8 @@ def discover(
     # representation (the file, the command line, the report) is told the same.
     steps.set_postfix_str("joint fidelity")
     irep.fidelity = joint_fidelity(irep)
+    lap("fidelity")
+    irep.step_seconds = seconds
     steps.update()
     steps.set_postfix_str("done")
     steps.update()
@@ -224,6 +250,30 @@ def refit(irep: IRepresentation, *, progress: bool = True, **overrides: Any) -> 
         progress=progress,
         **overrides,
     )
+
+
+class _Lap:
+    """Records the seconds since the previous lap under each step's name."""
+
+    def __init__(self, seconds: dict[str, float]) -> None:
+        self._seconds = seconds
+        self._last = time.perf_counter()
+
+    def __call__(self, step: str) -> None:
+        now = time.perf_counter()
+        self._seconds[step] = now - self._last
+        self._last = now
+
+
+def _epoch_progress(bar: Any, names: tuple[str, ...]) -> JointEpochCallback:
+    """Advance ``bar`` by each map's epochs, showing the held-out error now and then."""
+
+    def on_epoch(i: int, epoch: int, max_epochs: int, val_rmse: float) -> None:
+        bar.update()
+        if epoch % 10 == 0:
+            bar.set_postfix_str(f"{names[i]}: held-out rms {val_rmse:.3g}")
+
+    return on_epoch
 
 
 def _check_masks(masks: ArrayLike, shape: tuple[int, ...]) -> NDArray[np.bool_]:

@@ -74,6 +74,14 @@ class IRepresentation:
         Per joint, how precisely pictures locate it, the DOF against the commands and the
         distinguishability check (:func:`vcs.joint_fidelity`), measured by :func:`discover`
         on the fitted sightings; None for files of format version 1.
+
+    Attributes
+    ----------
+    step_seconds : dict of str to float
+        Wall-clock seconds of each step of the :func:`discover` run that made this
+        representation, in order (``"silhouettes"``, ``"neighbourhood graph"``, ``"vcs"``,
+        ``"dof"``, ``"smoothing"``, ``"query"``, ``"maps"``, ``"fidelity"``); empty for a
+        loaded one (timings are not stored in files).
     """
 
     def __init__(
@@ -110,6 +118,7 @@ class IRepresentation:
         self.n_fitted = int(n_fitted)
         self.settings = settings
         self.fidelity = fidelity
+        self.step_seconds: dict[str, float] = {}
 
     # -- what it holds --------------------------------------------------------------------
 

@@ -23,8 +23,8 @@ from typing import get_args
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.neighbors import NearestNeighbors
-from tqdm import tqdm
 
+from vcs._progress import progress_bar
 from vcs._validation import check_choice, check_number
 from vcs.errors import InputError
 from vcs.maps.sensorimotor import InputScale, SensorimotorMap
@@ -199,7 +199,7 @@ def figure6(
     input_scales: dict[str, InputScale] = {"image": image_input_scale, "vcs": "per_input"}
 
     results = {}
-    bar = tqdm(total=2 * len(settings), desc="figure 6", disable=not progress, leave=False)
+    bar = progress_bar(total=2 * len(settings), desc="figure 6", enabled=progress)
     for name, X in (("image", X_img), ("vcs", V)):
         fitted = []
         for rate, batch in settings:

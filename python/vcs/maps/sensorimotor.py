@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any, Literal, get_args
 
 import numpy as np
@@ -39,6 +40,29 @@ _ACTIVATIONS: dict[str, type[torch.nn.Module]] = {
 # A standard deviation below this (relative to the mean magnitude) is a constant column: an
 # image pixel no pose ever changes. Dividing by it would turn rounding noise into signal.
 _CONSTANT_SCALE = 1e-12
+#: Multiply-adds of one batch through the first layer below which a CPU map trains on one
+#: thread. A step on a q -> v net is a few dozen tiny tensor operations, and torch's
+#: intra-op threads only add their hand-offs to each: at N = 4000 (2-link arm) one thread
+#: is 1.4x faster on an idle 2-core machine, and on a loaded one the threads' waiting for
+#: each other took the two maps from 54 s to 830 s. An image-input learner (figure 6) has
+#: real products to share out and keeps torch's threads.
+_ONE_THREAD_BELOW = 1 << 22
+
+#: Called after every epoch with ``(epoch, max_epochs, val_rmse)``: progress for the caller.
+EpochCallback = Callable[[int, int, float], None]
+
+
+@contextmanager
+def _torch_threads(n: int | None) -> Iterator[None]:
+    """Run the block with torch's intra-op threads set to ``n`` (None: leave them)."""
+    before = torch.get_num_threads()
+    if n is not None and n != before:
+        torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        if torch.get_num_threads() != before:
+            torch.set_num_threads(before)
 
 
 def pick_device(device: str | torch.device | None = None) -> torch.device:
@@ -264,8 +288,12 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         y: ArrayLike,
         *,
         eval_set: tuple[ArrayLike, ArrayLike] | None = None,
+        on_epoch: EpochCallback | None = None,
     ) -> SensorimotorMap:
         """Train the MLP on ``(X, y)``.
+
+        A small net on the CPU trains on one torch thread (restored afterwards): its steps
+        are too small for threads to share (see ``_ONE_THREAD_BELOW``).
 
         Parameters
         ----------
@@ -277,6 +305,9 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
             Extra held-out data, never used for training or early stopping, whose RMS error
             in output units is recorded every epoch in ``history_["eval_rmse"]`` (the
             convergence curves of figure 6).
+        on_epoch : callable, optional
+            Called after every epoch as ``on_epoch(epoch, max_epochs, val_rmse)`` (a progress
+            bar; ``val_rmse`` is the held-out RMS error over all outputs, NaN without a split).
 
         Returns
         -------
@@ -290,6 +321,22 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         """
         self._check_params()
         Xa = _as_matrix(X, "X")
+        with _torch_threads(self._threads(Xa.shape[1])):
+            return self._fit(Xa, y, eval_set, on_epoch)
+
+    def _threads(self, n_in: int) -> int | None:
+        """Torch threads to train on: one for a small net on the CPU, else torch's own."""
+        first_layer = n_in * int(tuple(self.hidden)[0] if len(self.hidden) else 1)
+        small = first_layer * int(self.batch_size) < _ONE_THREAD_BELOW
+        return 1 if small and pick_device(self.device).type == "cpu" else None
+
+    def _fit(
+        self,
+        Xa: NDArray[np.float64],
+        y: ArrayLike,
+        eval_set: tuple[ArrayLike, ArrayLike] | None,
+        on_epoch: EpochCallback | None,
+    ) -> SensorimotorMap:
         ya = _as_matrix(y, "y")
         n = Xa.shape[0]
         if ya.shape[0] != n:
@@ -385,6 +432,8 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
             history["val_loss"].append(val_loss)
             history["val_rmse"].append(val_rmse)
             history["lr"].append(float(optimiser.param_groups[0]["lr"]))
+            if on_epoch is not None:
+                on_epoch(epoch, int(self.max_epochs), val_rmse)
             scheduler.step(val_loss)
             if not n_val:
                 best_epoch = epoch

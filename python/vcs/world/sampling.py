@@ -9,9 +9,9 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from tqdm import tqdm
 
 from vcs._joints import joint_span
+from vcs._progress import progress_bar
 from vcs.errors import InputError
 from vcs.io.sightings import Sightings
 from vcs.io.store import _META, SightingStore
@@ -54,7 +54,7 @@ def sample(
     q_rng, noise_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
     q = np.ascontiguousarray(scene.robot.sample_q(q_rng, n), dtype=np.float64)
     images = np.empty((n, *scene.image_shape), dtype=np.uint8)
-    for i in tqdm(range(n), desc="sightings", disable=not progress, leave=False):
+    for i in progress_bar(range(n), desc="sightings", enabled=progress):
         images[i] = scene.observe(q[i], what, noise_rng)
     return Sightings(images, q, scene.camera_names, scene.robot.joint_names)
 
@@ -236,7 +236,7 @@ def sample_to_store(
         store._commit(0, fresh)
 
     subs = _segmenters(scene) if masks else None
-    bar = tqdm(total=n, initial=store.complete, desc="sightings", disable=not progress, leave=False)
+    bar = progress_bar(total=n, initial=store.complete, desc="sightings", enabled=progress)
     try:
         for start in range(store.complete, n, int(chunk)):
             stop = min(start + int(chunk), n)
