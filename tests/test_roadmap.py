@@ -485,6 +485,33 @@ def test_a_goal_within_the_margin_is_planned_by_leaving_the_margin():
     assert not roadmap.segment_free([2.0], [3.0])
 
 
+def _pixel_roadmap(q, skip=(), *, shape, resolution) -> VisualRoadmap:
+    """A pixel robot: at q = (x, y) it is pixel (round(2 y), round(2 x)) of one view of
+    ``shape``; nodes at ``q`` joined to those one unit away, but for the pairs in ``skip``."""
+
+    def silhouette(x: float, y: float) -> np.ndarray:
+        m = np.zeros((1, *shape), bool)
+        m[0, int(np.floor(2 * y + 0.5)), int(np.floor(2 * x + 0.5))] = True
+        return m
+
+    rows, cols = [], []
+    for i, a in enumerate(q):
+        for j in range(i + 1, len(q)):
+            pair = {tuple(a), tuple(q[j])}
+            if np.abs(q[j] - a).sum() == 1 and not any(pair == set(s) for s in skip):
+                rows.append(i)
+                cols.append(j)
+    return VisualRoadmap(
+        q,
+        np.stack([silhouette(*p) for p in q]),
+        NeighbourhoodGraph.from_edges(len(q), rows, cols, np.ones(len(rows))),
+        observe=lambda qq: np.asarray(qq, np.float64).reshape(1, 1, 2),
+        segment=lambda images: silhouette(*np.ravel(images)[:2]),
+        margin=1,
+        resolution=resolution,
+    )
+
+
 def test_leaving_the_robots_own_pose_cannot_slide_along_the_margin():
     """A pixel robot at q = (x, y) is pixel (round(2 y), round(2 x)) of an 8 x 8 view, beside
     a wall in column 7 whose margin is column 6 (2.75 <= x < 3.25). Start and goal both stand
@@ -493,28 +520,7 @@ def test_leaving_the_robots_own_pose_cannot_slide_along_the_margin():
     stay in the margin for a few steps only, so the plan goes round through the nodes."""
     xs, ys = np.meshgrid(np.arange(4.0), np.arange(4.0), indexing="ij")
     q = np.column_stack([xs.ravel(), ys.ravel()])
-
-    def silhouette(x: float, y: float) -> np.ndarray:
-        m = np.zeros((1, 8, 8), bool)
-        m[0, int(np.floor(2 * y + 0.5)), int(np.floor(2 * x + 0.5))] = True
-        return m
-
-    rows, cols = [], []
-    for i in range(len(q)):
-        for j in range(i + 1, len(q)):
-            if np.abs(q[i] - q[j]).sum() == 1:
-                rows.append(i)
-                cols.append(j)
-    graph = NeighbourhoodGraph.from_edges(len(q), rows, cols, np.ones(len(rows)))
-    roadmap = VisualRoadmap(
-        q,
-        np.stack([silhouette(*p) for p in q]),
-        graph,
-        observe=lambda qq: np.asarray(qq, np.float64).reshape(1, 1, 2),
-        segment=lambda images: silhouette(*np.ravel(images)[:2]),
-        margin=1,
-        resolution=0.05,
-    )
+    roadmap = _pixel_roadmap(q, shape=(8, 8), resolution=0.05)
     wall = np.zeros((8, 8), bool)
     wall[:, 7] = True
     roadmap.add_obstacle(wall)
@@ -592,30 +598,10 @@ def test_parts_the_graph_leaves_apart_are_bridged_by_a_free_motion():
     u = [(0.0, y) for y in range(5)] + [(x, 5.0) for x in range(8)] + [(7.0, y) for y in range(5)]
     q = np.array(u, dtype=np.float64)
     index = {tuple(p): i for i, p in enumerate(q.tolist())}
-    rows, cols = [], []
-    for i, a in enumerate(q):
-        for j in range(i + 1, len(q)):
-            gap = np.abs(q[j] - a).sum()
-            if gap == 1 and {tuple(a), tuple(q[j])} != {(3.0, 5.0), (4.0, 5.0)}:
-                rows.append(i)
-                cols.append(j)
-
-    def silhouette(x: float, y: float) -> np.ndarray:
-        m = np.zeros((1, 12, 16), bool)
-        m[0, int(np.floor(2 * y + 0.5)), int(np.floor(2 * x + 0.5))] = True
-        return m
 
     def roadmap():
-        graph = NeighbourhoodGraph.from_edges(len(q), rows, cols, np.ones(len(rows)))
-        r = VisualRoadmap(
-            q,
-            np.stack([silhouette(*p) for p in q]),
-            graph,
-            observe=lambda qq: np.asarray(qq, np.float64).reshape(1, 1, 2),
-            segment=lambda images: silhouette(*np.ravel(images)[:2]),
-            margin=1,
-            resolution=0.02,
-        )
+        gap = [((3.0, 5.0), (4.0, 5.0))]
+        r = _pixel_roadmap(q, gap, shape=(12, 16), resolution=0.02)
         wall = np.zeros((12, 16), bool)
         wall[:7, 7:9] = True
         r.add_obstacle(wall)
