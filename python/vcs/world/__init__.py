@@ -3,22 +3,25 @@ obstacles, cameras that picture them, motor babbling, and sightings files.
 
 It plays the part of the paper's robots and camera. The planner never looks inside: it only
 calls :meth:`Scene.observe` and reads :class:`Sightings`; :meth:`Scene.collides` and the
-exact masks are ground truth for tests and evaluation.
+exact masks are ground truth for tests and evaluation; :class:`BaseScene` and
+:class:`BaseRobot` are the interface they offer, whatever draws the pictures.
 """
 
 from vcs.io.sightings import Sightings, read_q_csv
+from vcs.world.base_scene import BaseScene
 from vcs.world.camera import Camera, OrthographicCamera, PinholeCamera
 from vcs.world.carrier import TwoArmCarrier
 from vcs.world.demos import DEMOS, demo_scene
 from vcs.world.obstacles import Box, Obstacle, Table, WallWithHole
 from vcs.world.parts import Part
 from vcs.world.planar import DiskRobot, PlanarArm, TrajectoryArm, two_link_ik
-from vcs.world.robot import Robot
+from vcs.world.robot import BaseRobot, Robot
 from vcs.world.sampling import obstacle_pictures, sample
 from vcs.world.scara import Scara
 from vcs.world.scene import Scene
 
 __all__ = [
+    "BaseRobot",
     "Robot",
     "Part",
     "DiskRobot",
@@ -34,6 +37,7 @@ __all__ = [
     "Box",
     "Table",
     "WallWithHole",
+    "BaseScene",
     "Scene",
     "sample",
     "obstacle_pictures",

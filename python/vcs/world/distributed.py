@@ -17,8 +17,8 @@ from numpy.typing import NDArray
 from vcs._blocks import _RETRIES, _aligned, _check_block, _ranges, _run_blocks, _Shared
 from vcs.errors import InputError
 from vcs.io.sightings import Sightings
+from vcs.world.base_scene import BaseScene, What
 from vcs.world.demos import DEMOS, demo_scene
-from vcs.world.scene import Scene, What
 
 if TYPE_CHECKING:
     import distributed
@@ -68,14 +68,14 @@ class SceneRecipe:
         """The recipe of ``demo_scene(name, **kwargs)``."""
         return cls(name, tuple(sorted(kwargs.items())))
 
-    def build(self) -> Scene:
+    def build(self) -> BaseScene:
         """The scene, built once per process and then shared (scenes are read-only while
         rendering with explicit generators)."""
         return _built_scene(self)
 
 
 @lru_cache(maxsize=8)
-def _built_scene(recipe: SceneRecipe) -> Scene:
+def _built_scene(recipe: SceneRecipe) -> BaseScene:
     return demo_scene(recipe.name, **dict(recipe.kwargs))
 
 
@@ -99,7 +99,7 @@ def _render_block(
     what: What,
 ) -> NDArray[np.uint8]:
     """Pictures of the poses ``q``, which are sightings ``start, start + 1, ...``."""
-    world: Scene = scene.build() if isinstance(scene, SceneRecipe) else scene.value
+    world: BaseScene = scene.build() if isinstance(scene, SceneRecipe) else scene.value
     q = _aligned(q)
     images = np.empty((len(q), *world.image_shape), dtype=np.uint8)
     # A noise-free scene draws nothing: skip making the generators, a few percent of a render.
@@ -111,7 +111,7 @@ def _render_block(
 
 
 def sample_blocks(
-    scene: Scene | SceneRecipe,
+    scene: BaseScene | SceneRecipe,
     n: int,
     seed: int = 0,
     *,
@@ -178,7 +178,7 @@ def sample_blocks(
         raise InputError(f"what must be 'robot' or 'both' for sightings, got {what!r}")
     block = _check_block(block)
     local = scene.build() if isinstance(scene, SceneRecipe) else scene
-    if not isinstance(local, Scene):
+    if not isinstance(local, BaseScene):
         raise InputError(f"scene must be a Scene or a SceneRecipe, got {type(scene).__name__}")
     # The same generator and call as vcs.world.sample, so that the poses are the same.
     q_rng = np.random.default_rng(np.random.SeedSequence(int(seed)).spawn(2)[0])
@@ -186,7 +186,7 @@ def sample_blocks(
     ranges = _ranges(n, block)
     blocks = [(q[a:b], a) for a, b in ranges]
     # A recipe is a few bytes and goes in every task; a scene is sent to each worker once.
-    shared = {"scene": scene} if isinstance(scene, Scene) else {}
+    shared = {"scene": scene} if isinstance(scene, BaseScene) else {}
     const: dict[str, Any] = {"seed": int(seed), "what": what}
     if isinstance(scene, SceneRecipe):
         const["scene"] = scene

@@ -1,8 +1,11 @@
 """What every simulated robot offers: joint names and limits, valid random poses, and its shape.
 
 A robot is the paper's "unknown motor plant" (section I): the learner only sends it
-configurations ``q`` and looks at the pictures. Subclasses implement the kinematics in
-:meth:`Robot.parts`, which returns the geometry that both the camera and the collision check use.
+configurations ``q`` and looks at the pictures. :class:`BaseRobot` is that contract alone (what
+sampling, the demos and the planner ask of a robot); :class:`Robot` adds the built-in robots'
+shape, the kinematics in :meth:`Robot.parts`, which returns the geometry that both the camera and
+the collision check use. A robot described elsewhere (a URDF model in pybullet,
+:mod:`vcs.world.urdf`) is a :class:`BaseRobot` whose shape lives in its physics engine.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from vcs.errors import InputError
 from vcs.world.parts import Part
 
-__all__ = ["Robot", "PALETTE", "limits_array"]
+__all__ = ["BaseRobot", "Robot", "PALETTE", "limits_array"]
 
 # Saturated colours, far from each other and from the grey floor, so that every part is
 # visually distinguishable (paper, note 1) and segmentation thresholds have room.
@@ -32,8 +35,8 @@ PALETTE: tuple[tuple[int, int, int], ...] = (
 )
 
 
-class Robot(ABC):
-    """Base class of the simulated robots.
+class BaseRobot:
+    """What every simulated robot offers: named joints with limits, and valid random poses.
 
     Attributes
     ----------
@@ -98,6 +101,14 @@ class Robot(ABC):
                 )
         return arr
 
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(n_dof={self.n_dof})"
+
+
+class Robot(BaseRobot, ABC):
+    """Base class of the built-in robots, drawn and collided as convex prisms
+    (:class:`~vcs.world.parts.Part`); see :class:`BaseRobot` for the joints."""
+
     @abstractmethod
     def parts(self, q: ArrayLike) -> list[Part]:
         """The robot's shape at pose ``q``, as convex prisms with colours.
@@ -129,9 +140,6 @@ class Robot(ABC):
             float(pts[:, 1].min()),
             float(pts[:, 1].max()),
         )
-
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}(n_dof={self.n_dof})"
 
 
 def limits_array(pairs: Sequence[tuple[float, float]]) -> NDArray[np.float64]:

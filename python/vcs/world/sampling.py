@@ -16,19 +16,19 @@ from vcs.errors import InputError
 from vcs.io.sightings import Sightings
 from vcs.io.store import _META, SightingStore
 from vcs.sense.segmentation import BackgroundSubtractor
-from vcs.world.scene import Scene, What
+from vcs.world.base_scene import BaseScene, What
 
 __all__ = ["sample", "obstacle_pictures", "sample_to_store"]
 
 
 def sample(
-    scene: Scene, n: int, seed: int = 0, *, what: What = "robot", progress: bool = True
+    scene: BaseScene, n: int, seed: int = 0, *, what: What = "robot", progress: bool = True
 ) -> Sightings:
     """Babble: move the robot to ``n`` random valid poses and take a picture of each.
 
     Parameters
     ----------
-    scene : Scene
+    scene : BaseScene
         Robot and cameras; the scene's lighting and sensor noise apply.
     n : int
         Number of sightings.
@@ -59,7 +59,7 @@ def sample(
     return Sightings(images, q, scene.camera_names, scene.robot.joint_names)
 
 
-def obstacle_pictures(scene: Scene, n: int = 6, seed: int = 0) -> list[NDArray[np.uint8]]:
+def obstacle_pictures(scene: BaseScene, n: int = 6, seed: int = 0) -> list[NDArray[np.uint8]]:
     """Pictures of the workspace with its obstacles and the robot in ``n`` free poses far apart.
 
     How a user photographs the obstacles of a robot that cannot leave the scene (a fixed
@@ -90,7 +90,7 @@ def obstacle_pictures(scene: Scene, n: int = 6, seed: int = 0) -> list[NDArray[n
     return [np.ascontiguousarray(views[:, c]) for c in range(views.shape[1])]
 
 
-def _scene_fingerprint(scene: Scene) -> dict[str, Any]:
+def _scene_fingerprint(scene: BaseScene) -> dict[str, Any]:
     """What identifies a scene's pictures well enough to refuse resuming with another one."""
     return {
         "scene": repr(scene),
@@ -102,7 +102,7 @@ def _scene_fingerprint(scene: Scene) -> dict[str, Any]:
     }
 
 
-def _layout_matches(store: SightingStore, scene: Scene, n: int, masks: bool) -> bool:
+def _layout_matches(store: SightingStore, scene: BaseScene, n: int, masks: bool) -> bool:
     return (
         len(store) == n
         and store.image_shape == tuple(scene.image_shape)
@@ -112,7 +112,7 @@ def _layout_matches(store: SightingStore, scene: Scene, n: int, masks: bool) -> 
     )
 
 
-def _segmenters(scene: Scene) -> list[BackgroundSubtractor]:
+def _segmenters(scene: BaseScene) -> list[BackgroundSubtractor]:
     """One background subtractor per camera, fitted on the scene's empty workspace."""
     bg = scene.background()
     views = [bg] if bg.ndim == 3 else list(bg)
@@ -126,7 +126,7 @@ def _silhouettes(subs: list[BackgroundSubtractor], images: NDArray[np.uint8]) ->
 
 
 def sample_to_store(
-    scene: Scene,
+    scene: BaseScene,
     n: int,
     folder: str | os.PathLike[str],
     seed: int = 0,
@@ -148,7 +148,7 @@ def sample_to_store(
 
     Parameters
     ----------
-    scene : Scene
+    scene : BaseScene
         Robot and cameras.
     n : int
         Number of sightings, at least 1.

@@ -1,39 +1,35 @@
-"""A robot, its obstacles and the cameras that watch them: the paper's workspace.
+"""A built-in robot, its obstacles and the cameras that watch them: the paper's workspace.
 
 The scene is the only place that knows both the pictures and the physics. The learner and the
 planner talk to it through :meth:`Scene.observe` ("move the robot and look"); the ground truth
 (:meth:`Scene.collides`, :meth:`Scene.robot_mask`, :meth:`Scene.obstacle_mask`) is for tests
-and evaluation only.
-
-Image layout: one camera gives ``(H, W, 3)`` uint8 RGB images; several cameras give
-``(n_cameras, H, W, 3)``, in the order of :attr:`Scene.cameras` (all cameras of a scene share
-one resolution). Masks follow the same layout without the colour axis.
+and evaluation only. Its interface, and the image layout, are :class:`BaseScene`'s
+(:mod:`vcs.world.base_scene`); here the robot's prisms are drawn by :mod:`vcs.world.raster` and
+collided by pymunk.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Literal
 
 import numpy as np
 import pymunk
 from numpy.typing import ArrayLike, NDArray
 
 from vcs.errors import InputError
+from vcs.world.base_scene import BaseScene, What
 from vcs.world.camera import Camera, OrthographicCamera
 from vcs.world.obstacles import Obstacle
 from vcs.world.raster import Projected, paint, project_parts, silhouette
 from vcs.world.robot import Robot
 from vcs.world.scara import Scara
 
-__all__ = ["Scene", "What"]
+__all__ = ["Scene", "What"]  # What: re-exported for the modules that import it from here
 
-What = Literal["robot", "obstacles", "both", "empty"]
-_WHATS = ("robot", "obstacles", "both", "empty")
 FLOOR_COLOUR = (185, 185, 175)
 
 
-class Scene:
+class Scene(BaseScene):
     """A robot among obstacles, seen by one or more cameras.
 
     Parameters
@@ -81,28 +77,16 @@ class Scene:
             else:
                 bounds = robot.workspace_bounds()
                 cameras = [OrthographicCamera.framing(bounds, resolution=resolution)]
-        self.cameras: tuple[Camera, ...] = tuple(cameras)
-        if not self.cameras:
-            raise InputError("a scene needs at least one camera")
-        names = [c.name for c in self.cameras]
-        if len(set(names)) != len(names):
-            raise InputError(f"camera names must be distinct, got {names}")
-        if len({c.resolution for c in self.cameras}) != 1:
-            raise InputError(
-                f"all cameras must share one resolution, got {[c.resolution for c in self.cameras]}"
-            )
-        if noise_std < 0 or brightness <= 0 or int(supersample) < 1:
-            raise InputError(
-                f"need noise_std >= 0, brightness > 0, supersample >= 1; got {noise_std}, "
-                f"{brightness}, {supersample}"
-            )
-        self.robot = robot
-        self.obstacles: tuple[Obstacle, ...] = tuple(obstacles)
+        self._init_senses(
+            cameras,
+            noise_std=noise_std,
+            brightness=brightness,
+            supersample=supersample,
+            seed=seed,
+        )
+        self.robot: Robot = robot
+        self.obstacles = tuple(obstacles)
         self.floor_colour = tuple(int(c) for c in floor_colour)
-        self.noise_std = float(noise_std)
-        self.brightness = float(brightness)
-        self.supersample = int(supersample)
-        self._rng = np.random.default_rng(seed)
         h, w = self.cameras[0].resolution
         s = self.supersample
         self._floor = np.empty((h * s, w * s, 3), dtype=np.uint8)
@@ -113,25 +97,9 @@ class Scene:
 
     # -- what the cameras see ------------------------------------------------------------
 
-    @property
-    def camera_names(self) -> tuple[str, ...]:
-        """Names of the cameras, in image order."""
-        return tuple(c.name for c in self.cameras)
-
-    @property
-    def image_shape(self) -> tuple[int, ...]:
-        """Shape of one observation: ``(H, W, 3)`` or ``(n_cameras, H, W, 3)``."""
-        h, w = self.cameras[0].resolution
-        return (h, w, 3) if len(self.cameras) == 1 else (len(self.cameras), h, w, 3)
-
     def _views(self, q: ArrayLike | None, what: str) -> list[list[Projected]]:
-        if what not in _WHATS:
-            raise InputError(f"what must be one of {_WHATS}, got {what!r}")
-        robot_parts = []
-        if what in ("robot", "both"):
-            if q is None:
-                raise InputError(f"what={what!r} needs a pose q")
-            robot_parts = self.robot.parts(self.robot.check_q(q))
+        pose = self._check_what(q, what)
+        robot_parts = [] if pose is None else self.robot.parts(pose)
         views = []
         for cam, obstacle_view in zip(self.cameras, self._obstacle_views, strict=True):
             view = project_parts(robot_parts, cam) if robot_parts else []
@@ -142,84 +110,16 @@ class Scene:
             views.append(view)
         return views
 
-    def _stack(self, per_camera: list[NDArray]) -> NDArray:
-        return per_camera[0] if len(per_camera) == 1 else np.stack(per_camera)
-
     def render(self, q: ArrayLike | None = None, what: What = "both") -> NDArray[np.uint8]:
-        """Noise-free picture of the scene.
-
-        Parameters
-        ----------
-        q : array_like of shape (n_dof,), optional
-            Robot pose; needed unless ``what`` is ``"obstacles"`` or ``"empty"``.
-        what : {"robot", "obstacles", "both", "empty"}
-            What to put in the picture: the robot alone in the empty workspace, the obstacles
-            alone, both, or neither (the background).
-
-        Returns
-        -------
-        ndarray of uint8, shape :attr:`image_shape`
-
-        Raises
-        ------
-        InputError
-            Bad ``what``, missing or invalid ``q`` (joint outside its limits, named).
-        """
+        """Noise-free picture of the scene; see :meth:`BaseScene.render`."""
         views = self._views(q, what)
         return self._stack([paint(self._floor, v, self.supersample) for v in views])
-
-    def observe(
-        self,
-        q: ArrayLike | None = None,
-        what: What = "both",
-        rng: np.random.Generator | None = None,
-    ) -> NDArray[np.uint8]:
-        """What the camera(s) see with the robot at ``q``: :meth:`render` under the scene's
-        lighting (``brightness``) and sensor noise (``noise_std``).
-
-        This is the "move the robot and look" of the local planner (paper, section V-B).
-
-        Parameters
-        ----------
-        q, what
-            As for :meth:`render`.
-        rng : numpy.random.Generator, optional
-            Source of the sensor noise; default the scene's own (seeded) generator.
-        """
-        img = self.render(q, what)
-        return self._sense(img, rng)
-
-    def _sense(self, img: NDArray[np.uint8], rng: np.random.Generator | None) -> NDArray[np.uint8]:
-        if self.noise_std == 0.0 and self.brightness == 1.0:
-            return img
-        out = img.astype(np.float32)
-        if self.brightness != 1.0:
-            out *= self.brightness
-        if self.noise_std > 0.0:
-            gen = self._rng if rng is None else rng
-            out += gen.standard_normal(out.shape, dtype=np.float32) * self.noise_std
-        return np.clip(np.rint(out), 0, 255).astype(np.uint8)
-
-    def background(self) -> NDArray[np.uint8]:
-        """The empty workspace as the cameras see it, noise-free, shape :attr:`image_shape`."""
-        return self.render(None, "empty")
 
     # -- ground truth ---------------------------------------------------------------------
 
     def robot_mask(self, q: ArrayLike, conservative: bool = True) -> NDArray[np.bool_]:
-        """Exact silhouette of the robot at ``q`` in each camera.
-
-        Parameters
-        ----------
-        q : array_like of shape (n_dof,)
-        conservative : bool
-            True: every pixel the robot covers any part of (geometric overlap implies pixel
-            overlap). False: pixels whose centre the robot covers.
-
-        Returns
-        -------
-        ndarray of bool, shape ``(H, W)`` or ``(n_cameras, H, W)``
-        """
+        """Exact silhouette of the robot at ``q`` in each camera; see
+        :meth:`BaseScene.robot_mask`."""
         views = self._views(q, "robot")
         res = self.cameras[0].resolution
         return self._stack([silhouette(v, res, conservative) for v in views])
@@ -264,17 +164,6 @@ class Scene:
                 if part.z[0] <= hi and lo <= part.z[1]:
                     return True
         return False
-
-    def free_poses(self, rng: np.random.Generator, count: int) -> list[NDArray[np.float64]]:
-        """``count`` commands drawn one at a time from the joint limits, keeping those that
-        do not collide (ground truth): start and goal poses for tests, demos and benchmarks.
-        """
-        out: list[NDArray[np.float64]] = []
-        while len(out) < count:
-            q = self.robot.sample_q(rng, 1)[0]
-            if not self.collides(q):
-                out.append(q)
-        return out
 
     def __repr__(self) -> str:
         return (
