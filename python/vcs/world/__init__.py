@@ -3,8 +3,9 @@ obstacles, cameras that picture them, motor babbling, and sightings files.
 
 It plays the part of the paper's robots and camera. The planner never looks inside: it only
 calls :meth:`Scene.observe` and reads :class:`Sightings`; :meth:`Scene.collides` and the
-exact masks are ground truth for tests and evaluation; :class:`BaseScene` and
-:class:`BaseRobot` are the interface they offer, whatever draws the pictures.
+exact masks are ground truth for tests and evaluation. Any robot with a URDF file joins them
+through pybullet (:class:`UrdfScene`, the optional ``urdf`` extra), behind the same interface
+(:class:`BaseScene`).
 """
 
 from vcs.io.sightings import Sightings, read_q_csv
@@ -19,6 +20,7 @@ from vcs.world.robot import BaseRobot, Robot
 from vcs.world.sampling import obstacle_pictures, sample
 from vcs.world.scara import Scara
 from vcs.world.scene import Scene
+from vcs.world.urdf import UrdfScene
 
 __all__ = [
     "BaseRobot",
@@ -39,6 +41,7 @@ __all__ = [
     "WallWithHole",
     "BaseScene",
     "Scene",
+    "UrdfScene",
     "sample",
     "obstacle_pictures",
     "Sightings",
