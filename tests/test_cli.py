@@ -220,6 +220,35 @@ def test_demo_runs_the_paper_end_to_end(tmp_path, capsys):
     assert route.shape[1] == 2
 
 
+def test_demo_all_skips_a_robot_whose_extra_is_missing(tmp_path, monkeypatch, capsys):
+    # `vcs demo all` on a machine without pybullet: the URDF arms are skipped, saying which
+    # extra brings them, and the other case studies still make the table.
+    import vcs.app.demo as demo
+    from vcs.errors import MissingDependencyError
+
+    def run(name, folder, **_):
+        if name == "panda":
+            raise MissingDependencyError("URDF robots need pybullet: 'visual-cspace[urdf]'")
+        return {
+            "robot": name,
+            "true_dof": 2,
+            "estimated_dof": 2,
+            "residual_variance": [0.5, 0.01],
+            "trials": {"found": 3, "pairs": 4, "collision_free_share": 1.0},
+            "figure6": {"ratio": 2.0},
+            "seconds_total": 1.0,
+        }
+
+    monkeypatch.setattr(demo, "DEMO_SETTINGS", {"disk": None, "panda": None})
+    monkeypatch.setattr(demo, "run_demo", run)
+    assert main(["demo", "all", "--out", str(tmp_path), "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert "panda: skipped" in captured.err and "visual-cspace[urdf]" in captured.err
+    rows = captured.out.splitlines()
+    assert any(r.split()[0] == "disk" for r in rows if r.strip())
+    assert not any(r.split()[0] == "panda" for r in rows if r.strip())
+
+
 def test_a_scree_plot_without_a_curve_still_marks_the_dof(tmp_path):
     from vcs.app.plots import scree_plot
 

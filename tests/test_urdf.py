@@ -17,6 +17,8 @@ from vcs.world import (  # noqa: E402
     BaseRobot,
     BaseScene,
     Box,
+    PinholeCamera,
+    demo_scene,
     obstacle_pictures,
     sample,
 )
@@ -201,6 +203,14 @@ def test_missing_pybullet_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "pybullet", None)
     with pytest.raises(vcs.MissingDependencyError, match=r"visual-cspace\[urdf\]"):
         UrdfScene(PANDA, list(TWO))
+
+
+def test_the_demo_scenes_build():
+    for name, n_dof in (("panda", 3), ("xarm", 2)):
+        scene, empty = demo_scene(name), demo_scene(name, obstacles=False)
+        assert scene.robot.n_dof == n_dof and len(scene.obstacles) == 1 and not empty.obstacles
+        assert scene.cameras == empty.cameras
+        assert isinstance(scene.cameras[0], PinholeCamera)
 
 
 @pytest.fixture(scope="module")

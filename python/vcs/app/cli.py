@@ -1,6 +1,6 @@
 """The ``vcs`` command line (also ``python -m vcs``).
 
-    vcs demo [disk|arm2|arm3|trajectory|scara|carrier|all] [--out vcs-report]
+    vcs demo [disk|arm2|arm3|trajectory|scara|carrier|panda|xarm|all] [--out vcs-report]
     vcs discover --images DIR|VIDEO --q FILE.csv --out irep.vcs
     vcs discover --bag PATH --image-topic TOPIC --joint-topic TOPIC [--joints a,b,c]
                  [--max-lag SECONDS] --out irep.vcs
@@ -8,10 +8,11 @@
              --goal IMG|--goal-q ...
     vcs dof [--robot arm2]
 
-``demo`` runs the whole paper on a built-in simulated robot and writes a report folder with an
-``index.html``; ``discover`` turns your own robot's pictures and commands (or a ROS bag of
-them) into an i-representation file; ``plan`` plans on one, around obstacles given as
-pictures, and prints the joint via-points as CSV.
+``demo`` runs the whole paper on a built-in simulated robot (``panda`` and ``xarm``: URDF arms
+in pybullet, the ``urdf`` extra) and writes a report folder with an ``index.html``;
+``discover`` turns your own robot's pictures and commands (or a ROS bag of them) into an
+i-representation file; ``plan`` plans on one, around obstacles given as pictures, and prints
+the joint via-points as CSV.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from typing import TYPE_CHECKING, BinaryIO, get_args
 
 import numpy as np
 
-from vcs.errors import ObstaclePictureWarning, PlanningError, VcsError
+from vcs.errors import MissingDependencyError, ObstaclePictureWarning, PlanningError, VcsError
 from vcs.irep.settings import Axes, Disconnected, DiscoverSettings, NeighbourhoodSource
 from vcs.space.graph import Geodesics
 
@@ -60,6 +61,11 @@ def _demo(args: argparse.Namespace) -> int:
             summaries.append(
                 run_demo(name, folder, n_sightings=args.n, seed=args.seed, progress=not args.quiet)
             )
+        except MissingDependencyError as exc:
+            if len(names) == 1:
+                raise
+            # An optional extra not installed is the user's choice, not a failed case study.
+            print(f"{name}: skipped: {exc}", file=sys.stderr)
         except VcsError as exc:
             if len(names) == 1:
                 raise
@@ -411,7 +417,7 @@ def _dof(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from vcs.world import DEMOS
+    from vcs.world import DEMOS, URDF_DEMOS
 
     parser = argparse.ArgumentParser(
         prog="vcs", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -424,7 +430,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Sighting, DOF estimate, VCS, maps, obstacle, roadmap, a planned path and "
         "its execution checked against ground truth; a report folder with index.html.",
     )
-    demo.add_argument("robot", nargs="?", default="disk", choices=[*DEMOS, "all"])
+    demo.add_argument("robot", nargs="?", default="disk", choices=[*DEMOS, *URDF_DEMOS, "all"])
     demo.add_argument("--out", default="vcs-report", help="report folder (default vcs-report)")
     demo.add_argument("--n", type=int, default=None, help="sightings (default per robot)")
     demo.add_argument("--seed", type=int, default=0)
@@ -538,7 +544,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan.set_defaults(run=_plan)
 
     dof = sub.add_parser("dof", help="estimate the degrees of freedom of a built-in robot")
-    dof.add_argument("--robot", choices=DEMOS, default="arm2")
+    dof.add_argument("--robot", choices=[*DEMOS, *URDF_DEMOS], default="arm2")
     dof.add_argument("--n", type=int, default=2000, help="number of sightings")
     dof.add_argument("--max-dim", type=int, default=6)
     dof.add_argument("--seed", type=int, default=0)

@@ -1,4 +1,5 @@
-"""The whole paper on a built-in robot, end to end: the ``vcs demo`` command.
+"""The whole paper on a built-in robot (or a URDF arm in pybullet), end to end: the ``vcs demo``
+command.
 
 One run babbles the simulated robot in its empty workspace, estimates its degrees of freedom
 from the pictures alone, discovers the VCS and the sensorimotor maps (algorithm 1), repeats
@@ -24,7 +25,7 @@ from tqdm import tqdm
 
 from vcs.errors import InputError, PlanningError
 from vcs.io.via_points import write_via_points
-from vcs.world import DEMOS, Scene, demo_scene, obstacle_pictures, sample
+from vcs.world import DEMOS, URDF_DEMOS, BaseScene, Scene, demo_scene, obstacle_pictures, sample
 
 __all__ = ["DemoSettings", "DEMO_SETTINGS", "run_demo"]
 
@@ -64,6 +65,13 @@ DEMO_SETTINGS = {
     "carrier": DemoSettings(
         2000, "v", paper="figure 8: two arms carry a box upright through a hole"
     ),
+    # Beyond the paper: industrial arms from URDF files, pictured by pybullet's renderer. Its
+    # pictures cost more (the Panda's 1000 took 66 s in one demo run, the disk's 1500 0.55 s
+    # under the same load), hence fewer sightings.
+    "panda": DemoSettings(
+        1000, paper="beyond the paper: a Franka Panda (URDF) moves 3 joints past a box"
+    ),
+    "xarm": DemoSettings(800, paper="beyond the paper: an xArm6 (URDF) moves 2 joints past a box"),
 }
 
 #: Random start/goal pairs planned to measure success and safety.
@@ -73,7 +81,7 @@ N_TRIALS = 20
 DEMO_FIGURE6_BATCH_SIZES = (128,)
 
 
-def _route_free(scene: Scene, route: NDArray[np.float64]) -> bool:
+def _route_free(scene: BaseScene, route: NDArray[np.float64]) -> bool:
     """Ground truth along the whole route: every via-point and the midpoint of each step."""
     mids = 0.5 * (route[1:] + route[:-1])
     return not any(scene.collides(q) for q in np.vstack([route, mids]))
@@ -93,7 +101,8 @@ def run_demo(
 
     Parameters
     ----------
-    name : {"disk", "arm2", "arm3", "trajectory", "scara", "carrier"}
+    name : {"disk", "arm2", "arm3", "trajectory", "scara", "carrier", "panda", "xarm"}
+        ``"panda"`` and ``"xarm"`` need pybullet (the ``urdf`` extra).
     out : path-like
         Report folder (created).
     n_sightings : int, optional
@@ -121,7 +130,7 @@ def run_demo(
     from vcs.plan.pictures import PictureRoadmap
 
     if name not in DEMO_SETTINGS:
-        raise InputError(f"unknown demo {name!r}; choose one of {DEMOS}")
+        raise InputError(f"unknown demo {name!r}; choose one of {DEMOS + URDF_DEMOS}")
     settings = DEMO_SETTINGS[name]
     n = int(n_sightings or settings.n_sightings)
     folder = Path(out)
@@ -138,6 +147,7 @@ def run_demo(
 
     empty, scene = demo_scene(name, obstacles=False), demo_scene(name)
     if settings.side_camera:
+        assert isinstance(scene, Scene) and isinstance(empty, Scene)  # the SCARA's
         cameras = [scene.cameras[0], scene.robot.side_camera()]  # type: ignore[attr-defined]
         empty = Scene(empty.robot, (), cameras)
         scene = Scene(scene.robot, scene.obstacles, cameras)

@@ -12,7 +12,7 @@ from vcs.io.sightings import Sightings, read_q_csv
 from vcs.world.base_scene import BaseScene
 from vcs.world.camera import Camera, OrthographicCamera, PinholeCamera
 from vcs.world.carrier import TwoArmCarrier
-from vcs.world.demos import DEMOS, demo_scene
+from vcs.world.demos import DEMOS, URDF_DEMOS, demo_scene
 from vcs.world.obstacles import Box, Obstacle, Table, WallWithHole
 from vcs.world.parts import Part
 from vcs.world.planar import DiskRobot, PlanarArm, TrajectoryArm, two_link_ik
@@ -47,5 +47,6 @@ __all__ = [
     "Sightings",
     "read_q_csv",
     "DEMOS",
+    "URDF_DEMOS",
     "demo_scene",
 ]

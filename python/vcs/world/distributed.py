@@ -18,7 +18,7 @@ from vcs._blocks import _RETRIES, _aligned, _check_block, _ranges, _run_blocks, 
 from vcs.errors import InputError
 from vcs.io.sightings import Sightings
 from vcs.world.base_scene import BaseScene, What
-from vcs.world.demos import DEMOS, demo_scene
+from vcs.world.demos import DEMOS, URDF_DEMOS, demo_scene
 
 if TYPE_CHECKING:
     import distributed
@@ -37,7 +37,8 @@ class SceneRecipe:
     Parameters
     ----------
     name : str
-        One of :data:`vcs.world.DEMOS`.
+        One of :data:`vcs.world.DEMOS` or :data:`vcs.world.URDF_DEMOS` (a worker then builds
+        its own pybullet server).
     kwargs : tuple of (str, object) pairs
         Keyword arguments of :func:`vcs.world.demo_scene`, sorted by name; use
         :meth:`demo` rather than building this by hand.
@@ -53,8 +54,8 @@ class SceneRecipe:
     kwargs: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
-        if self.name not in DEMOS:
-            raise InputError(f"unknown demo {self.name!r}; choose one of {DEMOS}")
+        if self.name not in DEMOS + URDF_DEMOS:
+            raise InputError(f"unknown demo {self.name!r}; choose one of {DEMOS + URDF_DEMOS}")
         try:
             # The per-worker cache is keyed by the recipe, so it must hash.
             hash(self)
