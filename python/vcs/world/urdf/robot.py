@@ -256,19 +256,23 @@ class UrdfRobot(BaseRobot):
         n = int(n)
         if self.feasible is None:
             return super().sample_q(rng, n)
-        chunks, have, drawn = [], 0, 0
-        while have < n:
-            q = super().sample_q(rng, max(2 * (n - have), 16))
-            drawn += len(q)
-            keep = q[[self.feasible(qi) for qi in q]]
-            chunks.append(keep)
-            have += len(keep)
-            if have == 0 and drawn >= 4096:
+        kept: list[NDArray[np.float64]] = []
+        drawn = 0
+        while len(kept) < n:
+            batch = super().sample_q(rng, max(2 * (n - len(kept)), 16))
+            drawn += len(batch)
+            # In order, stopping at the n-th: the test costs more than the draw.
+            for q in batch:
+                if self.feasible(q):
+                    kept.append(q)
+                    if len(kept) == n:
+                        break
+            if not kept and drawn >= 4096:
                 raise InputError(
                     f"no feasible pose of {self.urdf.name} in {drawn} draws within the joint "
                     "limits: every one touches the ground or the robot itself"
                 )
-        return np.vstack(chunks)[:n]
+        return np.array(kept, dtype=np.float64).reshape(n, self.n_dof)
 
     def _paint(self) -> None:
         """One flat colour per link with a visual shape, textures dropped: the links that never
