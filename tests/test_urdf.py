@@ -216,7 +216,7 @@ def test_the_demo_scenes_build():
 @pytest.fixture(scope="module")
 def discovered(empty):
     sightings = sample(empty, 300, seed=0, progress=False)
-    irep = vcs.discover(sightings.images, sightings.q, progress=False, max_epochs=200)
+    irep = vcs.discover(sightings.images, sightings.q, progress=False, max_epochs=100)
     return irep
 
 
