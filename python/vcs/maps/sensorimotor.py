@@ -41,11 +41,11 @@ _ACTIVATIONS: dict[str, type[torch.nn.Module]] = {
 # image pixel no pose ever changes. Dividing by it would turn rounding noise into signal.
 _CONSTANT_SCALE = 1e-12
 #: Multiply-adds of one batch through the first layer below which a CPU map trains on one
-#: thread. A step on a q -> v net is a few dozen tiny tensor operations, and torch's
-#: intra-op threads only add their hand-offs to each: at N = 4000 (2-link arm) one thread
-#: is 1.4x faster on an idle 2-core machine, and on a loaded one the threads' waiting for
-#: each other took the two maps from 54 s to 830 s. An image-input learner (figure 6) has
-#: real products to share out and keeps torch's threads.
+#: thread. A step on a q -> v net is a few dozen tiny tensor operations with nothing to
+#: share out: on an idle 2-core machine both maps at N = 4000 (2-link arm, fitted apart)
+#: took 33.4 s on two threads and 36.5 s on one, but on a loaded machine the threads'
+#: waiting for each other took them from 54 s to 830 s. An image-input learner (figure 6)
+#: has real products to share out and keeps torch's threads.
 _ONE_THREAD_BELOW = 1 << 22
 
 #: Called after every epoch with ``(epoch, max_epochs, val_rmse)``: progress for the caller.
