@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 from ros_bags import IMAGE_TOPIC, JOINT_TOPIC, NS, STORAGES, RosBag
 
-from vcs.io.bags import read_bag
+from vcs.io import read_bag
 from vcs.world import demo_scene, sample
 
 T0 = 1_700_000_000 * NS

@@ -18,7 +18,7 @@ from ros_bags import IMAGE_TOPIC, JOINT_TOPIC, NS, STORAGES, RosBag  # noqa: E40
 import vcs  # noqa: E402
 from vcs.app import cli  # noqa: E402
 from vcs.app.cli import EXIT_BAD_INPUT, main  # noqa: E402
-from vcs.io.bags import read_bag  # noqa: E402
+from vcs.io import read_bag  # noqa: E402
 from vcs.world import demo_scene, sample  # noqa: E402
 
 T0 = 1_700_000_000 * NS  # header stamps as a real clock gives them

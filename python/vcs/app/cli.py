@@ -236,7 +236,7 @@ _BAG_OPTIONS = {
 def _bag_sightings(args: argparse.Namespace) -> tuple[Path, Sightings]:
     """The sightings of ``--bag``, its frames paired with joint states; prints the counts."""
     from vcs.errors import InputError
-    from vcs.io.bags import read_bag
+    from vcs.io import read_bag
 
     if args.images is not None or args.q is not None:
         raise InputError("--bag replaces --images and --q; give one or the other")

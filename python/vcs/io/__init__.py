@@ -2,8 +2,9 @@
 
 * :mod:`~vcs.io.sightings` -- :class:`Sightings`: images and commands, from a folder, a video
   or a file;
-* :mod:`~vcs.io.bags` -- :func:`read_bag`: sightings from a ROS bag, frames paired with joint
-  states (needs the ``ros`` extra), with :mod:`~vcs.io.ros_images` decoding the frames;
+* :mod:`~vcs.io.bags` -- a ROS bag's frames paired with its joint states (needs the ``ros``
+  extra), with :mod:`~vcs.io.ros_images` decoding the frames; :mod:`~vcs.io.bag_sightings`
+  -- :func:`read_bag`, the sightings of a bag and how they were paired;
 * :mod:`~vcs.io.store` -- :class:`SightingStore`: many sightings on disk, in chunks, with
   its metadata (:mod:`~vcs.io.store_meta`) and block checksums
   (:mod:`~vcs.io.store_checksums`);
@@ -16,7 +17,8 @@
 * :mod:`~vcs.io.figures` -- figures written as PNG.
 """
 
-from vcs.io.bags import BagReading, BagReport, read_bag
+from vcs.io.bag_sightings import BagReading, read_bag
+from vcs.io.bags import BagReport
 from vcs.io.sightings import Sightings, read_q_csv
 from vcs.io.store import SightingStore
 

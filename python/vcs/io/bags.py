@@ -1,5 +1,5 @@
-"""ROS bags in: a camera topic's frames, each paired with the joint state nearest in time, as
-:class:`~vcs.io.sightings.Sightings`.
+"""ROS bags in: a camera topic's frames, each paired with the joint state nearest in time
+(:mod:`vcs.io.bag_sightings` makes :class:`~vcs.io.sightings.Sightings` of them).
 
 Reads ROS 1 ``.bag`` files and ROS 2 bags (sqlite3 or mcap storage: the bag's folder, or its
 single ``.db3`` or ``.mcap`` file) with the `rosbags <https://pypi.org/project/rosbags/>`_
@@ -27,13 +27,12 @@ from vcs._progress import progress_bar
 from vcs._validation import check_number
 from vcs.errors import FileFormatError, InputError, MissingDependencyError
 from vcs.io.ros_images import compressed_image_to_rgb, raw_image_to_rgb
-from vcs.io.sightings import Sightings
 
 if TYPE_CHECKING:
     from rosbags.highlevel import AnyReader
     from rosbags.interfaces import Connection
 
-__all__ = ["BagReport", "BagReading", "read_bag"]
+__all__ = ["BagFrames", "BagReport", "read_bag_frames"]
 
 _IMAGE = "sensor_msgs/msg/Image"
 _COMPRESSED = "sensor_msgs/msg/CompressedImage"
@@ -98,14 +97,20 @@ class BagReport:
         return text
 
 
-class BagReading(NamedTuple):
-    """The sightings read from a bag and the report of how they were paired."""
+class BagFrames(NamedTuple):
+    """What :func:`read_bag_frames` reads from a bag: the paired frames and joint states, and
+    the report of how they were paired. :func:`vcs.io.read_bag` and
+    :meth:`vcs.io.Sightings.from_bag` make :class:`~vcs.io.Sightings` of them; this module
+    stays below the sightings so that each can build on it."""
 
-    sightings: Sightings
+    frames: NDArray[np.uint8]
+    q: NDArray[np.float64]
+    camera_name: str
+    joint_names: tuple[str, ...]
     report: BagReport
 
 
-def read_bag(
+def read_bag_frames(
     path: str | os.PathLike[str],
     image_topic: str,
     joint_topic: str,
@@ -114,8 +119,8 @@ def read_bag(
     max_lag: float | None = None,
     camera_name: str | None = None,
     progress: bool = False,
-) -> BagReading:
-    """Sightings from a ROS bag: each frame of ``image_topic`` with the joint state of
+) -> BagFrames:
+    """The frames of a ROS bag: each frame of ``image_topic`` with the joint state of
     ``joint_topic`` nearest to it in time.
 
     Parameters
@@ -145,10 +150,10 @@ def read_bag(
 
     Returns
     -------
-    BagReading
-        ``(sightings, report)``: :class:`Sightings` with ``(N, H, W, 3)`` RGB uint8 images (grey
-        pictures get three equal channels, alpha is dropped) in the bag's order and
-        ``q`` of shape ``(N, len(joints))``; and the :class:`BagReport`.
+    BagFrames
+        ``(frames, q, camera_name, joint_names, report)``: ``(N, H, W, 3)`` RGB uint8 frames
+        (grey pictures get three equal channels, alpha is dropped) in the bag's order,
+        ``q`` of shape ``(N, len(joints))``, and the :class:`BagReport`.
 
     Raises
     ------
@@ -298,7 +303,7 @@ def _read_frames(
     camera_name: str,
     progress: bool,
     topics: tuple[str, str],
-) -> BagReading:
+) -> BagFrames:
     lag_ns = int(round(max_lag * _NS))
     total = sum(c.msgcount for c in connections)
     frames: NDArray[np.uint8] | None = None  # allocated once the first frame's size is known
@@ -341,9 +346,6 @@ def _read_frames(
         )
     # shrinks in place: the frames are never held twice
     frames.resize((len(q_rows), *frames.shape[1:]), refcheck=False)
-    sightings = Sightings(
-        frames, joint_states.positions[q_rows], (camera_name,), joint_states.names
-    )
     report = BagReport(
         image_topic=topics[0],
         joint_topic=topics[1],
@@ -356,7 +358,9 @@ def _read_frames(
         bag_time_used=bag_time_used,
         max_lag=max_lag,
     )
-    return BagReading(sightings, report)
+    return BagFrames(
+        frames, joint_states.positions[q_rows], camera_name, joint_states.names, report
+    )
 
 
 def _nothing_paired(

@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from vcs.errors import FileFormatError, InputError
 from vcs.io.atomic import atomic_write
+from vcs.io.bags import BagFrames, read_bag_frames
 from vcs.io.images import read_image
 from vcs.io.safe_npz import NpyHeader, SafeArchive
 from vcs.io.untrusted import memory_budget, open_regular
@@ -294,8 +295,8 @@ class Sightings:
         header time, frames farther than ``max_lag`` seconds from every joint state dropped.
 
         Needs the rosbags library (``pip install 'visual-cspace[ros]'``). The parameters are
-        those of :func:`vcs.io.bags.read_bag`, which also returns the counts of frames paired,
-        dropped and skipped (:class:`vcs.io.bags.BagReport`).
+        those of :func:`vcs.io.bags.read_bag_frames`; :func:`vcs.io.read_bag` also returns
+        the counts of frames paired, dropped and skipped (:class:`vcs.io.bags.BagReport`).
 
         Raises
         ------
@@ -306,17 +307,22 @@ class Sightings:
         MissingDependencyError
             rosbags is not installed.
         """
-        from vcs.io.bags import read_bag  # imports this module: only on use
+        return cls.from_bag_frames(
+            read_bag_frames(
+                path,
+                image_topic,
+                joint_topic,
+                joints=joints,
+                max_lag=max_lag,
+                camera_name=camera_name,
+                progress=progress,
+            )
+        )
 
-        return read_bag(
-            path,
-            image_topic,
-            joint_topic,
-            joints=joints,
-            max_lag=max_lag,
-            camera_name=camera_name,
-            progress=progress,
-        ).sightings
+    @classmethod
+    def from_bag_frames(cls, read: BagFrames) -> Sightings:
+        """Sightings of the frames and joint states :func:`vcs.io.bags.read_bag_frames` read."""
+        return cls(read.frames, read.q, (read.camera_name,), read.joint_names)
 
     @classmethod
     def _with_csv(cls, frames, q_csv, what, camera_name, joint_names) -> Sightings:
