@@ -21,9 +21,11 @@ from vcs._progress import progress_bar
 from vcs._validation import check_images, check_q
 from vcs.errors import InputError
 from vcs.irep.fidelity import joint_fidelity
+from vcs.irep.fidelity_report import FidelityReport
 from vcs.irep.representation import IRepresentation
 from vcs.irep.settings import DiscoverSettings
 from vcs.maps.joint_training import JointEpochCallback, fit_jointly
+from vcs.maps.picture_model import PictureModel
 from vcs.maps.query import VisualQuery
 from vcs.maps.sensorimotor import SensorimotorMap
 from vcs.sense.features import preprocess_images
@@ -171,7 +173,8 @@ def discover(
     v = np.ascontiguousarray(iso.embedding_[:, axes])
     if s.smoothing:
         steps.set_postfix_str("VCS (tangent smoothing)")
-        v = smooth_embedding(features, v, knn.indices, strength=s.smoothing)
+        commands = qa / joint_span(qa) if s.tangents == "commands" else None
+        v = smooth_embedding(features, v, knn.indices, strength=s.smoothing, commands=commands)
     lap("smoothing")
     querier = VisualQuery(n_neighbors=k, blur=s.blur).fit(features, v, image_neighbours)
     lap("query")
@@ -223,6 +226,18 @@ def discover(
     steps.set_postfix_str("joint fidelity")
     irep.fidelity = joint_fidelity(irep)
     lap("fidelity")
+    if s.picture_model == "always" or (
+        s.picture_model == "auto" and not all(j.resolved for j in irep.fidelity.joints)
+    ):
+        steps.set_postfix_str("picture model")
+        without = irep.fidelity
+        irep.picture_model = _picture_model(qa, features, s, device, progress)
+        irep.fidelity = joint_fidelity(irep)
+        if s.picture_model == "auto" and _worst_share(irep.fidelity) >= _worst_share(without):
+            # Too few sightings for the model to place pictures better than their
+            # neighbours do (a 3-link arm from 1500): the query stays as it was.
+            irep.picture_model, irep.fidelity = None, without
+        lap("picture model")
     irep.step_seconds = seconds
     steps.update()
     steps.set_postfix_str("done")
@@ -274,6 +289,32 @@ def _epoch_progress(bar: Any, names: tuple[str, ...]) -> JointEpochCallback:
             bar.set_postfix_str(f"{names[i]}: held-out rms {val_rmse:.3g}")
 
     return on_epoch
+
+
+def _picture_model(
+    q: NDArray[np.float64],
+    features: NDArray[np.float32],
+    s: DiscoverSettings,
+    device: str | None,
+    progress: bool,
+) -> PictureModel:
+    model = PictureModel(random_state=s.random_state, device=device)
+    bar = progress_bar(
+        total=model.max_epochs, desc="picture model", unit="epoch", enabled=progress, position=1
+    )
+
+    def on_epoch(epoch: int, max_epochs: int, val_rmse: float) -> None:
+        bar.update()
+        bar.set_postfix_str(f"val {val_rmse:.3g}")
+
+    model.fit(q, features, on_epoch=on_epoch)
+    bar.close()
+    return model
+
+
+def _worst_share(report: FidelityReport) -> float:
+    """The largest query error of any joint, as a share of its range."""
+    return max(j.query_error / j.span if j.span > 0 else 0.0 for j in report.joints)
 
 
 def _check_masks(masks: ArrayLike, shape: tuple[int, ...]) -> NDArray[np.bool_]:

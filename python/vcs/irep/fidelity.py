@@ -106,13 +106,17 @@ def joint_fidelity(
     vq = irep.querier
     n = vq.n_fitted_
     rng = np.random.default_rng(int(random_state))
-    probes = np.sort(rng.choice(n, size=min(int(n_probes), n), replace=False)).astype(np.int64)
-    if vq.n_fitted_ == len(vq.features_):
+    # A picture model is judged on the sightings it never trained on.
+    pool = np.arange(n) if irep.picture_model is None else irep.picture_model.validation_rows(n)
+    probes = np.sort(rng.choice(pool, size=min(int(n_probes), len(pool)), replace=False))
+    probes = probes.astype(np.int64)
+    if irep.picture_model is None and vq.n_fitted_ == len(vq.features_):
         v, _, _, _ = vq.locate_fitted(probes)  # the fit's own neighbour lists: no new search
+        q_hat = irep.inverse_map.predict(v)
     else:
-        v, _, _, _ = vq.locate_features(vq.features_[probes], exclude=probes)
+        q_hat = irep.locate_features(vq.features_[probes], exclude=probes).q
     q_true = irep.q[probes]
-    query_rms = np.sqrt(np.mean((irep.inverse_map.predict(v) - q_true) ** 2, axis=0))
+    query_rms = np.sqrt(np.mean((q_hat - q_true) ** 2, axis=0))
     span = joint_span(irep.q[:n])
     per_unit = _image_change(vq.features_[:n], irep.q[:n] / span, probes)
     spacing = float(np.median(vq.knn_distances_[:n, 0]))

@@ -1,4 +1,4 @@
-"""The i-representation's file (format version 2; version 1 is read too).
+"""The i-representation's file (format version 3; versions 1 and 2 are read too).
 
 One zip archive of ``.npy`` members (an ``.npz``, readable by ``numpy.load(...,
 allow_pickle=False)``), deflate-compressed. Its first member, ``header``, is UTF-8 JSON in a
@@ -18,6 +18,8 @@ the destination.
 
 Version 2 adds the header's ``fidelity`` record (per joint, how precisely pictures locate
 it: :class:`vcs.irep.fidelity_report.FidelityReport`); version 1 files load without it.
+Version 3 adds the picture model (:class:`vcs.maps.PictureModel`): the header's
+``picture_model`` settings, or null, and its ``picture.*`` arrays; older files have none.
 """
 
 from __future__ import annotations
@@ -33,21 +35,22 @@ from numpy.typing import NDArray
 from vcs.errors import FileFormatError
 from vcs.io.safe_npz import SafeArchive, array_crc32, write_npz
 from vcs.io.untrusted import parse_json
-from vcs.irep.file_header import MAP_NAMES, check_header
+from vcs.irep.file_header import MAP_NAMES, PICTURE_MODEL, check_header
 
 __all__ = [
     "FORMAT_NAME",
     "FORMAT_VERSION",
     "MAP_NAMES",
+    "PICTURE_MODEL",
     "READABLE_VERSIONS",
     "read_members",
     "write_members",
 ]
 
 FORMAT_NAME = "vcs-irep"
-FORMAT_VERSION = 2
-#: Versions this reader understands: 1 lacks only the fidelity record.
-READABLE_VERSIONS = (1, 2)
+FORMAT_VERSION = 3
+#: Versions this reader understands: 1 lacks the fidelity record, 1 and 2 the picture model.
+READABLE_VERSIONS = (1, 2, 3)
 _KIND = "vcs i-representation"
 _MAX_HEADER_BYTES = 1 << 20
 

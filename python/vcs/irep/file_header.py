@@ -19,9 +19,11 @@ from vcs.irep.settings import DiscoverSettings
 from vcs.maps.sensorimotor import SensorimotorMap
 from vcs.sense.features import feature_width
 
-__all__ = ["MAP_NAMES", "check_header", "member_dtype"]
+__all__ = ["MAP_NAMES", "PICTURE_MODEL", "check_header", "member_dtype"]
 
 MAP_NAMES = ("forward", "inverse")
+#: The prefix of the picture model's members (format version 3).
+PICTURE_MODEL = "picture"
 
 _DTYPE_OF = {
     "images": "|u1",
@@ -87,7 +89,8 @@ def member_dtype(name: str) -> str:
     if name in _DTYPE_OF:
         return _DTYPE_OF[name]
     part = name.split(".", 1)[-1]
-    return "<f8" if part in ("x_mean", "x_scale", "y_mean", "y_scale") else "<f4"
+    float64 = ("x_mean", "x_scale", "y_mean", "y_scale", "joint_low", "joint_high")
+    return "<f8" if part in float64 else "<f4"
 
 
 def _declared(header: dict[str, Any]) -> dict[str, tuple[str, tuple[int, ...], int | None]]:
@@ -123,28 +126,43 @@ def _querier(header: dict[str, Any]) -> None:
     _number(header, "querier.threshold_in_use", 0.0)
 
 
+def _net_config(header: dict[str, Any], dotted: str, sizes: tuple[int, int], what: str) -> Any:
+    """A net's checked settings, ``n_inputs -> n_outputs`` as ``sizes`` needs."""
+    config = _field(header, dotted)
+    if not isinstance(config, dict):
+        raise _Bad(f"{dotted} is not a table")
+    n_in = _int(header, f"{dotted}.n_features_in", 1)
+    n_out = _int(header, f"{dotted}.n_outputs", 1)
+    hidden = _field(header, f"{dotted}.hidden")
+    if not isinstance(hidden, list) or not all(
+        isinstance(h, int) and not isinstance(h, bool) and h >= 1 for h in hidden
+    ):
+        raise _Bad(f"{dotted}.hidden is {hidden!r}, not layer widths")
+    if not isinstance(_field(header, f"{dotted}.activation"), str):
+        raise _Bad(f"{dotted}.activation is not a name")
+    if not isinstance(config.get("params", {}), dict):
+        raise _Bad(f"{dotted}.params is not a table")
+    if (n_in, n_out) != sizes:
+        raise _Bad(f"the {what} is {n_in} -> {n_out}, {sizes[0]} -> {sizes[1]} are needed")
+    return config
+
+
 def _map_shapes(header: dict[str, Any], sizes: dict[str, tuple[int, int]]) -> dict[str, Any]:
     shapes = {}
     for name in MAP_NAMES:
-        config = _field(header, f"maps.{name}")
-        n_in = _int(header, f"maps.{name}.n_features_in", 1)
-        n_out = _int(header, f"maps.{name}.n_outputs", 1)
-        hidden = _field(header, f"maps.{name}.hidden")
-        if not isinstance(hidden, list) or not all(
-            isinstance(h, int) and not isinstance(h, bool) and h >= 1 for h in hidden
-        ):
-            raise _Bad(f"maps.{name}.hidden is {hidden!r}, not layer widths")
-        if not isinstance(_field(header, f"maps.{name}.activation"), str):
-            raise _Bad(f"maps.{name}.activation is not a name")
-        if not isinstance(config.get("params", {}), dict):
-            raise _Bad(f"maps.{name}.params is not a table")
-        if (n_in, n_out) != sizes[name]:
-            raise _Bad(
-                f"the {name} map is {n_in} -> {n_out}, the joints and the DOF need "
-                f"{sizes[name][0]} -> {sizes[name][1]}"
-            )
+        config = _net_config(header, f"maps.{name}", sizes[name], f"{name} map")
         for key, shape in SensorimotorMap.array_shapes(config).items():
             shapes[f"{name}.{key}"] = shape
+    return shapes
+
+
+def _picture_shapes(header: dict[str, Any], n_joints: int, n_features: int) -> dict[str, Any]:
+    if header.get("picture_model") is None:
+        return {}
+    config = _net_config(header, "picture_model", (n_joints, n_features), "picture model")
+    shapes = {f"{PICTURE_MODEL}.{k}": s for k, s in SensorimotorMap.array_shapes(config).items()}
+    for key in ("joint_low", "joint_high"):
+        shapes[f"{PICTURE_MODEL}.{key}"] = (n_joints,)
     return shapes
 
 
@@ -188,6 +206,7 @@ def _expected_shapes(
         "residual_variance": declared["residual_variance"][1],
     }
     shapes.update(_map_shapes(header, {"forward": (n_joints, dof), "inverse": (dof, n_joints)}))
+    shapes.update(_picture_shapes(header, n_joints, d))
     return shapes
 
 

@@ -25,9 +25,10 @@ from numpy.typing import ArrayLike, NDArray
 from vcs._validation import check_images, check_q
 from vcs.errors import FileFormatError, InputError
 from vcs.irep.fidelity_report import FidelityReport
-from vcs.irep.file_format import MAP_NAMES, read_members, write_members
+from vcs.irep.file_format import MAP_NAMES, PICTURE_MODEL, read_members, write_members
 from vcs.irep.settings import DiscoverSettings
 from vcs.maps.distinguishability import DistinguishabilityReport, distinguishability, plot_pairs
+from vcs.maps.picture_model import PictureModel
 from vcs.maps.query import QueryBatch, QueryResult, VisualQuery
 from vcs.maps.sensorimotor import SensorimotorMap
 from vcs.sense.masks import pack_masks, unpack_masks
@@ -74,9 +75,9 @@ class IRepresentation:
         Per joint, how precisely pictures locate it, the DOF against the commands and the
         distinguishability check (:func:`vcs.joint_fidelity`), measured by :func:`discover`
         on the fitted sightings; None for files of format version 1.
-
-    Attributes
-    ----------
+    picture_model : PictureModel or None
+        The robot's picture of itself, which places queried pictures between the sightings
+        (:mod:`vcs.maps.picture_model`); None when :func:`discover` did not need one.
     step_seconds : dict of str to float
         Wall-clock seconds of each step of the :func:`discover` run that made this
         representation, in order (``"silhouettes"``, ``"neighbourhood graph"``, ``"vcs"``,
@@ -102,6 +103,7 @@ class IRepresentation:
         n_fitted: int,
         settings: DiscoverSettings,
         fidelity: FidelityReport | None = None,
+        picture_model: PictureModel | None = None,
     ) -> None:
         self.dof = int(dof)
         self.images = images
@@ -118,6 +120,7 @@ class IRepresentation:
         self.n_fitted = int(n_fitted)
         self.settings = settings
         self.fidelity = fidelity
+        self.picture_model = picture_model
         self.step_seconds: dict[str, float] = {}
 
     # -- what it holds --------------------------------------------------------------------
@@ -184,8 +187,24 @@ class IRepresentation:
     def query_many(self, images: ArrayLike) -> QueryBatch:
         """Visual querying of a stack of images ``(n, H, W, 3)``; see :meth:`query`."""
         imgs = self._query_images(images, "images")
-        v, residual, idx, w = self.querier.locate(imgs)
-        q = self.inverse_map.predict(v)
+        return self.locate_features(self.querier.preprocess(imgs))
+
+    def locate_features(
+        self, features: ArrayLike, *, exclude: ArrayLike | None = None
+    ) -> QueryBatch:
+        """Visual querying of pictures already turned into features
+        (``self.querier.preprocess``); see :meth:`query`. ``exclude`` (one sighting index
+        per row) leaves a sighting out of its own row's neighbours."""
+        feats = np.asarray(features)
+        v, residual, idx, w = self.querier.locate_features(feats, exclude=exclude)
+        q_local = np.einsum("nk,nkj->nj", w, self.q[idx])
+        if self.picture_model is None:
+            q = self.inverse_map.predict(v)
+        else:
+            # Between the sightings: the command whose expected picture is nearest, found
+            # from the neighbours' commands, and its place in the VCS.
+            q = self.picture_model.locate(feats, q_local)
+            v = self.forward_map.predict(q)
         return QueryBatch(
             v=v,
             q=q,
@@ -193,14 +212,17 @@ class IRepresentation:
             known=residual <= self.querier.threshold_,
             neighbours=idx,
             weights=w,
-            q_local=np.einsum("nk,nkj->nj", w, self.q[idx]),
+            q_local=q_local,
         )
 
     def query(self, image: ArrayLike) -> QueryResult:
         """Where is the robot in this picture? (paper, algorithm 1, step 5)
 
         The image is reconstructed from its ``k`` nearest sightings in image space with
-        affine LLE weights ``w``; ``v = sum_j w_j v^(j)`` and ``q = f^-1(v)``.
+        affine LLE weights ``w``; ``v = sum_j w_j v^(j)`` and ``q = f^-1(v)``. With a
+        :attr:`picture_model`, ``q`` is instead the command whose expected picture is
+        nearest the image, searched from the neighbours' commands ``sum_j w_j q^(j)``, and
+        ``v = f(q)``.
 
         Parameters
         ----------
@@ -360,7 +382,12 @@ class IRepresentation:
             config, arrs = m.to_arrays()
             maps[name] = config
             arrays.update({f"{name}.{k}": a for k, a in arrs.items()})
+        picture = None
+        if self.picture_model is not None:
+            picture, arrs = self.picture_model.to_arrays()
+            arrays.update({f"{PICTURE_MODEL}.{k}": a for k, a in arrs.items()})
         header = {
+            "picture_model": picture,
             "dof": self.dof,
             "n_fitted": self.n_fitted,
             "joint_names": list(self.joint_names),
@@ -462,6 +489,14 @@ class IRepresentation:
             n_fitted=int(header["n_fitted"]),
             settings=DiscoverSettings.from_dict(header["settings"]),
         )
+        picture = header.get("picture_model")
+        if picture is not None:
+            prefix = PICTURE_MODEL + "."
+            irep.picture_model = PictureModel.from_arrays(
+                picture,
+                {k[len(prefix) :]: a for k, a in arrays.items() if k.startswith(prefix)},
+                device=device,
+            )
         record = header.get("fidelity")
         if record is not None:
             irep.fidelity = FidelityReport.from_record(record, irep.check_distinguishability())

@@ -20,6 +20,8 @@ __all__ = ["Axes", "Disconnected", "DiscoverSettings", "NeighbourhoodSource", "S
 Disconnected = Literal["raise", "connect"]
 NeighbourhoodSource = Literal["commands", "images"]
 Axes = Literal["nonharmonic", "leading"]
+Tangents = Literal["commands", "images"]
+PictureModelUse = Literal["auto", "always", "never"]
 
 
 def _check_count(name: str, value: object, minimum: int) -> int:
@@ -92,9 +94,22 @@ class DiscoverSettings:
         closest sightings: right when they are pieces of one motion (a slow or one-joint
         robot filmed densely gives runs of near-identical pictures that hold their
         neighbours among themselves), wrong for sighting sets that are truly apart.
-    smoothing : float, default=100.0
+    smoothing : float, default=30.0
         Strength of the tangent smoothing of the VCS (:func:`vcs.smooth_embedding`); 0 keeps
         Isomap's coordinates as they are (the paper's VCS).
+    tangents : {"commands", "images"}, default="commands"
+        Where the smoothing's tangent planes come from. ``"commands"``: the image change each
+        neighbourhood's commands explain, so that a joint that changes few pixels spans the
+        plane beside one that sweeps the picture (inverse map on the 3-link arm's last joint:
+        0.5% of its range at the default strength, 5.0% with ``"images"`` at 100; on the
+        SCARA's quill 1.6% against 10.2%).
+        ``"images"``: the local PCA of the pictures alone.
+    picture_model : {"auto", "always", "never"}, default="auto"
+        Whether to learn the robot's picture of itself (:class:`vcs.maps.PictureModel`), which
+        locates pictures between the sightings by analysis by synthesis. ``"auto"``: when the
+        visual query alone leaves a joint unresolved (:func:`vcs.irep.fidelity.joint_fidelity`;
+        the 3-link arm's last joint: 5% of its range without, about 1% with), at the cost of
+        training a net of a few hundred outputs; ``"always"`` and ``"never"`` decide anyway.
     hidden : tuple of int, default=(64, 64)
         Hidden layers of both maps (step 4).
     max_epochs, patience : int, default=600, 60
@@ -116,7 +131,9 @@ class DiscoverSettings:
     axes: Axes = "nonharmonic"
     geodesics: Geodesics = "triangles"
     disconnected: Disconnected = "raise"
-    smoothing: float = 100.0
+    smoothing: float = 30.0
+    tangents: Tangents = "commands"
+    picture_model: PictureModelUse = "auto"
     hidden: tuple[int, ...] = (64, 64)
     max_epochs: int = 600
     patience: int = 60
@@ -135,6 +152,8 @@ class DiscoverSettings:
         put("blur", check_number("blur", self.blur, minimum=0.0))
         check_choice("neighbourhoods", self.neighbourhoods, ("commands", "images"))
         check_choice("axes", self.axes, ("nonharmonic", "leading"))
+        check_choice("tangents", self.tangents, ("commands", "images"))
+        check_choice("picture_model", self.picture_model, ("auto", "always", "never"))
         check_choice("geodesics", self.geodesics, ("triangles", "edges"))
         check_choice("disconnected", self.disconnected, ("raise", "connect"))
         put("smoothing", check_number("smoothing", self.smoothing, minimum=0.0))
@@ -175,9 +194,9 @@ class DiscoverSettings:
 
         Fields a file lacks take the value they had before they existed, not today's
         default: files written before the tangent smoothing were built without it, and
-        with the maps' old step size, the image-distance graph and the leading
-        coordinates. Keys this version does not know (``progress`` of older files) are
-        ignored.
+        with the maps' old step size, the image-distance graph, the leading
+        coordinates and the pictures' own tangent planes. Keys this version does not know
+        (``progress`` of older files) are ignored.
         """
         known = {f.name for f in dataclasses.fields(cls)}
         values = {k: v for k, v in stored.items() if k in known}
@@ -185,6 +204,8 @@ class DiscoverSettings:
         values.setdefault("learning_rate", 3e-3)
         values.setdefault("neighbourhoods", "images")
         values.setdefault("axes", "leading")
+        values.setdefault("tangents", "images")
+        values.setdefault("picture_model", "never")
         if isinstance(values.get("segmentation"), Mapping):
             seg = values["segmentation"]
             values["segmentation"] = Segmentation(

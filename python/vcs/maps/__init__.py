@@ -3,6 +3,8 @@
 * :mod:`~vcs.maps.sensorimotor` -- the MLP maps ``f: q -> v`` and ``f^-1: v -> q`` (step 4);
 * :mod:`~vcs.maps.query` -- visual querying: a new picture located by the k-NN
   reconstruction weights of its nearest sightings (step 5);
+* :mod:`~vcs.maps.picture_model` -- the robot's picture of itself, ``q -> features``, which
+  places a picture between the sightings;
 * :mod:`~vcs.maps.distinguishability` -- poses the camera cannot tell apart (figure 3);
 * :mod:`~vcs.maps.figure6` -- the paper's figure 6: learning q from images or from ``v``.
 
@@ -17,11 +19,13 @@ from vcs.maps.query import QueryBatch, QueryResult, VisualQuery
 
 if TYPE_CHECKING:
     from vcs.maps.figure6 import Figure6Result, figure6
+    from vcs.maps.picture_model import PictureModel
     from vcs.maps.sensorimotor import SensorimotorMap
 
 __all__ = [
     "DistinguishabilityReport",
     "Figure6Result",
+    "PictureModel",
     "QueryBatch",
     "QueryResult",
     "SensorimotorMap",
@@ -32,6 +36,7 @@ __all__ = [
 
 _TORCH_BACKED = {
     "SensorimotorMap": "vcs.maps.sensorimotor",
+    "PictureModel": "vcs.maps.picture_model",
     "figure6": "vcs.maps.figure6",
     "Figure6Result": "vcs.maps.figure6",
 }

@@ -32,6 +32,7 @@ __all__ = ["SensorimotorMap", "pick_device"]
 
 Activation = Literal["tanh", "relu", "silu"]
 InputScale = Literal["per_input", "shared"]
+OutputScale = Literal["per_output", "shared"]
 _ACTIVATIONS: dict[str, type[torch.nn.Module]] = {
     "tanh": torch.nn.Tanh,
     "relu": torch.nn.ReLU,
@@ -179,6 +180,10 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         a robot seldom covers into outliers: a pixel lit in one sighting of ``n`` stands
         about ``sqrt(n)`` deviations out, and figure 6's learner on images was 1.7x (2-link
         arm) to 7x (disk) less accurate for it.
+    output_scale : {"per_output", "shared"}, default="per_output"
+        The same for the outputs, which the loss weighs in standardised units: ``"shared"``
+        for outputs in one unit, such as the pixels a picture model predicts
+        (:class:`vcs.maps.PictureModel`), so that the loss is the picture's own distance.
     validation_fraction : float, default=0.2
         Share of the samples held out (a seeded random split) for early stopping and for
         :attr:`validation_rmse_`; 0 trains on everything, without early stopping.
@@ -199,7 +204,7 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         Input standardisation (a constant input column has scale 1; with
         ``input_scale="shared"`` every column has the same scale).
     y_mean_, y_scale_ : ndarray of shape (n_outputs_,)
-        Output standardisation.
+        Output standardisation (with ``output_scale="shared"`` one scale for all).
     history_ : dict of str to list of float
         Per epoch: ``"train_loss"`` and ``"val_loss"`` (mean squared error in standardised
         units), ``"val_rmse"`` (RMS error over the validation split and all outputs, in
@@ -232,6 +237,7 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         learning_rate: float = 3e-3,
         weight_decay: float = 0.0,
         input_scale: InputScale = "per_input",
+        output_scale: OutputScale = "per_output",
         validation_fraction: float = 0.2,
         random_state: int = 0,
         device: str | torch.device | None = None,
@@ -244,6 +250,7 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         self.learning_rate = learning_rate
         self.weight_decay = weight_decay
         self.input_scale = input_scale
+        self.output_scale = output_scale
         self.validation_fraction = validation_fraction
         self.random_state = random_state
         self.device = device
@@ -273,6 +280,7 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         check_number("learning_rate", self.learning_rate, minimum=0.0, inclusive=False)
         check_number("weight_decay", self.weight_decay, minimum=0.0)
         check_choice("input_scale", self.input_scale, get_args(InputScale))
+        check_choice("output_scale", self.output_scale, get_args(OutputScale))
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "model_"):
@@ -366,7 +374,9 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         self.x_mean_, self.x_scale_ = _standardiser(
             Xa[train_idx], shared=self.input_scale == "shared"
         )
-        self.y_mean_, self.y_scale_ = _standardiser(ya[train_idx])
+        self.y_mean_, self.y_scale_ = _standardiser(
+            ya[train_idx], shared=self.output_scale == "shared"
+        )
         self.n_features_in_ = Xa.shape[1]
         self.n_outputs_ = ya.shape[1]
 
@@ -521,6 +531,7 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
                 "learning_rate": float(self.learning_rate),
                 "weight_decay": float(self.weight_decay),
                 "input_scale": str(self.input_scale),
+                "output_scale": str(self.output_scale),
                 "validation_fraction": float(self.validation_fraction),
                 "random_state": int(self.random_state),
             },

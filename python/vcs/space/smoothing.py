@@ -26,6 +26,17 @@ which keeps Isomap's global layout (its lowest-frequency content) and replaces t
 what the images say locally. Each neighbourhood's term is weighted by how clearly its samples
 span ``dim`` directions (:func:`tangent_confidence`), so neighbourhoods whose tangent plane
 is noise leave the embedding alone.
+
+Where the motor commands of the samples are known (the robot's babbling), the tangent plane
+need not be guessed from the pictures' spread. A neighbourhood's local PCA is led by its
+largest motion: where one joint sweeps the whole picture beside a last link that changes few
+pixels, the large joint's curvature outweighs the small joint's motion, the small joint is
+left out of the plane, and smoothing along that plane erases it (on the 3-link arm it took
+the inverse map's error on the last joint from 4.5% of its range to 5.1%). With ``commands``,
+the plane is instead the image change that the neighbourhood's commands explain linearly
+(least squares of the features on the commands): every joint the camera sees spans it,
+however few pixels it moves, and a joint it does not see adds nothing
+(``tangent_alignment_matrix``).
 """
 
 from __future__ import annotations
@@ -73,6 +84,28 @@ def _check_features(X: ArrayLike) -> NDArray:
     return feats
 
 
+def _check_commands(commands: ArrayLike, n: int) -> NDArray[np.float64]:
+    q = np.asarray(commands, dtype=np.float64)
+    if q.ndim != 2 or len(q) != n:
+        raise InputError(f"commands must have shape ({n}, n_joints), got {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise InputError("commands contain NaN or infinite values")
+    return q
+
+
+def _explained_by(hoods: NDArray[np.float64]) -> NDArray[np.float64]:
+    """For each neighbourhood's commands ``(m, n_joints)``, the ``m x m`` projection onto
+    the affine functions of them without the constant: applied to the neighbourhood's
+    centred features, it keeps the part a linear function of the commands explains."""
+    centred = hoods - hoods.mean(axis=1, keepdims=True)
+    # An orthonormal basis of each column space; directions the commands barely take
+    # (joints that move together, a joint held still) are dropped, not amplified.
+    u, sv, _ = np.linalg.svd(centred, full_matrices=False)
+    kept = sv > 1e-9 * np.maximum(sv[:, :1], 1e-300)
+    u = u * kept[:, None, :]
+    return u @ u.transpose(0, 2, 1)
+
+
 def tangent_confidence(last_tangent: NDArray, first_normal: NDArray) -> NDArray[np.float64]:
     """How much a neighbourhood's tangent plane can be trusted, in [0, 1].
 
@@ -90,7 +123,9 @@ def tangent_confidence(last_tangent: NDArray, first_normal: NDArray) -> NDArray[
     return np.where(a > 0, np.minimum(1.0, ratio / CLEAR_TANGENT_RATIO) ** 2, 0.0)
 
 
-def tangent_alignment_matrix(X: ArrayLike, neighbours: ArrayLike, dim: int) -> sp.csr_matrix:
+def tangent_alignment_matrix(
+    X: ArrayLike, neighbours: ArrayLike, dim: int, commands: ArrayLike | None = None
+) -> sp.csr_matrix:
     """The alignment matrix ``B`` of local tangent space alignment.
 
     Parameters
@@ -103,6 +138,11 @@ def tangent_alignment_matrix(X: ArrayLike, neighbours: ArrayLike, dim: int) -> s
         the sample and its neighbours.
     dim : int
         Dimension of the tangent planes: the embedding's.
+    commands : array-like of shape (n_samples, n_joints), optional
+        The motor commands that produced the samples, each joint scaled to a comparable
+        range. Given, each neighbourhood's tangent plane is the leading ``dim`` directions of
+        the part of its samples' spread that its commands explain linearly, instead of the
+        spread itself (see the module docstring).
 
     Returns
     -------
@@ -121,6 +161,7 @@ def tangent_alignment_matrix(X: ArrayLike, neighbours: ArrayLike, dim: int) -> s
             f"parameters), got {m - 1}"
         )
     d = int(dim)
+    moves = None if commands is None else _check_commands(commands, n)
     local = np.empty((n, m, m))
     chunk = max(1, _PATCH_BYTES // (8 * m * feats.shape[1]))
     for start in range(0, n, chunk):
@@ -128,7 +169,11 @@ def tangent_alignment_matrix(X: ArrayLike, neighbours: ArrayLike, dim: int) -> s
         patch -= patch.mean(axis=1, keepdims=True)
         # The patch's Gram matrix has the same leading eigenvectors as its PCA in sample
         # space, at (k+1)^2 instead of n_features^2 cost.
-        variances, vecs = np.linalg.eigh(patch @ patch.transpose(0, 2, 1))
+        gram = patch @ patch.transpose(0, 2, 1)
+        if moves is not None:
+            explained = _explained_by(moves[nb[start : start + chunk]])
+            gram = explained @ gram @ explained
+        variances, vecs = np.linalg.eigh(gram)
         basis = np.concatenate([np.full((len(patch), m, 1), m**-0.5), vecs[:, :, -d:]], axis=2)
         weight = tangent_confidence(variances[:, -d], variances[:, -d - 1])
         local[start : start + chunk] = weight[:, None, None] * (
@@ -145,6 +190,8 @@ def smooth_embedding(
     embedding: ArrayLike,
     neighbours: ArrayLike,
     strength: float = 100.0,
+    *,
+    commands: ArrayLike | None = None,
 ) -> NDArray[np.float64]:
     """Smooth an embedding along the samples' tangent planes (see the module docstring).
 
@@ -163,6 +210,10 @@ def smooth_embedding(
         result changes little across a decade either side of the default on the built-in
         robots, and coordinates that are already locally affine are left as they are at any
         strength.
+    commands : array-like of shape (n_samples, n_joints), optional
+        The samples' motor commands, each joint scaled to a comparable range: the tangent
+        planes are then the image change the commands explain
+        (:func:`tangent_alignment_matrix`).
 
     Returns
     -------
@@ -192,7 +243,7 @@ def smooth_embedding(
         raise InputError(f"X ({n_feat} samples) and embedding ({len(Y2)}) must have one row each")
     if s == 0:
         return Y.copy()
-    B = tangent_alignment_matrix(X, neighbours, Y2.shape[1])
+    B = tangent_alignment_matrix(X, neighbours, Y2.shape[1], commands)
     system = (sp.identity(len(Y2), format="csc") + s * B).tocsc()
     out = splu(system).solve(np.ascontiguousarray(Y2))
     return out[:, 0] if flat else out

@@ -1,0 +1,273 @@
+"""The robot's picture of itself: what the camera should see at each command, and the command
+whose expected picture is nearest a given one.
+
+Visual querying (:mod:`vcs.maps.query`) places a new picture by averaging its nearest
+sightings. It cannot be more precise than the sightings are dense where the picture differs
+from them only a little: on a 3-link arm seen through 3000 sightings, the sightings nearest a
+picture in image distance lie about 11% of the last joint's range away from it, and their
+weighted average 5% (``benches/fidelity.py``). Between sightings the pictures change
+non-linearly (edges move by pixels), so no local linear or quadratic fit of the pictures on
+the commands does better (both measured: 4.8% and 3.8%).
+
+A :class:`PictureModel` learns the pictures as one smooth function of the commands, an MLP
+``g: q -> features`` trained on all the sightings (the forward model of developmental
+robotics: what moving will look like). A picture is then located by analysis by synthesis:
+from the query's estimate, Levenberg-Marquardt finds the command whose expected picture is
+nearest the picture (:meth:`PictureModel.locate`). On the 3-link arm this takes the last
+joint from 5% to about 1% of its range.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import torch
+from numpy.typing import ArrayLike, NDArray
+
+from vcs._validation import check_number
+from vcs.errors import InputError, NotFittedError
+from vcs.maps.sensorimotor import EpochCallback, SensorimotorMap
+
+__all__ = ["PictureModel"]
+
+#: Levenberg-Marquardt iterations of :meth:`PictureModel.locate`: it starts within a few
+#: sighting spacings of the answer, where a handful of steps converge.
+_LOCATE_ITERATIONS = 15
+#: Central-difference step of the Jacobians, in standardised command units (each joint's
+#: spread is 1): small beside the distance between sightings, large beside float32 rounding.
+_JACOBIAN_STEP = 1e-2
+#: How far outside the sighted commands a located command may go, as a share of each
+#: joint's range: the model is an extrapolation beyond them.
+_OUTSIDE_SHARE = 0.02
+
+
+class PictureModel:
+    """An MLP from motor commands to image features, and pictures located through it.
+
+    Parameters
+    ----------
+    hidden : sequence of int, default=(128, 128, 128)
+        Hidden layers: a picture is hundreds of features, far more than a VCS. On the 3-link
+        arm (3000 sightings) three of 128 locate the joints within 0.3, 0.7 and 1.1% of
+        their ranges, three of 256 within 0.2, 0.4 and 0.7% in three times the training.
+    max_epochs, patience : int, default=200, 20
+        Training budget and early-stopping patience (on a seeded validation split).
+    learning_rate : float, default=3e-3
+        Adam step size.
+    batch_size : int, default=256
+    random_state : int, default=0
+    device : str or torch.device, optional
+        Where to train (default: CUDA when available).
+
+    Attributes
+    ----------
+    map_ : SensorimotorMap
+        The trained net (SiLU units, outputs on one shared scale so that the loss is the
+        pictures' own squared distance).
+    joint_low_, joint_high_ : ndarray of shape (n_joints,)
+        The sighted range of each joint.
+    """
+
+    def __init__(
+        self,
+        *,
+        hidden: Sequence[int] = (128, 128, 128),
+        max_epochs: int = 200,
+        patience: int = 20,
+        learning_rate: float = 3e-3,
+        batch_size: int = 256,
+        random_state: int = 0,
+        device: str | torch.device | None = None,
+    ) -> None:
+        self.hidden = hidden
+        self.max_epochs = max_epochs
+        self.patience = patience
+        self.learning_rate = learning_rate
+        self.batch_size = batch_size
+        self.random_state = random_state
+        self.device = device
+
+    def _new_map(self) -> SensorimotorMap:
+        return SensorimotorMap(
+            hidden=tuple(self.hidden),
+            activation="silu",
+            max_epochs=self.max_epochs,
+            patience=self.patience,
+            learning_rate=self.learning_rate,
+            batch_size=self.batch_size,
+            output_scale="shared",
+            random_state=self.random_state,
+            device=self.device,
+        )
+
+    def fit(
+        self, q: ArrayLike, features: ArrayLike, *, on_epoch: EpochCallback | None = None
+    ) -> PictureModel:
+        """Learn the features of the sightings as a function of their commands.
+
+        Raises
+        ------
+        InputError
+            ``q`` and ``features`` not 2-D of one length, NaN or infinite, or too few samples.
+        """
+        qa = np.asarray(q, dtype=np.float64)
+        if qa.ndim != 2:
+            raise InputError(f"q must have shape (n_samples, n_joints), got {qa.shape}")
+        self.map_ = self._new_map().fit(qa, features, on_epoch=on_epoch)
+        self.joint_low_, self.joint_high_ = qa.min(axis=0), qa.max(axis=0)
+        return self
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "map_"):
+            raise NotFittedError("this PictureModel is not fitted yet; call fit(q, features)")
+
+    @property
+    def validation_rmse_(self) -> NDArray[np.float64]:
+        """Held-out RMS error of each feature, in feature units."""
+        self._check_fitted()
+        return self.map_.validation_rmse_
+
+    def validation_rows(self, n: int) -> NDArray[np.int64]:
+        """The rows of an ``n``-sample training set that the net never trained on (its
+        validation split): where its pictures can be judged honestly."""
+        n_val = max(1, int(round(float(self.map_.validation_fraction) * n)))
+        return np.random.default_rng(int(self.map_.random_state)).permutation(n)[:n_val]
+
+    def predict(self, q: ArrayLike) -> NDArray[np.float64]:
+        """The features expected at commands ``q`` of shape (n, n_joints)."""
+        self._check_fitted()
+        return self.map_.predict(q)
+
+    def locate(
+        self, features: ArrayLike, start: ArrayLike, *, iterations: int = _LOCATE_ITERATIONS
+    ) -> NDArray[np.float64]:
+        """The commands whose expected pictures are nearest ``features``, from ``start``.
+
+        Levenberg-Marquardt on ``|g(q) - x|^2`` for every row at once, each with its own
+        damping; a step that does not lower a row's distance is refused and that row's
+        damping raised. Commands stay within the sighted range, widened by 2% of each
+        joint's range.
+
+        Parameters
+        ----------
+        features : array-like of shape (n, n_features)
+            Pictures' features, as the model was trained on.
+        start : array-like of shape (n, n_joints)
+            Where to start each (the visual query's estimate).
+        iterations : int, default=15
+
+        Returns
+        -------
+        ndarray of shape (n, n_joints)
+        """
+        self._check_fitted()
+        m = self.map_
+        x = np.asarray(features, dtype=np.float64)
+        q0 = np.asarray(start, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != m.n_outputs_:
+            raise InputError(f"features must have shape (n, {m.n_outputs_}), got {x.shape}")
+        if q0.shape != (len(x), m.n_features_in_):
+            raise InputError(
+                f"start must have shape ({len(x)}, {m.n_features_in_}), got {q0.shape}"
+            )
+        steps = int(check_number("iterations", iterations, minimum=0))
+        if len(x) == 0:
+            return q0.copy()
+        span = self.joint_high_ - self.joint_low_
+        low = (self.joint_low_ - _OUTSIDE_SHARE * span - m.x_mean_) / m.x_scale_
+        high = (self.joint_high_ + _OUTSIDE_SHARE * span - m.x_mean_) / m.x_scale_
+        with torch.no_grad():
+            dev = next(m.model_.parameters()).device
+            as_t = _tensor_maker(dev)
+            target = as_t((x - m.y_mean_) / m.y_scale_)
+            lo_t, hi_t = as_t(low), as_t(high)
+            z = torch.clamp(as_t((q0 - m.x_mean_) / m.x_scale_), lo_t, hi_t)
+            residual = m.model_(z) - target
+            cost = (residual**2).sum(dim=1)
+            damping = torch.full_like(cost, 1e-3)
+            eye = torch.eye(z.shape[1], dtype=z.dtype, device=dev)
+            for _ in range(steps):
+                jac = _jacobians(m.model_, z)  # (n, n_features, n_joints)
+                normal = jac.transpose(1, 2) @ jac
+                grad = (jac.transpose(1, 2) @ residual[:, :, None])[:, :, 0]
+                diag = torch.diagonal(normal, dim1=1, dim2=2)
+                lhs = normal + damping[:, None, None] * (
+                    torch.diag_embed(diag) + 1e-9 * eye * diag.mean(dim=1)[:, None, None]
+                )
+                step = torch.linalg.solve(lhs, -grad[:, :, None])[:, :, 0]
+                trial = torch.clamp(z + step, lo_t, hi_t)
+                trial_residual = m.model_(trial) - target
+                trial_cost = (trial_residual**2).sum(dim=1)
+                better = trial_cost < cost
+                z = torch.where(better[:, None], trial, z)
+                residual = torch.where(better[:, None], trial_residual, residual)
+                cost = torch.where(better, trial_cost, cost)
+                damping = torch.where(better, damping / 3.0, damping * 4.0).clamp(1e-9, 1e9)
+        return z.cpu().numpy().astype(np.float64) * m.x_scale_ + m.x_mean_
+
+    # -- plain-array state ----------------------------------------------------------------
+
+    def to_arrays(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
+        """The trained model as JSON-able settings and plain arrays (no pickle)."""
+        self._check_fitted()
+        config, arrays = self.map_.to_arrays()
+        arrays = dict(arrays)
+        arrays["joint_low"] = np.asarray(self.joint_low_, dtype=np.float64)
+        arrays["joint_high"] = np.asarray(self.joint_high_, dtype=np.float64)
+        return config, arrays
+
+    @staticmethod
+    def array_shapes(config: dict[str, Any]) -> dict[str, tuple[int, ...]]:
+        """The shape of every array of :meth:`to_arrays` for ``config``."""
+        shapes = SensorimotorMap.array_shapes(config)
+        n_joints = int(config["n_features_in"])
+        return {**shapes, "joint_low": (n_joints,), "joint_high": (n_joints,)}
+
+    @classmethod
+    def from_arrays(
+        cls,
+        config: dict[str, Any],
+        arrays: dict[str, NDArray[Any]],
+        *,
+        device: str | torch.device | None = "cpu",
+    ) -> PictureModel:
+        """Rebuild a trained model from :meth:`to_arrays` output.
+
+        Raises
+        ------
+        InputError
+            Missing arrays or arrays whose shapes do not match ``config``.
+        """
+        for name in ("joint_low", "joint_high"):
+            if name not in arrays:
+                raise InputError(f"picture model arrays lack {name!r}")
+        net = SensorimotorMap.from_arrays(config, arrays, device=device)
+        model = cls(hidden=net.hidden, random_state=int(net.random_state), device=device)
+        model.map_ = net
+        model.joint_low_ = np.asarray(arrays["joint_low"], dtype=np.float64)
+        model.joint_high_ = np.asarray(arrays["joint_high"], dtype=np.float64)
+        if model.joint_low_.shape != (net.n_features_in_,) or model.joint_high_.shape != (
+            net.n_features_in_,
+        ):
+            raise InputError("picture model joint ranges do not match its inputs")
+        return model
+
+
+def _tensor_maker(device: torch.device) -> Any:
+    def as_t(a: NDArray[np.float64]) -> torch.Tensor:
+        return torch.as_tensor(np.ascontiguousarray(a, dtype=np.float32), device=device)
+
+    return as_t
+
+
+def _jacobians(model: torch.nn.Module, z: torch.Tensor) -> torch.Tensor:
+    """``d model(z) / d z`` for every row, by central differences: one batched pass for all
+    rows and inputs, for the few joints of a robot beside hundreds of features. Exact
+    derivatives are not needed: a step is kept only if it lowers the true distance."""
+    n, d = z.shape
+    offsets = _JACOBIAN_STEP * torch.eye(d, dtype=z.dtype, device=z.device)
+    probes = torch.cat([z[:, None, :] + offsets, z[:, None, :] - offsets], dim=1)
+    out = model(probes.reshape(2 * n * d, d)).reshape(n, 2, d, -1)
+    return ((out[:, 0] - out[:, 1]) / (2 * _JACOBIAN_STEP)).transpose(1, 2)

@@ -1,0 +1,83 @@
+"""The picture model: the robot's expected picture at a command, and pictures located through it,
+against the commands that drew them."""
+
+import numpy as np
+import pytest
+
+from vcs.errors import InputError, NotFittedError
+from vcs.maps.picture_model import PictureModel
+
+
+def _blobs(q: np.ndarray, side: int = 14) -> np.ndarray:
+    """A picture of two blurred dots: the first swung round the centre by joint 0, the
+    second, smaller and fainter, circling the first by joint 1 (a long link and a short one)."""
+    grid = (np.arange(side) + 0.5) / side
+    gy, gx = np.meshgrid(grid, grid, indexing="ij")
+    elbow = 0.5 + 0.3 * np.stack([np.cos(q[:, 0]), np.sin(q[:, 0])], axis=1)
+    tip = elbow + 0.08 * np.stack([np.cos(q[:, 1]), np.sin(q[:, 1])], axis=1)
+
+    def dot(centre: np.ndarray, width: float, brightness: float) -> np.ndarray:
+        d2 = (gx[None] - centre[:, 0, None, None]) ** 2 + (gy[None] - centre[:, 1, None, None]) ** 2
+        return brightness * np.exp(-d2 / (2 * width**2))
+
+    return (dot(elbow, 0.12, 1.0) + dot(tip, 0.07, 0.5)).reshape(len(q), -1)
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    rng = np.random.default_rng(0)
+    q = np.column_stack([rng.uniform(-1.5, 1.5, 1200), rng.uniform(-2.0, 2.0, 1200)])
+    return PictureModel(random_state=0).fit(q, _blobs(q)), q
+
+
+def test_locate_finds_the_commands_between_the_sightings(fitted):
+    model, q = fitted
+    rng = np.random.default_rng(1)
+    truth = np.column_stack([rng.uniform(-1.4, 1.4, 200), rng.uniform(-1.9, 1.9, 200)])
+    span = q.max(axis=0) - q.min(axis=0)
+    # Start as far off as the nearest sightings would leave a query: 5% of each range.
+    start = truth + rng.uniform(-0.05, 0.05, truth.shape) * span
+    located = model.locate(_blobs(truth), start)
+    error = np.sqrt(np.mean((located - truth) ** 2, axis=0)) / span
+    assert np.all(error < 0.02), error
+    assert np.all(error < np.sqrt(np.mean((start - truth) ** 2, axis=0)) / span / 3)
+    # The expected pictures of the located commands are as near as the truth's.
+    assert np.mean((model.predict(located) - _blobs(truth)) ** 2) <= 1.5 * np.mean(
+        (model.predict(truth) - _blobs(truth)) ** 2
+    )
+
+
+def test_located_commands_stay_near_the_sighted_range(fitted):
+    model, q = fitted
+    span = q.max(axis=0) - q.min(axis=0)
+    far = np.full((5, 2), 40.0)  # a start far outside every sighting
+    located = model.locate(_blobs(q[:5]), far)
+    assert np.all(located <= q.max(axis=0) + 0.02 * span + 1e-6)
+    assert np.all(located >= q.min(axis=0) - 0.02 * span - 1e-6)
+
+
+def test_arrays_round_trip_locates_alike(fitted):
+    model, q = fitted
+    config, arrays = model.to_arrays()
+    assert set(arrays) == set(PictureModel.array_shapes(config))
+    back = PictureModel.from_arrays(config, arrays)
+    pictures, start = _blobs(q[:20]), q[:20] + 0.05
+    np.testing.assert_allclose(back.predict(q[:20]), model.predict(q[:20]), atol=1e-6)
+    again = back.locate(pictures, start)
+    np.testing.assert_allclose(again, model.locate(pictures, start), atol=1e-5)
+    del arrays["joint_low"]
+    with pytest.raises(InputError, match="joint_low"):
+        PictureModel.from_arrays(config, arrays)
+
+
+def test_bad_input_is_named(fitted):
+    model, q = fitted
+    with pytest.raises(NotFittedError):
+        PictureModel().locate(np.zeros((1, 196)), np.zeros((1, 2)))
+    with pytest.raises(InputError, match="features must have shape"):
+        model.locate(np.zeros((3, 10)), np.zeros((3, 2)))
+    with pytest.raises(InputError, match="start must have shape"):
+        model.locate(np.zeros((3, 196)), np.zeros((3, 3)))
+    with pytest.raises(InputError, match="q must have shape"):
+        PictureModel().fit(np.zeros(10), np.zeros((10, 4)))
+    assert model.locate(np.zeros((0, 196)), np.zeros((0, 2))).shape == (0, 2)
