@@ -11,6 +11,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from report_pages import read_page
 
 from vcs.app.cli import EXIT_BAD_INPUT, EXIT_NO_PATH, main
 from vcs.world import demo_scene, obstacle_pictures, sample
@@ -117,6 +118,38 @@ def test_plan_prints_collision_free_via_points(irep_file, tmp_path, capsys):
     table_rgb = colours[np.argmax(counts)]
     strip = cv2.cvtColor(cv2.imread(str(tmp_path / "report" / "filmstrip.png")), cv2.COLOR_BGR2RGB)
     assert np.all(strip == table_rgb, axis=-1).sum() > 100
+
+
+def test_plan_report_is_a_page_of_the_scene_with_the_obstacle(irep_file, tmp_path):
+    """vcs plan --report: one section per stage, every picture loads, and the pictures of the
+    plan show the workspace with the table, as the obstacle picture does."""
+    scene = demo_scene("disk")
+    obstacle = _write_png(tmp_path / "table.png", scene.observe(None, "obstacles"))
+    folder = tmp_path / "report"
+    ends = ["--start-q", "0.2", "0.2", "--goal-q", "0.75", "0.85"]
+    argv = ["plan", str(irep_file), "--obstacle", obstacle, *ends, "--csv", str(tmp_path / "r.csv")]
+    assert main([*argv, "--report", str(folder)]) == 0
+    page = read_page(folder / "index.html")
+    assert page.order == [
+        "sightings",
+        "dof",
+        "vcs",
+        "distinguishability",
+        "obstacle",
+        "roadmap",
+        "execution",
+    ]
+    assert "summary.json" in page.links
+    numbers = json.loads((folder / "summary.json").read_text())
+    route = np.loadtxt(tmp_path / "r.csv", delimiter=",", skiprows=1)
+    assert numbers["plan"]["via_points"] == len(route) and numbers["dof"] == 2
+    assert "one picture without the robot" in page.sections["obstacle"].text
+    # The segmented obstacle's size, against the pixels where the table changes the picture.
+    with_table, empty = scene.observe(None, "obstacles"), scene.observe(None, "empty")
+    table = np.any(with_table != empty, axis=-1)
+    said = re.search(r"covers (\d+) pixels", page.sections["obstacle"].text)
+    assert said is not None and abs(int(said[1]) - table.sum()) <= 0.05 * table.sum()
+    assert "No robot was moved" in page.sections["execution"].text
 
 
 def test_plan_with_obstacle_pictures_that_show_the_robot(irep_file, tmp_path, capsys):

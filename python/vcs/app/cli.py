@@ -295,7 +295,7 @@ def _end(image: str | None, q: list[float] | None, side: str) -> np.ndarray:
 
 
 def _plan(args: argparse.Namespace) -> int:
-    from vcs.app.report import filmstrip, roadmap_figure
+    from vcs.app.report.runs import write_plan_report
     from vcs.errors import InputError
     from vcs.io.via_points import via_points_csv, write_via_points
     from vcs.irep.representation import IRepresentation
@@ -326,15 +326,15 @@ def _plan(args: argparse.Namespace) -> int:
         write_via_points(args.csv, path.q, irep.joint_names)
     if args.report:
         folder = Path(args.report)
-        roadmap_figure(irep, roadmap.mask_roadmap, path.q, folder / "vcs.png")
         sightings = NearestSightingSenses(irep.q, irep.masks)
         nearest = np.array([sightings.nearest(q) for q in path.q])
         # The nearest sightings were filmed in the empty workspace: put the robot in front of
         # the workspace with its obstacles, as the plan will meet them.
         scene = roadmap.workspace.scene_picture(0)
         robot = irep.masks[nearest][..., None]
-        filmstrip(np.where(robot, irep.images[nearest], scene[None]), folder / "filmstrip.png")
-        print(f"figures: {folder / 'vcs.png'}, {folder / 'filmstrip.png'}", file=sys.stderr)
+        frames = np.where(robot, irep.images[nearest], scene[None])
+        page = write_plan_report(folder, roadmap, path, frames, source=str(args.irep))
+        print(f"report: {page}", file=sys.stderr)
     print(
         f"planned: {len(path.nodes)} roadmap nodes, {len(path.q)} via-points, length "
         f"{path.length:.4g} in q",
@@ -576,7 +576,11 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--mode", choices=["lazy", "eager"], default="lazy")
     plan.add_argument("--interpolate", choices=["q", "v"], default="q")
     plan.add_argument("--csv", help="write the via-points here instead of stdout")
-    plan.add_argument("--report", help="folder for the VCS figure and the filmstrip")
+    plan.add_argument(
+        "--report",
+        help="folder for a report of the plan: index.html (the sightings, DOF, VCS, obstacles, "
+        "route and its frames) and summary.json",
+    )
     plan.add_argument(
         "--pairs",
         help="CSV of many start/goal pairs planned on one roadmap: a header, then per row "

@@ -123,8 +123,9 @@ def run_demo(
     """
     import torch
 
-    from vcs.app.plots import scree_plot
-    from vcs.app.report import animation, filmstrip, roadmap_figure, write_index, write_summary
+    from vcs.app.report import write_summary
+    from vcs.app.report.plan_sections import Trials
+    from vcs.app.report.runs import DemoRun, write_demo_report
     from vcs.irep.discovery import discover
     from vcs.maps.figure6 import figure6, plot_figure6
     from vcs.plan.pictures import PictureRoadmap
@@ -170,19 +171,6 @@ def run_demo(
     assert fidelity is not None  # discover measures it
     if fidelity.unresolved:
         log(f"{name}: joints not resolved from pictures: {', '.join(fidelity.unresolved)}")
-    figures: list[tuple[str, Path]] = []
-    figures.append(
-        (
-            "Residual variance against dimension; the chosen DOF marked (paper, figs. 1c, 2)",
-            scree_plot(
-                irep.residual_variance,
-                irep.dof,
-                folder / "scree.png",
-                title=f"{name}: residual variance",
-            ),
-        )
-    )
-
     # One batch size keeps the demo quick; choosing it too, as figure6 does by default, costs
     # more than it shows (docs/design-notes.md).
     f6 = figure6(
@@ -193,12 +181,7 @@ def run_demo(
         batch_sizes=DEMO_FIGURE6_BATCH_SIZES,
         random_state=seed,
     )
-    figures.append(
-        (
-            "Learning q from the images vs from the VCS (paper, fig. 6)",
-            plot_figure6({name: f6}, folder / "figure6.png"),
-        )
-    )
+    f6_figure = plot_figure6({name: f6}, folder / "figure6.png")
     lap("figure6")
 
     # Algorithm 2: obstacle, roadmap, a plan between two pictures, its execution.
@@ -294,6 +277,7 @@ def run_demo(
             "failures": reasons,
         },
     }
+    frames, executed_free = None, None
     if demo_path is not None and demo_pair is not None:
         frames = np.stack([observe(q) for q in demo_path.q])
         executed_free = _route_free(scene, demo_path.q)
@@ -309,23 +293,6 @@ def run_demo(
             "detour": detour,
             "execution_collision_free": executed_free,
         }
-        figures.append(
-            (
-                "The VCS coloured by each joint; nodes deleted by the obstacle in black; "
-                "the planned path in red (paper, figs. 1, 7, 8)",
-                roadmap_figure(
-                    irep,
-                    roadmap.mask_roadmap,
-                    demo_path.q,
-                    folder / "vcs.png",
-                    title=f"{name}: the Visual Roadmap",
-                ),
-            )
-        )
-        figures.append(("The robot along the path", filmstrip(frames, folder / "filmstrip.png")))
-        figures.append(
-            ("The plan executed in the simulator", animation(frames, folder / "execution.gif"))
-        )
         write_via_points(folder / "path.csv", demo_path.q, irep.joint_names)
         log(
             f"{name}: planned {len(demo_path.nodes)} nodes, {len(demo_path.q)} via-points, "
@@ -334,11 +301,31 @@ def run_demo(
     else:
         summary["plan"] = None
         log(f"{name}: no start/goal pair separated by the obstacle could be planned")
+    # summary.json first, since the page links to it; again once the page's time is known.
+    write_summary(folder, summary)
+    safe_count = sum(bool(t["safe"]) for t in found)
+    run = DemoRun(
+        name=name,
+        paper=settings.paper,
+        irep=irep,
+        n_cameras=sightings.n_cameras,
+        true_dof=true_dof,
+        roadmap=roadmap,
+        colliding=truth_nodes,
+        trials=Trials(len(trials), safe_count, len(found) - safe_count, reasons),
+        figure6=(f6, f6_figure, figure6_epochs),
+        path=demo_path,
+        frames=frames,
+        start_q=demo_pair[0] if demo_pair is not None else None,
+        goal_q=demo_pair[1] if demo_pair is not None else None,
+        detour=detour if demo_path is not None else None,
+        executed_free=executed_free,
+    )
+    write_demo_report(folder, run)
     lap("report")
     summary["seconds"] = seconds
     summary["seconds_total"] = round(sum(seconds.values()), 2)
     write_summary(folder, summary)
-    write_index(folder, title=f"vcs demo: {name}", summary=summary, figures=figures)
     rate, safe = summary["trials"]["success_rate"], summary["trials"]["collision_free_share"]
     log(
         f"{name}: {len(found)}/{len(trials)} random pairs planned ({100 * rate:.0f}%), "

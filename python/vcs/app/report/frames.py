@@ -77,18 +77,34 @@ def _column(cams: NDArray[np.uint8], scale: int) -> NDArray[np.uint8]:
     return out
 
 
-def _fit_text(text: str, width: int) -> str:
+def _text_width(text: str) -> int:
+    return int(cv2.getTextSize(text, _FONT, _FONT_SCALE, 1)[0][0])
+
+
+def _fit_text(text: str, width: int) -> list[str]:
+    """The caption's lines: its own (``"\n"``), each wrapped at spaces to the frame's width,
+    a word too wide for it cut."""
     # Hershey fonts only draw ASCII; anything else would come out as '?' glyphs anyway, so say
-    # so plainly, then cut the caption to the frame's width rather than let it run into the next.
+    # so plainly, then keep the caption within its frame rather than let it run into the next.
     text = text.encode("ascii", "replace").decode("ascii")
-    while text and cv2.getTextSize(text, _FONT, _FONT_SCALE, 1)[0][0] > width - 2:
-        text = text[:-1]
-    return text
+    lines: list[str] = []
+    for own in text.split("\n"):
+        line = ""
+        for word in own.split(" "):
+            joined = f"{line} {word}" if line else word
+            if line and _text_width(joined) > width - 2:
+                lines.append(line)
+                joined = word
+            line = joined
+            while line and _text_width(line) > width - 2:
+                line = line[:-1]
+        lines.append(line)
+    return lines
 
 
-def _caption_band_height() -> int:
+def _line_height() -> int:
     (_, h), baseline = cv2.getTextSize("Ag", _FONT, _FONT_SCALE, 1)
-    return h + baseline + 2 * _CAPTION_PAD_PX
+    return h + baseline + 2
 
 
 def filmstrip(
@@ -118,8 +134,9 @@ def filmstrip(
         Integer enlargement of every pixel.
     captions : sequence of str, optional
         One caption per *input* frame (length ``n``), for instance the step index; those of the
-        chosen frames are written in a white band under them. Only ASCII is drawn (OpenCV's
-        fonts), and a caption too wide for its frame is cut.
+        chosen frames are written in a white band under them. A ``"\n"`` starts a new line,
+        and a line too wide for its frame is wrapped at spaces (a word too wide is cut). Only
+        ASCII is drawn (OpenCV's fonts).
 
     Returns
     -------
@@ -154,29 +171,22 @@ def filmstrip(
     chosen = _pick(n, int(max_frames))
     columns = [_column(frames[i], scale) for i in chosen]
     col_h, col_w, _ = columns[0].shape
-    band = _caption_band_height() if any(texts) else 0
+    wrapped = [_fit_text(texts[i], col_w) for i in chosen] if any(texts) else []
+    n_lines = max((len(w) for w in wrapped), default=0)
+    band = n_lines * _line_height() + 2 * _CAPTION_PAD_PX if n_lines else 0
     strip = np.full(
         (col_h + band, len(chosen) * col_w + (len(chosen) - 1) * _SEPARATOR_PX, 3),
         _SEPARATOR_VALUE,
         dtype=np.uint8,
     )
-    for slot, (i, col) in enumerate(zip(chosen, columns, strict=True)):
+    descent = cv2.getTextSize("g", _FONT, _FONT_SCALE, 1)[1]
+    for slot, col in enumerate(columns):
         left = slot * (col_w + _SEPARATOR_PX)
         strip[:col_h, left : left + col_w] = col
-        if band:
-            text = _fit_text(texts[i], col_w)
-            baseline_y = (
-                col_h + band - _CAPTION_PAD_PX - cv2.getTextSize("g", _FONT, _FONT_SCALE, 1)[1]
-            )
+        for k, line in enumerate(wrapped[slot] if band else []):
+            baseline_y = col_h + _CAPTION_PAD_PX + (k + 1) * _line_height() - descent - 2
             cv2.putText(
-                strip,
-                text,
-                (left + 1, baseline_y),
-                _FONT,
-                _FONT_SCALE,
-                (0, 0, 0),
-                1,
-                cv2.LINE_AA,
+                strip, line, (left + 1, baseline_y), _FONT, _FONT_SCALE, (0, 0, 0), 1, cv2.LINE_AA
             )
     return write_png(path, strip)
 
