@@ -19,6 +19,7 @@ class PageSection:
     heading: str = ""
     text: str = ""
     images: list[str] = field(default_factory=list)
+    figures: int = 0
     captions: list[str] = field(default_factory=list)
     tables: list[list[list[str]]] = field(default_factory=list)
 
@@ -43,6 +44,8 @@ class _Reader(HTMLParser):
             self.images.append(a["src"])
             if self.sections:
                 self.sections[-1].images.append(a["src"])
+        elif tag == "figure" and self.sections:
+            self.sections[-1].figures += 1
         elif tag == "a" and "href" in a:
             self.links.append(a["href"])
         elif tag == "table" and self.sections:
@@ -109,7 +112,7 @@ def read_page(path: Path) -> Page:
             assert (path.parent / unquote(link)).is_file(), f"{path}: link {link!r} is broken"
     for s in reader.sections:
         assert s.heading.strip() and s.text.strip(), f"section {s.key!r} has no heading or words"
-        assert len(s.captions) == len(s.images), f"section {s.key!r}: a picture without caption"
+        assert len(s.captions) == s.figures, f"section {s.key!r}: a figure without caption"
         assert all(c.strip() for c in s.captions), f"section {s.key!r}: an empty caption"
     return Page(
         lead=reader.lead,

@@ -83,7 +83,8 @@ def _output_folder(path: str | None, option: str) -> None:
 
 def _demo(args: argparse.Namespace) -> int:
     from vcs.app.demo import DEMO_SETTINGS, run_demo
-    from vcs.app.report import write_index, write_summary
+    from vcs.app.report import write_summary
+    from vcs.app.report.story import Section, Table, write_story
 
     names = list(DEMO_SETTINGS) if args.robot == "all" else [args.robot]
     _output_folder(args.out, "--out")
@@ -115,26 +116,59 @@ def _demo(args: argparse.Namespace) -> int:
         rows = [_table_row(s) for s in summaries]
         print(_format_table(header, rows))
         write_summary(out, {"cases": summaries, "seconds": round(time.perf_counter() - t0, 1)})
-        write_index(
+        write_story(
             out,
             title="vcs demo: the paper's case studies",
-            summary={"cases": len(summaries), "seconds": round(time.perf_counter() - t0, 1)},
-            figures=[
-                (f"{s['robot']}: {caption}", out / s["robot"] / file)
-                for s in summaries
-                for caption, file in (
-                    ("the Visual Roadmap", "vcs.png"),
-                    ("its whole report", "index.html"),
-                )
-                if (out / s["robot"] / file).exists()
+            lead=[
+                f"{len(summaries)} case studies run end to end in "
+                f"{round(time.perf_counter() - t0)} s. Each robot's own report, one section "
+                "per stage, is linked in its section below."
             ],
-            tables=[("Case studies", header, rows)],
+            sections=[_case_section(out, s) for s in summaries]
+            + [
+                Section(
+                    "table",
+                    "All case studies",
+                    ["The numbers of every case, as the command line printed them."],
+                    tables=[Table("Case studies", header, rows)],
+                )
+            ],
+            files=[("every number of every case, for programs", out / "summary.json")],
         )
         print(f"report: {out / 'index.html'}")
     if failed:
         print(f"vcs: error: demo failed for {', '.join(failed)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     return 0
+
+
+def _case_section(out: Path, s: dict):  # type: ignore[no-untyped-def]
+    """One case study of ``vcs demo all``: its result in a sentence, its roadmap, and a link
+    to its whole report."""
+    from vcs.app.report.story import Figure, Section
+
+    t = s["trials"]
+    folder = out / s["robot"]
+    figures = [
+        Figure(folder / file, caption)
+        for file, caption in (
+            ("vcs.png", "The Visual Roadmap in the VCS, with the route shown."),
+            ("index.html", "Its whole report."),
+        )
+        if (folder / file).is_file()
+    ]
+    return Section(
+        s["robot"],
+        f"{s['robot']}: {s.get('paper') or 'a case study'}",
+        [
+            f"DOF {s['estimated_dof']} estimated from the pictures (true {s['true_dof']}); "
+            f"{t['found']} of {t['pairs']} random start/goal pairs planned, "
+            f"{100 * t['collision_free_share']:.0f}% of them collision-free; figure 6: "
+            f"{s['figure6']['ratio']:.1f} times lower error from the VCS; "
+            f"{s['seconds_total']:.0f} s."
+        ],
+        figures,
+    )
 
 
 def _table_row(s: dict) -> list[str]:

@@ -77,6 +77,9 @@ DEMO_SETTINGS = {
 #: Random start/goal pairs planned to measure success and safety.
 N_TRIALS = 20
 
+#: Random pairs of pictures tried for the route the report shows.
+_SHOWN_PAIR_TRIES = 40
+
 #: Batch size of both figure-6 learners in the demo (each still chooses its step).
 DEMO_FIGURE6_BATCH_SIZES = (128,)
 
@@ -198,11 +201,13 @@ def run_demo(
     # The pair to show: among random free pairs that plan, the one the obstacle makes go
     # furthest round (path length over straight distance). Each is planned from pictures.
     demo_path, demo_pair, detour = None, None, 0.0
-    for _ in range(40):
+    refused: dict[str, int] = {}  # why pairs of pictures were not planned, for the report
+    for _ in range(_SHOWN_PAIR_TRIES):
         a, b = scene.free_poses(rng, 2)
         try:
             p = roadmap.plan(observe(a), observe(b))
-        except PlanningError:
+        except PlanningError as e:
+            refused[str(e.reason)] = refused.get(str(e.reason), 0) + 1
             continue
         ratio = p.length / max(float(np.linalg.norm(p.q[-1] - p.q[0])), 1e-12)
         if ratio > detour:
@@ -320,6 +325,7 @@ def run_demo(
         goal_q=demo_pair[1] if demo_pair is not None else None,
         detour=detour if demo_path is not None else None,
         executed_free=executed_free,
+        route_refusals=refused,
     )
     write_demo_report(folder, run)
     lap("report")

@@ -1,17 +1,21 @@
 """The report of a run of the pipeline: what a person would rather look at than numbers.
 
-A run leaves a folder that opens in a browser with no server: ``index.html`` (written by
-:func:`write_index`) shows the summary, the tables and every figure; ``summary.json`` (written by
-:func:`write_summary`) keeps the same numbers for programs. The figures are
+A run leaves a folder that opens in a browser with no server. ``index.html`` is one section
+per stage of the paper, each a few sentences and its pictures (:mod:`.story` writes the page,
+:mod:`.irep_sections` and :mod:`.plan_sections` make the sections, :mod:`.runs` puts together
+``vcs demo``'s and ``vcs plan --report``'s, :mod:`.words` says the codes and numbers in words);
+``summary.json`` (:func:`write_summary`) keeps the numbers for programs. :func:`write_index` is
+the plain page of a list of figures and tables. The figures are
 
-- :func:`filmstrip`: the robot along a planned path, a few frames side by side (the paper's
-  figure 7, row 4, "path being executed");
+- :func:`filmstrip`: the robot along a planned path, a few frames side by side, captioned (the
+  paper's figure 7, row 4, "path being executed");
 - :func:`animation`: the same path as an animated GIF;
 - :func:`vcs_path_figure`: the VCS coloured by each joint, the nodes the obstacle deleted in
   black and the planned route drawn through it (figures 1d, 7 row 3 and 8);
+- :mod:`.pictures`: the sightings as a grid, the obstacle pictures beside the segmented
+  obstacle, the distinguishability check's closest pairs, the planning trials' outcomes;
 - the scree plot and the VCS scatter of :mod:`vcs.app.plots`, and the convergence curves of
-  the two learners of figure 6, which :func:`~vcs.maps.figure6.plot_figure6` already draws
-  (so this module has no function of its own for them).
+  the two learners of figure 6, which :func:`~vcs.maps.figure6.plot_figure6` draws.
 
 Every file is written through :func:`vcs.io.atomic.atomic_write`, so a report folder never holds a
 half-written picture or page, even if the run is killed while writing it.

@@ -167,7 +167,8 @@ def distinguishability_section(folder: Path, irep: IRepresentation) -> Section:
         if irep.fidelity is not None
         else irep.check_distinguishability()
     )
-    sentences = [report.summary()[0].upper() + report.summary()[1:] + "."]
+    verdict = report.summary()
+    sentences = [verdict[0].upper() + verdict[1:] + ("" if verdict.endswith(".") else ".")]
     if report.distinguishable:
         # Every neighbour pair, most different commands first: the closest calls.
         closest = irep.check_distinguishability(threshold=0.0)

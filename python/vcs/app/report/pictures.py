@@ -21,15 +21,23 @@ __all__ = ["sightings_grid", "obstacle_figure", "lookalike_figure", "outcomes_fi
 
 #: Most obstacle pictures shown per camera: more add little, as they differ by the robot only.
 _MAX_OBSTACLE_PICTURES = 4
-#: Colour the segmented obstacle is painted in over the empty workspace (RGB).
-_OBSTACLE_TINT = np.array([230, 30, 30], dtype=np.float64)
+#: The segmented obstacle is drawn white over the empty workspace dimmed to this share: white
+#: is no robot's or obstacle's colour in the scenes, and the dimmed workspace still shows
+#: where the obstacle stands (a tint would be mistaken for a red link or base).
+_DIM = 0.35
 
 
 def _panel(ax: plt.Axes, image: NDArray[np.uint8], title: str) -> None:
     # Nearest neighbour: the sensor's pixels stay square, as the pipeline saw them.
     ax.imshow(image, interpolation="nearest")
-    ax.set_title(title, fontsize=8)
+    ax.set_title(title, fontsize=7.5)
     ax.set_axis_off()
+
+
+def _title(i: int, q: NDArray[np.float64]) -> str:
+    """A sighting's number over its command, three joints a line: a panel is narrow."""
+    lines = [q_text(q[k : k + 3]) for k in range(0, len(q), 3)]
+    return "\n".join([f"#{i}", *lines])
 
 
 def sightings_grid(
@@ -67,11 +75,14 @@ def sightings_grid(
     pick = np.sort(rng.choice(len(imgs), size=min(n_shown, len(imgs)), replace=False))
     cols = min(columns, len(pick))
     rows = -(-len(pick) // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(1.5 * cols, 1.65 * rows), squeeze=False)
+    title_lines = 1 + -(-qs.shape[1] // 3)
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(1.5 * cols, (1.45 + 0.15 * title_lines) * rows), squeeze=False
+    )
     for ax in axes.ravel():
         ax.set_axis_off()
     for ax, i in zip(axes.ravel(), pick, strict=False):
-        _panel(ax, imgs[i], f"#{i}: {q_text(qs[i])}")
+        _panel(ax, imgs[i], _title(int(i), qs[i]))
     return save_figure(fig, Path(path))
 
 
@@ -81,8 +92,8 @@ def obstacle_figure(
     empty: Sequence[ArrayLike],
     path: str | os.PathLike[str],
 ) -> Path:
-    """Per camera, one row: the obstacle pictures, then the segmented obstacle painted red
-    over the empty workspace (algorithm 2, step 1).
+    """Per camera, one row: the obstacle pictures, then the segmented obstacle in white over
+    the empty workspace, dimmed (algorithm 2, step 1).
 
     Parameters
     ----------
@@ -113,9 +124,8 @@ def obstacle_figure(
             ax.set_axis_off()
         for k, picture in enumerate(stack):
             _panel(axes[c, k], picture, f"camera {c}: picture {k + 1}")
-        bg = np.asarray(background, dtype=np.float64)
-        painted = bg.copy()
-        painted[m[c]] = 0.35 * bg[m[c]] + 0.65 * _OBSTACLE_TINT
+        painted = _DIM * np.asarray(background, dtype=np.float64)
+        painted[m[c]] = 255.0
         share = m[c].mean()
         _panel(
             axes[c, -1],
@@ -168,8 +178,8 @@ def lookalike_figure(
     for k, ((a, b), dist) in enumerate(zip(p, d, strict=True)):
         verdict = "look alike" if dist > threshold else "told apart"
         left, right = axes[0, 3 * k], axes[0, 3 * k + 1]
-        _panel(left, imgs[a], f"#{a}: {q_text(qs[a])}")
-        _panel(right, imgs[b], f"#{b}: {q_text(qs[b])}")
+        _panel(left, imgs[a], _title(int(a), qs[a]))
+        _panel(right, imgs[b], _title(int(b), qs[b]))
         left.text(
             1.04,
             -0.1,

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from vcs.app.report.frames import animation, filmstrip
 from vcs.app.report.pictures import obstacle_figure, outcomes_figure
 from vcs.app.report.story import Figure, Section
-from vcs.app.report.vcs_figure import roadmap_figure
+from vcs.app.report.vcs_figure import roadmap_figure, vcs_path_figure
 from vcs.app.report.words import count, failure_sentences, q_text
 
 if TYPE_CHECKING:
@@ -66,7 +66,8 @@ def obstacle_section(folder: Path, roadmap: PictureRoadmap) -> Section:
             Figure(
                 path,
                 f"Obstacle {k} (id {oid}): the pictures it was segmented from (at most 4 per "
-                "camera shown), and the segmented obstacle painted red on the empty workspace.",
+                "camera shown), and the segmented obstacle in white over the empty workspace, "
+                "dimmed.",
             )
         )
     if not ws.obstacles:
@@ -77,19 +78,21 @@ def obstacle_section(folder: Path, roadmap: PictureRoadmap) -> Section:
 def roadmap_section(
     folder: Path,
     roadmap: PictureRoadmap,
-    path: RoadmapPath,
+    path: RoadmapPath | None,
     *,
     colliding: NDArray[np.bool_] | None = None,
     detour: float | None = None,
+    refusals: Mapping[str, int] | None = None,
 ) -> Section:
     """The Visual Roadmap in the VCS with the obstacle's nodes deleted and the route drawn.
 
-    ``colliding`` is the simulator's ground truth per node, when there is one.
+    ``colliding`` is the simulator's ground truth per node, when there is one. Without a
+    ``path`` the roadmap is drawn alone, and ``refusals`` (PlanReason value to count) say why
+    the pairs tried were not planned.
     """
     irep = roadmap.irep
     free = roadmap.node_free
     n = len(free)
-    figure = roadmap_figure(irep, roadmap.mask_roadmap, path.q, folder / "vcs.png")
     sentences = [
         f"Every sighting is a node of the Visual Roadmap, joined to its neighbours. The "
         f"obstacle deleted {int((~free).sum())} of the {n} nodes, those whose silhouette "
@@ -102,25 +105,35 @@ def roadmap_section(
             f"truly collide, and the roadmap kept {kept_bad} of them"
             + (" (none: every kept node is free)." if kept_bad == 0 else ".")
         )
-    sentences.append(
-        f"The route from the start to the goal passes {count(len(path.nodes), 'node')} "
-        f"in {count(len(path.q), 'via-point')}, {path.length:.3g} long in q"
-        + (f", {detour:.2f} times the straight line" if detour is not None else "")
-        + f"; the local planner looked at {count(path.observations, 'pose')} to check it."
-    )
-    return Section(
-        "roadmap",
-        "The roadmap and the route",
-        sentences,
-        [
-            Figure(
-                figure,
-                "The VCS coloured by each joint; the nodes the obstacle deleted in black; the "
-                "route in red from the start (green) to the goal (star) (paper, figures 1, 7 "
-                "and 8).",
-            )
-        ],
-    )
+    if path is not None:
+        sentences.append(
+            f"The route from the start to the goal passes {count(len(path.nodes), 'node')} "
+            f"in {count(len(path.q), 'via-point')}, {path.length:.3g} long in q"
+            + (f", {detour:.2f} times the straight line" if detour is not None else "")
+            + f"; the local planner looked at {count(path.observations, 'pose')} to check it."
+        )
+        figure = roadmap_figure(irep, roadmap.mask_roadmap, path.q, folder / "vcs.png")
+        caption = (
+            "The VCS coloured by each joint; the nodes the obstacle deleted in black; the "
+            "route in red from the start (green) to the goal (star) (paper, figures 1, 7 and 8)."
+        )
+    else:
+        tried = sum((refusals or {}).values())
+        sentences.append(
+            f"None of the {count(tried, 'pair')} of pictures tried could be planned, so no "
+            "route is shown."
+        )
+        sentences.extend(failure_sentences(refusals or {}))
+        figure = vcs_path_figure(
+            irep.v,
+            irep.q,
+            folder / "vcs.png",
+            joint_names=irep.joint_names,
+            node_free=free,
+            title="Visual Roadmap in the VCS",
+        )
+        caption = "The VCS coloured by each joint; the nodes the obstacle deleted in black."
+    return Section("roadmap", "The roadmap and the route", sentences, [Figure(figure, caption)])
 
 
 def execution_section(

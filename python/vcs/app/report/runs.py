@@ -5,7 +5,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -66,6 +66,9 @@ class DemoRun:
         The route's length over the straight distance.
     executed_free : bool or None
         The simulator's verdict on the executed route.
+    route_refusals : mapping of str to int
+        Why the pairs of pictures tried for the route shown were refused, by
+        :class:`~vcs.errors.PlanReason` value.
     """
 
     name: str
@@ -83,6 +86,7 @@ class DemoRun:
     goal_q: NDArray[np.float64] | None = None
     detour: float | None = None
     executed_free: bool | None = None
+    route_refusals: Mapping[str, int] = field(default_factory=dict)
 
 
 def _irep_sections(
@@ -110,12 +114,17 @@ def write_demo_report(folder: str | Path, run: DemoRun) -> Path:
         result, figure, epochs = run.figure6
         sections.append(figure6_section(folder, result, figure, epochs))
     sections.append(obstacle_section(folder, run.roadmap))
-    if run.path is not None and run.frames is not None:
-        sections.append(
-            roadmap_section(
-                folder, run.roadmap, run.path, colliding=run.colliding, detour=run.detour
-            )
+    sections.append(
+        roadmap_section(
+            folder,
+            run.roadmap,
+            run.path,
+            colliding=run.colliding,
+            detour=run.detour,
+            refusals=run.route_refusals,
         )
+    )
+    if run.path is not None and run.frames is not None:
         verdict = "collision-free" if run.executed_free else "COLLIDING somewhere along it"
         ends = ""
         if run.start_q is not None and run.goal_q is not None:
@@ -145,7 +154,10 @@ def write_demo_report(folder: str | Path, run: DemoRun) -> Path:
         f"start/goal pairs, {t.safe} of them collision-free by the simulator's ground truth.",
     ]
     if run.path is None:
-        lead.append("No start/goal pair could be planned for the route shown, so none is.")
+        lead.append(
+            "No route between two pictures of the robot could be planned to show; the roadmap "
+            "section says why."
+        )
     files = _files(
         folder,
         {
