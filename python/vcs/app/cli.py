@@ -152,8 +152,8 @@ def _case_section(out: Path, s: dict):  # type: ignore[no-untyped-def]
     figures = [
         Figure(folder / file, caption)
         for file, caption in (
-            ("vcs.png", "The Visual Roadmap in the VCS, with the route shown."),
-            ("index.html", "Its whole report."),
+            ("vcs.png", "The Visual Roadmap in the VCS (with the route, when one was planned)."),
+            ("index.html", f"The whole report of {s['robot']}, one section per stage."),
         )
         if (folder / file).is_file()
     ]

@@ -28,7 +28,7 @@ from vcs.app.report.plan_sections import (
 )
 from vcs.app.report.story import Section, write_story
 from vcs.app.report.summary import write_summary
-from vcs.app.report.words import q_text
+from vcs.app.report.words import count, joined, q_text
 
 if TYPE_CHECKING:
     from vcs.irep.representation import IRepresentation
@@ -130,8 +130,9 @@ def write_demo_report(folder: str | Path, run: DemoRun) -> Path:
         if run.start_q is not None and run.goal_q is not None:
             ends = (
                 f" The start and the goal were given as pictures of the robot at q = "
-                f"{q_text(run.start_q)} and {q_text(run.goal_q)}; located from them, the route "
-                f"starts at {q_text(run.path.q[0])} and ends at {q_text(run.path.q[-1])}."
+                f"({q_text(run.start_q)}) and ({q_text(run.goal_q)}); located from them, the "
+                f"route starts at ({q_text(run.path.q[0])}) and ends at "
+                f"({q_text(run.path.q[-1])})."
             )
         sections.append(
             execution_section(
@@ -225,9 +226,10 @@ def write_plan_report(
     write_summary(folder, numbers)
     lead = [
         f"A plan on the i-representation {source}: {irep.n_sightings} sightings, DOF "
-        f"{irep.dof}, joints {', '.join(irep.joint_names)}. The route from "
-        f"{q_text(path.q[0])} to {q_text(path.q[-1])} passes {len(path.nodes)} roadmap nodes "
-        f"around {len(roadmap.workspace.obstacles)} pictured obstacle(s)."
+        f"{irep.dof}, joints {joined(irep.joint_names)}. The route from q = "
+        f"({q_text(path.q[0])}) to ({q_text(path.q[-1])}) passes "
+        f"{count(len(path.nodes), 'roadmap node')} around "
+        f"{count(len(roadmap.workspace.obstacles), 'pictured obstacle')}."
     ]
     files: Sequence[tuple[str, Path]] = _files(
         folder, {"every number of this plan, for programs": "summary.json"}
