@@ -1,6 +1,8 @@
 """Per joint, how precisely pictures locate the robot: the built-in robots and robots vcs was
-not tuned on, with the paper's VCS (image-distance graph, leading Isomap coordinates) beside
-today's (graph of command neighbours with image lengths, non-harmonic coordinates).
+not tuned on, with the paper's VCS (image-distance graph, leading Isomap coordinates), the
+"image tangents" VCS (graph of command neighbours with image lengths, non-harmonic
+coordinates, smoothed along the pictures' own tangent planes) and today's (smoothed along the
+planes the commands explain, with the picture model where discover keeps one).
 
 Usage: ``PYTHONPATH=python:tests python benches/fidelity.py [--n 3000] [--quick]``
 
@@ -9,8 +11,9 @@ Tables (errors are RMS as % of each joint's sighted range, on held-out pictures)
 1. robot x joint: the visual query's ``q`` (``f^-1`` of the located ``v``), the query's
    ``q_local`` (the neighbours' commands under the reconstruction weights), the inverse map on
    its validation split, and ``joint_fidelity``'s verdict; for each VCS.
-2. the DOF of ``vcs.estimate_dof`` at 64, 96 and 128 px, antialiased (the world's 4x
-   supersampling) and point-sampled (1x), and with 2 and 5 grey levels of sensor noise.
+2. the DOF at 64, 96 and 128 px, antialiased (the world's 4x supersampling) and point-sampled
+   (1x), and with 2 and 5 grey levels of sensor noise: ``vcs.estimate_dof`` from the images
+   alone, then ``vcs.discover``'s, which the commands bound.
 3. where plans start: pictures of free poses of the 3-link arm beside its box, located by
    ``PictureRoadmap.locate`` (the obstacle painted out), the share it trusts and its error.
 """
@@ -30,7 +33,10 @@ from vcs.space.dimension import estimate_dof
 from vcs.world import demo_scene, sample
 
 PAPER = dict(neighbourhoods="images", axes="leading")
+#: The defaults before the commands' tangent planes and the picture model.
+IMAGE_TANGENTS = dict(tangents="images", smoothing=100.0, picture_model="never")
 TODAY: dict = {}
+VCSES = (("paper", PAPER), ("image tangents", IMAGE_TANGENTS), ("today", TODAY))
 
 
 def _uint8(images: np.ndarray) -> np.ndarray:
@@ -83,12 +89,12 @@ def fidelity_table(n: int, quick: bool) -> None:
     print("|---|---|---|---:|---:|---:|---|---:|")
     for name, imgs, q, test_imgs, test_q in robots(n, quick):
         span = q.max(0) - q.min(0)
-        for label, overrides in (("paper", PAPER), ("today", TODAY)):
+        for label, overrides in VCSES:
             t = time.perf_counter()
             irep = vcs.discover(imgs, q, progress=False, **overrides)
             took = time.perf_counter() - t
             batch = irep.query_many(test_imgs)
-            report = joint_fidelity(irep)
+            report = irep.fidelity if irep.fidelity is not None else joint_fidelity(irep)
             query = rms_share(batch.q, test_q, span)
             local = rms_share(batch.q_local, test_q, span)
             inverse = 100 * irep.inverse_map.validation_rmse_ / span
@@ -101,8 +107,17 @@ def fidelity_table(n: int, quick: bool) -> None:
                 )
 
 
+def _dofs(sightings) -> tuple[int, int]:
+    """The DOF from the images alone and discover's (which the commands bound)."""
+    alone = estimate_dof(sightings.images).dof
+    irep = vcs.discover(
+        sightings.images, sightings.q, progress=False, max_epochs=1, picture_model="never"
+    )
+    return alone, irep.dof
+
+
 def dof_table(n: int, quick: bool) -> None:
-    print("\n## DOF by resolution, renderer and noise (vcs.estimate_dof)\n")
+    print("\n## DOF by resolution, renderer and noise (vcs.estimate_dof / vcs.discover)\n")
     print(
         "| robot | true | "
         + " | ".join(
@@ -116,11 +131,11 @@ def dof_table(n: int, quick: bool) -> None:
         for res in (64, 96, 128):
             for ss in (4, 1):
                 scene = demo_scene(name, obstacles=False, resolution=(res, res), supersample=ss)
-                row.append(estimate_dof(sample(scene, n, 0, progress=False).images).dof)
+                row.append(_dofs(sample(scene, n, 0, progress=False)))
         for noise in (2.0, 5.0):
             scene = demo_scene(name, obstacles=False, noise_std=noise)
-            row.append(estimate_dof(sample(scene, n, 0, progress=False).images).dof)
-        marks = " | ".join(f"{d}{'' if d == true else ' !!'}" for d in row)
+            row.append(_dofs(sample(scene, n, 0, progress=False)))
+        marks = " | ".join(f"{a}/{b}{'' if a == b == true else ' !!'}" for a, b in row)
         print(f"| {name} | {true} | {marks} |", flush=True)
 
 
@@ -128,7 +143,7 @@ def location_table(n: int) -> None:
     print("\n## Where plans start: pictures of free poses of the 3-link arm beside its box\n")
     scene = demo_scene("arm3")
     empty = demo_scene("arm3", obstacles=False)
-    for label, overrides in (("paper", PAPER), ("today", TODAY)):
+    for label, overrides in VCSES:
         sightings = sample(empty, n, seed=0, progress=False)
         irep = vcs.discover(sightings.images, sightings.q, progress=False, **overrides)
         roadmap = PictureRoadmap.offline(irep, scene.render(None, "obstacles"))

@@ -66,7 +66,7 @@ def test_discover_writes_the_i_representation_and_its_scree_plot(irep_file, caps
     irep = vcs.IRepresentation.load(irep_file)
     assert irep.dof == 2 and irep.joint_names == ("x", "y") and irep.n_sightings == 700
     assert irep.settings.geodesics == "triangles" and irep.settings.disconnected == "raise"
-    assert irep.settings.smoothing == 100.0
+    assert irep.settings.smoothing == 30.0 and irep.settings.tangents == "commands"
     scree = irep_file.with_name("disk-scree.png")
     assert cv2.imread(str(scree)) is not None
 

@@ -8,6 +8,7 @@ import pytest
 from vcs.errors import InputError
 from vcs.irep import discover, joint_fidelity
 from vcs.sense.features import preprocess_images
+from vcs.space.dimension import estimate_dof
 from vcs.world import demo_scene, sample
 
 
@@ -110,3 +111,16 @@ def test_joints_that_move_together_are_told_apart_from_unseen_ones():
     assert len(report.joints) == 4 and report.command_dof == 2
     assert "move in 2 independent directions" in report.dof_verdict
     assert "the images show all of them" in report.dof_verdict
+
+
+@pytest.mark.slow
+def test_aliased_pictures_do_not_raise_the_dof_above_the_commands():
+    """Point-sampled renders of the 3-link arm read 4 dimensions from the images alone; the
+    commands move in 3, and a rigid robot cannot show more, so discover says 3 and why."""
+    scene = demo_scene("arm3", obstacles=False, supersample=1)
+    s = sample(scene, 2000, seed=0, progress=False)
+    assert estimate_dof(s.images).dof == 4  # the images alone read one too many
+    irep = discover(s.images, s.q, progress=False, max_epochs=20, picture_model="never")
+    assert irep.dof == 3 and irep.v.shape == (2000, 3)
+    assert "the images read 4" in irep.dof_evidence and "Aliased" in irep.dof_evidence
+    assert irep.fidelity is not None and irep.fidelity.command_dof == 3

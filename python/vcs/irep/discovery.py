@@ -20,7 +20,7 @@ from vcs._joints import joint_span
 from vcs._progress import progress_bar
 from vcs._validation import check_images, check_q
 from vcs.errors import InputError
-from vcs.irep.fidelity import joint_fidelity
+from vcs.irep.fidelity import command_dimension, joint_fidelity
 from vcs.irep.fidelity_report import FidelityReport
 from vcs.irep.representation import IRepresentation
 from vcs.irep.settings import DiscoverSettings
@@ -161,7 +161,7 @@ def discover(
     lap("vcs")
     if s.dof is None:
         estimate = _estimate(features, rv, noise, neighbours, knn, s)
-        n_dof, evidence = estimate.dof, estimate.evidence
+        n_dof, evidence = _at_most_the_commands(estimate.dof, estimate.evidence, qa, s)
     else:
         n_dof, evidence = s.dof, f"dof = {s.dof} given"
     lap("dof")
@@ -233,7 +233,7 @@ def discover(
         without = irep.fidelity
         irep.picture_model = _picture_model(qa, features, s, device, progress)
         irep.fidelity = joint_fidelity(irep)
-        if s.picture_model == "auto" and _worst_share(irep.fidelity) >= _worst_share(without):
+        if s.picture_model == "auto" and _mean_share(irep.fidelity) >= _mean_share(without):
             # Too few sightings for the model to place pictures better than their
             # neighbours do (a 3-link arm from 1500): the query stays as it was.
             irep.picture_model, irep.fidelity = None, without
@@ -312,9 +312,30 @@ def _picture_model(
     return model
 
 
-def _worst_share(report: FidelityReport) -> float:
-    """The largest query error of any joint, as a share of its range."""
-    return max(j.query_error / j.span if j.span > 0 else 0.0 for j in report.joints)
+def _at_most_the_commands(
+    dof: int, evidence: str, q: NDArray[np.float64], s: DiscoverSettings
+) -> tuple[int, str]:
+    """The images' DOF, but never more than the directions the commands move in: a rigid
+    robot under a fixed camera cannot show more. Point-sampled (aliased) renders step as
+    edges cross pixels and read one dimension high (the 3-link arm: 4 at 64, 96 and 128 px),
+    as do a moving background or lighting; the evidence says so."""
+    rng = np.random.default_rng(s.random_state)
+    probes = np.sort(rng.choice(len(q), size=min(500, len(q)), replace=False))
+    moved = command_dimension(q / joint_span(q), probes.astype(np.int64))
+    if dof <= moved:
+        return dof, evidence
+    return moved, (
+        f"{evidence}; the images read {dof}, but the commands move in {moved} independent "
+        f"directions and a rigid robot under a fixed camera cannot show more: DOF {moved}. "
+        "Aliased (point-sampled) pictures, a moving background or camera, changing light or "
+        "a second moving body make the images read high"
+    )
+
+
+def _mean_share(report: FidelityReport) -> float:
+    """The query error of the joints, each as a share of its range, on average: a joint the
+    camera cannot see stays at chance either way, and must not hide the others' gain."""
+    return float(np.mean([j.query_error / j.span if j.span > 0 else 0.0 for j in report.joints]))
 
 
 def _check_masks(masks: ArrayLike, shape: tuple[int, ...]) -> NDArray[np.bool_]:

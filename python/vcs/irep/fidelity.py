@@ -30,7 +30,7 @@ from vcs.errors import InputError
 from vcs.irep.fidelity_report import FidelityReport, JointFidelity
 from vcs.irep.representation import IRepresentation
 
-__all__ = ["FidelityReport", "JointFidelity", "joint_fidelity"]
+__all__ = ["FidelityReport", "JointFidelity", "command_dimension", "joint_fidelity"]
 
 #: Within this share of its range a joint counts as resolved (the project's fidelity target).
 DEFAULT_TOLERANCE = 0.02
@@ -39,7 +39,7 @@ DEFAULT_TOLERANCE = 0.02
 _COMMAND_SHARE = 0.05
 
 
-def _command_dimension(q_scaled: NDArray[np.float64], probes: NDArray[np.int64]) -> int:
+def command_dimension(q_scaled: NDArray[np.float64], probes: NDArray[np.int64]) -> int:
     """How many independent directions the commands take near each probe, median over the
     probes: the local PCA of each probe's nearest commands, counting the directions with at
     least :data:`_COMMAND_SHARE` of the largest one's variance. Joints that move together (a
@@ -110,11 +110,15 @@ def joint_fidelity(
     pool = np.arange(n) if irep.picture_model is None else irep.picture_model.validation_rows(n)
     probes = np.sort(rng.choice(pool, size=min(int(n_probes), len(pool)), replace=False))
     probes = probes.astype(np.int64)
-    if irep.picture_model is None and vq.n_fitted_ == len(vq.features_):
-        v, _, _, _ = vq.locate_fitted(probes)  # the fit's own neighbour lists: no new search
-        q_hat = irep.inverse_map.predict(v)
+    if vq.n_fitted_ == len(vq.features_):
+        v, _, idx, w = vq.locate_fitted(probes)  # the fit's own neighbour lists: no new search
     else:
-        q_hat = irep.locate_features(vq.features_[probes], exclude=probes).q
+        v, _, idx, w = vq.locate_features(vq.features_[probes], exclude=probes)
+    if irep.picture_model is None:
+        q_hat = irep.inverse_map.predict(v)
+    else:  # as IRepresentation.locate_features places a picture
+        q_local = np.einsum("nk,nkj->nj", w, irep.q[idx])
+        q_hat = irep.picture_model.locate(vq.features_[probes], q_local)
     q_true = irep.q[probes]
     query_rms = np.sqrt(np.mean((q_hat - q_true) ** 2, axis=0))
     span = joint_span(irep.q[:n])
@@ -138,5 +142,5 @@ def joint_fidelity(
         tol,
         len(probes),
         dof=irep.dof,
-        command_dof=_command_dimension(irep.q[:n] / span, probes),
+        command_dof=command_dimension(irep.q[:n] / span, probes),
     )

@@ -297,7 +297,8 @@ class LocatedPose:
     ----------
     q : ndarray of shape (n_joints,)
         The commands of the sightings the picture is reconstructed from, under the query's
-        weights.
+        weights; with a picture model (:attr:`IRepresentation.picture_model`) the command
+        whose expected picture is nearest, searched from there.
     v : ndarray of shape (dof,)
         Its VCS coordinates.
     spread : ndarray of shape (n_joints,)
@@ -305,7 +306,8 @@ class LocatedPose:
         one of those sightings is left out and the picture reconstructed from the rest.
         Small where the picture pins the joint down, large for a joint the camera barely
         sees (on the 3-link arm the pictures it trusts at 2% are located within 1.2% RMS on
-        every joint, those it refuses at 6%).
+        every joint, those it refuses at 6%). With a picture model, the held-out error it
+        locates each joint with (:attr:`IRepresentation.fidelity`).
     residual : float
         The query's normalised reconstruction residual.
     known : bool
@@ -393,6 +395,11 @@ class PictureSenses:
         clean = paint_out(views[0], obstacle & ~robot[0], self.workspace.background(0))
         irep = self.workspace.irep
         found = irep.query(clean)
+        if irep.picture_model is not None and irep.fidelity is not None:
+            # Located between the sightings by the picture model: its uncertainty is the
+            # held-out error it was measured with, joint by joint.
+            spread = np.array([j.query_error for j in irep.fidelity.joints])
+            return LocatedPose(found.q, found.v, spread, found.residual, found.known)
         spread = _jackknife_spread(irep, irep.querier.preprocess(clean[None])[0], found.neighbours)
         # The neighbours' commands under the query weights, not f^-1(v): as accurate where
         # the VCS is good, and still right where the embedding folds a joint away.

@@ -1,0 +1,56 @@
+"""Every joint the camera sees, located within 2% of its range, and a clear word for the joints it
+cannot: held-out pictures of the built-in 3-link arm and SCARA against the commands that drew
+them."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vcs.irep import discover
+from vcs.world import demo_scene, sample
+
+#: The project's fidelity target: RMS error per joint as a share of its sighted range.
+TARGET = 0.02
+
+
+def _shares(predicted: np.ndarray, truth: np.ndarray, span: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.mean((predicted - truth) ** 2, axis=0)) / span
+
+
+def _discovered(robot: str):
+    scene = demo_scene(robot, obstacles=False)
+    sightings = sample(scene, 3000, seed=0, progress=False)
+    held_out = sample(scene, 300, seed=1, progress=False)
+    irep = discover(sightings.images, sightings.q, progress=False)
+    span = sightings.q.max(axis=0) - sightings.q.min(axis=0)
+    return irep, irep.query_many(held_out.images), held_out.q, span
+
+
+@pytest.mark.slow
+def test_every_joint_of_the_3_link_arm_within_2_percent():
+    irep, located, truth, span = _discovered("arm3")
+    query = _shares(located.q, truth, span)
+    assert np.all(query < TARGET), query
+    assert np.all(irep.inverse_map.validation_rmse_ / span < TARGET)
+    # The neighbours alone leave the last joint far off: the picture model placed it.
+    assert irep.picture_model is not None
+    assert _shares(located.q_local, truth, span)[-1] > 2 * query[-1]
+    assert irep.fidelity is not None and irep.fidelity.unresolved == ()
+
+
+@pytest.mark.slow
+def test_the_scara_joints_are_located_or_said_to_be_unresolved():
+    """Seen from the ceiling, the SCARA's quill (a vertical slide) changes the picture only by
+    perspective: it is not located, and discover says so instead of trusting it."""
+    irep, located, truth, span = _discovered("scara")
+    query = _shares(located.q, truth, span)
+    inverse = irep.inverse_map.validation_rmse_ / span
+    assert np.all(query[:2] < TARGET) and np.all(inverse < TARGET), (query, inverse)
+    report = irep.fidelity
+    assert report is not None
+    for joint, share in zip(report.joints, query, strict=True):
+        if share > TARGET:  # never a wrong joint without a word
+            assert joint.name in report.unresolved, (joint.name, share)
+    quill = report.joints[2]
+    assert quill.name in report.unresolved and quill.name in report.summary()
