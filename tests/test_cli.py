@@ -14,6 +14,8 @@ import pytest
 from report_pages import read_page
 
 from vcs.app.cli import EXIT_BAD_INPUT, EXIT_NO_PATH, main
+from vcs.app.report.words import REFUSAL_SENTENCES
+from vcs.errors import PlanReason
 from vcs.world import demo_scene, obstacle_pictures, sample
 
 
@@ -118,6 +120,18 @@ def test_plan_prints_collision_free_via_points(irep_file, tmp_path, capsys):
     table_rgb = colours[np.argmax(counts)]
     strip = cv2.cvtColor(cv2.imread(str(tmp_path / "report" / "filmstrip.png")), cv2.COLOR_BGR2RGB)
     assert np.all(strip == table_rgb, axis=-1).sum() > 100
+    # The start and the goal as they were given: the picture beside its nearest sighting, the
+    # commands with their nearest sighting alone, each captioned.
+    page = read_page(tmp_path / "report" / "index.html")
+    ends = page.sections["ends"]
+    assert ends.images == ["start.png", "goal.png"] and len(ends.captions) == 2
+    assert "start picture as given" in ends.captions[0]
+    assert "given as commands q = (0.75 0.85)" in ends.captions[1]
+    said = re.search(r"start\.png; the visual query puts it at q = \((\S+) (\S+)\)", ends.text)
+    assert said is not None and np.linalg.norm(np.array(said.groups(), float) - start) < 0.03
+    assert "Goal: given as commands, q = (0.75 0.85), not as a picture" in ends.text
+    widths = [cv2.imread(str(tmp_path / "report" / f)).shape[1] for f in ends.images]
+    assert widths[0] > 1.8 * widths[1]  # two pictures for the start, one for the goal
 
 
 def test_plan_report_is_a_page_of_the_scene_with_the_obstacle(irep_file, tmp_path):
@@ -136,6 +150,7 @@ def test_plan_report_is_a_page_of_the_scene_with_the_obstacle(irep_file, tmp_pat
         "vcs",
         "distinguishability",
         "obstacle",
+        "ends",
         "roadmap",
         "execution",
     ]
@@ -150,6 +165,51 @@ def test_plan_report_is_a_page_of_the_scene_with_the_obstacle(irep_file, tmp_pat
     said = re.search(r"covers (\d+) pixels", page.sections["obstacle"].text)
     assert said is not None and abs(int(said[1]) - table.sum()) <= 0.05 * table.sum()
     assert "No robot was moved" in page.sections["execution"].text
+
+
+def test_a_refused_plan_still_writes_a_page_that_says_why(irep_file, tmp_path, capsys):
+    """A start on the table: no route, exit EXIT_NO_PATH as without --report, and a page with
+    the scene, the ends and the roadmap that says why in words; no execution section."""
+    scene = demo_scene("disk")
+    obstacle = _write_png(tmp_path / "table.png", scene.observe(None, "obstacles"))
+    goal = _write_png(tmp_path / "goal.png", scene.observe(np.array([0.8, 0.8]), "both"))
+    folder = tmp_path / "report"
+    argv = ["plan", str(irep_file), "--obstacle", obstacle, "--goal", goal, "--start-q"]
+    assert scene.collides(np.array([0.5, 0.55]))  # the ground truth agrees: it is blocked
+    assert main([*argv, "0.5", "0.55", "--report", str(folder)]) == EXIT_NO_PATH
+    captured = capsys.readouterr()
+    assert captured.out == ""  # no via-points to execute
+    assert "(start_blocked)" in captured.err and "report:" in captured.err
+    page = read_page(folder / "index.html")
+    assert page.order == [
+        "sightings",
+        "dof",
+        "vcs",
+        "distinguishability",
+        "obstacle",
+        "ends",
+        "roadmap",
+    ]
+    why = f"No route was planned: {REFUSAL_SENTENCES[PlanReason.START_BLOCKED]}."
+    assert why in page.sections["roadmap"].text and why in page.lead
+    assert "The planner said" not in page.sections["roadmap"].text  # it would say it twice
+    assert page.sections["roadmap"].images == ["vcs.png"]
+    assert "the start (green) and the goal (star)" in page.sections["roadmap"].captions[0]
+    assert page.sections["obstacle"].images == ["obstacle.png"]
+    assert page.sections["ends"].images == ["start.png", "goal.png"]
+    numbers = json.loads((folder / "summary.json").read_text())
+    assert numbers["plan"]["found"] is False and numbers["plan"]["reason"] == "start_blocked"
+    np.testing.assert_allclose(numbers["plan"]["start_q"], [0.5, 0.55])
+    assert np.linalg.norm(np.array(numbers["plan"]["goal_q"]) - 0.8) < 0.03  # located
+    # Far outside the sighted room: the planner's own numbers are kept, the goal not marked.
+    far = tmp_path / "far"
+    argv = ["plan", str(irep_file), "--obstacle", obstacle, "--start-q", "0.2", "0.2"]
+    assert main([*argv, "--goal-q", "5", "5", "--report", str(far)]) == EXIT_NO_PATH
+    roadmap = read_page(far / "index.html").sections["roadmap"]
+    assert REFUSAL_SENTENCES[PlanReason.OUTSIDE_SIGHTED_SPACE] in roadmap.text
+    assert "The planner said: goal: the pose is outside the sighted space" in roadmap.text
+    assert "goal not marked: outside the sighted range" in roadmap.captions[0]
+    assert "outside the range the robot was sighted in" in read_page(far / "index.html").text
 
 
 def test_plan_with_obstacle_pictures_that_show_the_robot(irep_file, tmp_path, capsys):
@@ -195,7 +255,7 @@ def test_plan_many_pairs_in_one_run(irep_file, tmp_path, capsys):
     (tmp_path / "pairs.csv").write_text("\n".join(rows) + "\n")
     out = tmp_path / "plans"
     base = ["plan", str(irep_file), "--obstacle", obstacle, "--pairs", str(tmp_path / "pairs.csv")]
-    code = main([*base, "--out", str(out), "--margin", "1"])
+    code = main([*base, "--out", str(out), "--margin", "1", "--report", str(out)])
     assert code == EXIT_NO_PATH  # not every pair planned
     lines = (out / "summary.csv").read_text().splitlines()
     assert lines[0] == "row,found,reason,length,via_points"
@@ -212,6 +272,33 @@ def test_plan_many_pairs_in_one_run(irep_file, tmp_path, capsys):
         route = np.loadtxt(out / f"pair-{row:04d}.csv", delimiter=",", skiprows=1)
         assert not any(scene.collides(q) for q in route)
     assert "planned 2 of 6 pairs" in capsys.readouterr().err
+    # The page of them all: the scene, every route in the roadmap, each pair's outcome, and
+    # the refusals counted by reason in words, as summary.csv has them.
+    page = read_page(out / "index.html")
+    assert page.order == ["sightings", "dof", "vcs", "distinguishability", "obstacle"] + [
+        "roadmap",
+        "pairs",
+    ]
+    assert page.sections["obstacle"].images == ["obstacle.png"]
+    assert "the 2 routes planned in red" in page.sections["roadmap"].captions[0]
+    pairs = page.sections["pairs"]
+    (table,) = pairs.tables
+    assert [int(r[0]) for r in table[1:]] == list(range(1, 7))
+    for r in table[1:]:
+        assert r[3].startswith("planned" if outcome[int(r[0])][0] == "yes" else ("refused", "not"))
+    assert table[4][1] == "start.png" and table[5][1].replace("\N{NO-BREAK SPACE}", " ") == (
+        "q = (0.2 zero)"
+    )
+    goal_blocked = REFUSAL_SENTENCES[PlanReason.GOAL_BLOCKED]
+    assert f"1 plan refused: {goal_blocked}." in pairs.text
+    assert "2 pairs not planned: the row could not be read." in pairs.text
+    assert table[2][3] == f"refused (goal): {goal_blocked}"
+    assert pairs.images == ["pairs.png"] and "summary.csv" in page.links
+    numbers = json.loads((out / "summary.json").read_text())["pairs"]
+    assert numbers["found"] == 2 and numbers["pairs"] == 6
+    assert numbers["failures"] == {"goal_blocked": 1, "outside_sighted_space": 1, "bad_input": 2}
+    route = np.loadtxt(out / "pair-0001.csv", delimiter=",", skiprows=1)
+    assert numbers["rows"][0]["via_points"] == len(route)
     assert main(base) == EXIT_BAD_INPUT  # --out is needed
     assert "--pairs needs --out" in capsys.readouterr().err
 

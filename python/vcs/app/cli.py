@@ -5,7 +5,8 @@
     vcs discover --bag PATH --image-topic TOPIC --joint-topic TOPIC [--joints a,b,c]
                  [--max-lag SECONDS] --out irep.vcs
     vcs plan irep.vcs --obstacle IMG [--obstacle IMG ...] --start IMG|--start-q ...
-             --goal IMG|--goal-q ...
+             --goal IMG|--goal-q ... [--csv FILE] [--report DIR]
+    vcs plan irep.vcs --obstacle IMG [...] --pairs FILE.csv --out DIR [--report DIR]
     vcs dof [--robot arm2]
 
 ``demo`` runs the whole paper on a built-in simulated robot (``panda`` and ``xarm``: URDF arms
@@ -22,7 +23,7 @@ import sys
 import time
 import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING, BinaryIO, get_args
+from typing import TYPE_CHECKING, BinaryIO, Literal, get_args
 
 import numpy as np
 
@@ -31,6 +32,7 @@ from vcs.irep.settings import Axes, Disconnected, DiscoverSettings, Neighbourhoo
 from vcs.space.graph import Geodesics
 
 if TYPE_CHECKING:
+    from vcs.app.report.plan_ends import PlanEnd
     from vcs.io.sightings import Sightings
 
 __all__ = ["main", "build_parser", "EXIT_BAD_INPUT", "EXIT_NO_PATH"]
@@ -320,21 +322,23 @@ def _obstacle_pictures(spec: str) -> np.ndarray:
     return np.stack(pictures) if len(pictures) > 1 else pictures[0]
 
 
-def _end(image: str | None, q: list[float] | None, side: str) -> np.ndarray:
+def _end(image: str | None, q: list[float] | None, side: Literal["start", "goal"]) -> PlanEnd:
+    from vcs.app.report.plan_ends import PlanEnd
     from vcs.errors import InputError
 
     if (image is None) == (q is None):
         raise InputError(f"give the {side} either as --{side} IMAGE or as --{side}-q VALUES")
-    return _read_image(image) if image is not None else np.asarray(q, dtype=np.float64)
+    if image is not None:
+        return PlanEnd(side, _read_image(image), image)
+    return PlanEnd(side, np.asarray(q, dtype=np.float64))
 
 
 def _plan(args: argparse.Namespace) -> int:
-    from vcs.app.report.runs import write_plan_report
+    from vcs.app.report.plan_runs import write_plan_report
     from vcs.errors import InputError
     from vcs.io.via_points import via_points_csv, write_via_points
     from vcs.irep.representation import IRepresentation
     from vcs.plan.pictures import PictureRoadmap
-    from vcs.plan.senses import NearestSightingSenses
 
     if not args.obstacle:
         raise InputError("give at least one --obstacle picture")
@@ -351,23 +355,23 @@ def _plan(args: argparse.Namespace) -> int:
         roadmap.add_obstacle_picture(_obstacle_pictures(spec))
     if args.pairs is not None:
         return _plan_pairs(args, irep, roadmap)
-    start = _end(args.start, args.start_q, "start")
-    goal = _end(args.goal, args.goal_q, "goal")
-    path = roadmap.plan(start, goal, mode=args.mode)
+    ends = (_end(args.start, args.start_q, "start"), _end(args.goal, args.goal_q, "goal"))
+    try:
+        path = roadmap.plan(ends[0].value, ends[1].value, mode=args.mode)
+    except PlanningError as exc:
+        if args.report:
+            # A refused plan is worth a page too: the scene and the roadmap say why.
+            page = write_plan_report(
+                args.report, roadmap, None, source=str(args.irep), ends=ends, failure=exc
+            )
+            print(f"report: {page}", file=sys.stderr)
+        raise  # main() says why in a line and exits with EXIT_NO_PATH
     if args.csv is None:
         sys.stdout.write(via_points_csv(path.q, irep.joint_names))
     else:
         write_via_points(args.csv, path.q, irep.joint_names)
     if args.report:
-        folder = Path(args.report)
-        sightings = NearestSightingSenses(irep.q, irep.masks)
-        nearest = np.array([sightings.nearest(q) for q in path.q])
-        # The nearest sightings were filmed in the empty workspace: put the robot in front of
-        # the workspace with its obstacles, as the plan will meet them.
-        scene = roadmap.workspace.scene_picture(0)
-        robot = irep.masks[nearest][..., None]
-        frames = np.where(robot, irep.images[nearest], scene[None])
-        page = write_plan_report(folder, roadmap, path, frames, source=str(args.irep))
+        page = write_plan_report(args.report, roadmap, path, source=str(args.irep), ends=ends)
         print(f"report: {page}", file=sys.stderr)
     print(
         f"planned: {len(path.nodes)} roadmap nodes, {len(path.q)} via-points, length "
@@ -394,13 +398,24 @@ def _pair_end(row: dict[str, str], side: str, joints: tuple[str, ...], folder: P
         ) from None
 
 
+def _pair_text(row: dict[str, str], side: str, joints: tuple[str, ...]) -> str:
+    """One end of a --pairs row as the row gives it, for the report: its picture, or
+    ``q = (...)`` as written."""
+    picture = (row.get(side) or "").strip()
+    if picture:
+        return picture
+    return "q = (" + " ".join((row.get(f"{side}_{j}") or "?").strip() for j in joints) + ")"
+
+
 def _plan_pairs(args: argparse.Namespace, irep, roadmap) -> int:  # type: ignore[no-untyped-def]
     """Plan every row of the --pairs CSV on one roadmap: the sightings are loaded and the
     obstacles segmented once. Writes ``pair-<row>.csv`` per planned pair and
-    ``summary.csv`` (row, found, reason, length, via-points)."""
+    ``summary.csv`` (row, found, reason, length, via-points), and with --report a page of
+    them all."""
     import csv
     import io
 
+    from vcs.app.report.plan_runs import PairOutcome, write_pairs_report
     from vcs.errors import FileFormatError, InputError
     from vcs.io.atomic import atomic_write
     from vcs.io.via_points import write_via_points
@@ -417,8 +432,9 @@ def _plan_pairs(args: argparse.Namespace, irep, roadmap) -> int:  # type: ignore
     summary = io.StringIO()
     table = csv.writer(summary, lineterminator="\n")
     table.writerow(["row", "found", "reason", "length", "via_points"])
-    found = 0
+    outcomes = []
     for number, row in enumerate(rows, start=1):
+        ends = _pair_text(row, "start", irep.joint_names), _pair_text(row, "goal", irep.joint_names)
         try:
             # A bad row (a missing picture, a word for a number) fails that row alone.
             start = _pair_end(row, "start", irep.joint_names, source.parent)
@@ -426,21 +442,31 @@ def _plan_pairs(args: argparse.Namespace, irep, roadmap) -> int:  # type: ignore
             path = roadmap.plan(start, goal, mode=args.mode)
         except PlanningError as exc:
             table.writerow([number, "no", str(exc.reason), "", ""])
+            outcomes.append(
+                PairOutcome(number, *ends, reason=str(exc.reason), message=str(exc), side=exc.side)
+            )
             print(f"pair {number}: no plan ({exc.reason}): {exc}", file=sys.stderr)
             continue
         except (InputError, FileFormatError, FileNotFoundError) as exc:
             table.writerow([number, "no", "bad_input", "", ""])
+            outcomes.append(PairOutcome(number, *ends, reason="bad_input", message=str(exc)))
             print(f"pair {number}: {exc}", file=sys.stderr)
             continue
-        found += 1
         write_via_points(out / f"pair-{number:04d}.csv", path.q, irep.joint_names)
         table.writerow([number, "yes", "", f"{path.length:.6g}", len(path.q)])
+        outcomes.append(PairOutcome(number, *ends, path=path))
     data = summary.getvalue().encode()
 
     def write(fh: BinaryIO) -> None:
         fh.write(data)
 
     atomic_write(out / "summary.csv", write)
+    found = sum(p.path is not None for p in outcomes)
+    if args.report:
+        page = write_pairs_report(
+            args.report, roadmap, outcomes, source=str(args.irep), pairs_file=str(source)
+        )
+        print(f"report: {page}", file=sys.stderr)
     print(f"planned {found} of {len(rows)} pairs; {out / 'summary.csv'}", file=sys.stderr)
     return 0 if found == len(rows) else EXIT_NO_PATH
 
@@ -613,7 +639,8 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument(
         "--report",
         help="folder for a report of the plan: index.html (the sightings, DOF, VCS, obstacles, "
-        "route and its frames) and summary.json",
+        "the start and goal as given, the route and its frames; or why there is none; with "
+        "--pairs, every route and each pair's outcome in words) and summary.json",
     )
     plan.add_argument(
         "--pairs",

@@ -17,7 +17,13 @@ from vcs.app.report.words import q_text
 from vcs.errors import InputError
 from vcs.io.figures import plt, save_figure
 
-__all__ = ["sightings_grid", "obstacle_figure", "lookalike_figure", "outcomes_figure"]
+__all__ = [
+    "sightings_grid",
+    "obstacle_figure",
+    "pictures_figure",
+    "lookalike_figure",
+    "outcomes_figure",
+]
 
 #: Most obstacle pictures shown per camera: more add little, as they differ by the robot only.
 _MAX_OBSTACLE_PICTURES = 4
@@ -135,6 +141,17 @@ def obstacle_figure(
     return save_figure(fig, Path(path))
 
 
+def pictures_figure(panels: Sequence[tuple[ArrayLike, str]], path: str | os.PathLike[str]) -> Path:
+    """Pictures side by side, each titled (a start or goal as given beside the sighting
+    nearest to it); ``panels`` are ``(picture (H, W, 3) uint8, title)``."""
+    if not panels:
+        raise InputError("no pictures to draw")
+    fig, axes = plt.subplots(1, len(panels), figsize=(2.4 * len(panels), 2.9), squeeze=False)
+    for ax, (picture, title) in zip(axes[0], panels, strict=True):
+        _panel(ax, np.asarray(picture, dtype=np.uint8), title)
+    return save_figure(fig, Path(path))
+
+
 def lookalike_figure(
     images: ArrayLike,
     q: ArrayLike,
@@ -192,16 +209,24 @@ def lookalike_figure(
     return save_figure(fig, Path(path))
 
 
-def outcomes_figure(outcomes: Mapping[str, int], path: str | os.PathLike[str]) -> Path:
+def outcomes_figure(
+    outcomes: Mapping[str, int],
+    path: str | os.PathLike[str],
+    *,
+    good: Sequence[str] | None = None,
+) -> Path:
     """A horizontal bar per outcome of the planning trials (``{"planned, collision-free":
-    18, "refused: start_blocked": 2}``), the count at the end of each bar."""
+    18, "refused: start_blocked": 2}``), the count at the end of each bar; the ``good``
+    outcomes green (default: those that start with "planned, collision"), the others red."""
     labels = [str(k) for k in outcomes]
     counts = [int(v) for v in outcomes.values()]
     if not labels:
         raise InputError("no outcomes to draw")
+    if good is None:
+        good = [lab for lab in labels if lab.startswith("planned, collision")]
     fig, ax = plt.subplots(figsize=(6.4, 0.45 * len(labels) + 0.9))
     y = np.arange(len(labels))[::-1]
-    colours = ["tab:green" if lab.startswith("planned, collision") else "tab:red" for lab in labels]
+    colours = ["tab:green" if lab in good else "tab:red" for lab in labels]
     ax.barh(y, counts, color=colours)
     for yi, n in zip(y, counts, strict=True):
         ax.text(n, yi, f" {n}", va="center", fontsize=9)

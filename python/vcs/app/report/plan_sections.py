@@ -5,6 +5,7 @@ what they show."""
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,17 +16,21 @@ from numpy.typing import NDArray
 
 from vcs.app.report.frames import animation, filmstrip
 from vcs.app.report.pictures import obstacle_figure, outcomes_figure
+from vcs.app.report.plan_ends import within_sightings
 from vcs.app.report.story import Figure, Section
 from vcs.app.report.vcs_figure import roadmap_figure, vcs_path_figure
-from vcs.app.report.words import count, failure_sentences, q_text
+from vcs.app.report.words import REFUSAL_SENTENCES, count, failure_sentences, q_text
+from vcs.plan.senses import NearestSightingSenses
 
 if TYPE_CHECKING:
+    from vcs.errors import PlanningError
     from vcs.plan.pictures import PictureRoadmap
     from vcs.plan.roadmap import RoadmapPath
 
 __all__ = [
     "Trials",
     "obstacle_section",
+    "deleted_sentence",
     "roadmap_section",
     "execution_section",
     "trials_section",
@@ -75,6 +80,16 @@ def obstacle_section(folder: Path, roadmap: PictureRoadmap) -> Section:
     return Section("obstacle", "The obstacle", sentences, figures)
 
 
+def deleted_sentence(roadmap: PictureRoadmap) -> str:
+    """How many roadmap nodes the obstacles deleted, and how many remain."""
+    free = roadmap.node_free
+    return (
+        f"Every sighting is a node of the Visual Roadmap, joined to its neighbours. The "
+        f"obstacle deleted {int((~free).sum())} of the {len(free)} nodes, those whose silhouette "
+        f"overlaps it in every view; {int(free.sum())} remain (algorithm 2, step 2)."
+    )
+
+
 def roadmap_section(
     folder: Path,
     roadmap: PictureRoadmap,
@@ -83,21 +98,20 @@ def roadmap_section(
     colliding: NDArray[np.bool_] | None = None,
     detour: float | None = None,
     refusals: Mapping[str, int] | None = None,
+    failure: PlanningError | None = None,
+    ends_q: tuple[NDArray[np.float64] | None, NDArray[np.float64] | None] = (None, None),
 ) -> Section:
     """The Visual Roadmap in the VCS with the obstacle's nodes deleted and the route drawn.
 
     ``colliding`` is the simulator's ground truth per node, when there is one. Without a
-    ``path`` the roadmap is drawn alone, and ``refusals`` (PlanReason value to count) say why
-    the pairs tried were not planned.
+    ``path`` the roadmap is drawn alone, and either ``failure`` (the one plan asked for was
+    refused) or ``refusals`` (PlanReason value to count: the pairs tried) say why; ``ends_q``
+    (start and goal commands, where known) are then marked at their nearest sightings.
     """
     irep = roadmap.irep
     free = roadmap.node_free
     n = len(free)
-    sentences = [
-        f"Every sighting is a node of the Visual Roadmap, joined to its neighbours. The "
-        f"obstacle deleted {int((~free).sum())} of the {n} nodes, those whose silhouette "
-        f"overlaps it in every view; {int(free.sum())} remain (algorithm 2, step 2)."
-    ]
+    sentences = [deleted_sentence(roadmap)]
     if colliding is not None:
         kept_bad = int((free & colliding).sum())
         sentences.append(
@@ -117,6 +131,16 @@ def roadmap_section(
             "The VCS coloured by each joint; the nodes the obstacle deleted in black; the "
             "route in red from the start (green) to the goal (star) (paper, figures 1, 7 and 8)."
         )
+        return Section("roadmap", "The roadmap and the route", sentences, [Figure(figure, caption)])
+    heading = "The roadmap and the route"
+    if failure is not None:
+        heading = "The roadmap, and why there is no route"
+        why = REFUSAL_SENTENCES[failure.reason]
+        sentences.append(f"No route was planned: {why}.")
+        # The planner's own words where they say more (how far, which joints), not the
+        # same sentence twice.
+        if not set(_words(str(failure))) <= set(_words(f"{failure.side} {why}")):
+            sentences.append(f"The planner said: {str(failure).rstrip('.')}.")
     else:
         tried = sum((refusals or {}).values())
         sentences.append(
@@ -124,16 +148,38 @@ def roadmap_section(
             "route is shown."
         )
         sentences.extend(failure_sentences(refusals or {}))
-        figure = vcs_path_figure(
-            irep.v,
-            irep.q,
-            folder / "vcs.png",
-            joint_names=irep.joint_names,
-            node_free=free,
-            title="Visual Roadmap in the VCS",
-        )
-        caption = "The VCS coloured by each joint; the nodes the obstacle deleted in black."
-    return Section("roadmap", "The roadmap and the route", sentences, [Figure(figure, caption)])
+    nearest = NearestSightingSenses(irep.q, irep.masks)
+    start_v, goal_v = (
+        irep.v[nearest.nearest(q)] if q is not None and within_sightings(irep.q, q) else None
+        for q in ends_q
+    )
+    figure = vcs_path_figure(
+        irep.v,
+        irep.q,
+        folder / "vcs.png",
+        joint_names=irep.joint_names,
+        node_free=free,
+        start_v=start_v,
+        goal_v=goal_v,
+        title="Visual Roadmap in the VCS",
+    )
+    caption = "The VCS coloured by each joint; the nodes the obstacle deleted in black"
+    marks = {"start": ("the start (green)", start_v), "goal": ("the goal (star)", goal_v)}
+    marked = [what for what, v in marks.values() if v is not None]
+    if marked:
+        caption += f"; {' and '.join(marked)} at the sighting nearest to each"
+    outside = [
+        side
+        for (side, (_, v)), q in zip(marks.items(), ends_q, strict=True)
+        if q is not None and v is None
+    ]
+    if outside:
+        caption += f" ({' and '.join(outside)} not marked: outside the sighted range)"
+    return Section("roadmap", heading, sentences, [Figure(figure, caption + ".")])
+
+
+def _words(text: str) -> list[str]:
+    return re.findall(r"[a-z]+", text.lower())
 
 
 def execution_section(

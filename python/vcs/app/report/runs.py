@@ -1,13 +1,13 @@
-"""The two reports the command line writes, put together from the stage sections:
-``vcs demo``'s (the whole paper on a simulated robot, judged by its ground truth) and
-``vcs plan --report``'s (a plan on an i-representation file, with no robot at hand)."""
+"""``vcs demo``'s report (the whole paper on a simulated robot, judged by its ground truth),
+put together from the stage sections, and the parts it shares with ``vcs plan --report``'s
+(:mod:`.plan_runs`)."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,8 +27,7 @@ from vcs.app.report.plan_sections import (
     trials_section,
 )
 from vcs.app.report.story import Section, write_story
-from vcs.app.report.summary import write_summary
-from vcs.app.report.words import count, joined, q_text
+from vcs.app.report.words import q_text
 
 if TYPE_CHECKING:
     from vcs.irep.representation import IRepresentation
@@ -36,7 +35,7 @@ if TYPE_CHECKING:
     from vcs.plan.pictures import PictureRoadmap
     from vcs.plan.roadmap import RoadmapPath
 
-__all__ = ["DemoRun", "write_demo_report", "write_plan_report"]
+__all__ = ["DemoRun", "write_demo_report", "irep_stage_sections", "report_files"]
 
 
 @dataclass(frozen=True)
@@ -89,9 +88,11 @@ class DemoRun:
     route_refusals: Mapping[str, int] = field(default_factory=dict)
 
 
-def _irep_sections(
+def irep_stage_sections(
     folder: Path, irep: IRepresentation, *, n_cameras: int = 1, true_dof: int | None = None
 ) -> list[Section]:
+    """The sections of algorithm 1, read from the i-representation: the sightings, the DOF,
+    the VCS and the distinguishability check."""
     return [
         sightings_section(folder, irep, n_cameras=n_cameras),
         dof_section(folder, irep, true_dof=true_dof),
@@ -100,7 +101,8 @@ def _irep_sections(
     ]
 
 
-def _files(folder: Path, names: Mapping[str, str]) -> list[tuple[str, Path]]:
+def report_files(folder: Path, names: Mapping[str, str]) -> list[tuple[str, Path]]:
+    """The footer's links, ``(what, folder / name)``, to those of the files that exist."""
     return [(what, folder / name) for what, name in names.items() if (folder / name).is_file()]
 
 
@@ -109,7 +111,7 @@ def write_demo_report(folder: str | Path, run: DemoRun) -> Path:
     ``summary.json``), with every stage's figures; returns the page."""
     folder = Path(folder)
     irep, t = run.irep, run.trials
-    sections = _irep_sections(folder, irep, n_cameras=run.n_cameras, true_dof=run.true_dof)
+    sections = irep_stage_sections(folder, irep, n_cameras=run.n_cameras, true_dof=run.true_dof)
     if run.figure6 is not None:
         result, figure, epochs = run.figure6
         sections.append(figure6_section(folder, result, figure, epochs))
@@ -159,7 +161,7 @@ def write_demo_report(folder: str | Path, run: DemoRun) -> Path:
             "No route between two pictures of the robot could be planned to show; the roadmap "
             "section says why."
         )
-    files = _files(
+    files = report_files(
         folder,
         {
             "every number of this run, for programs": "summary.json",
@@ -168,72 +170,4 @@ def write_demo_report(folder: str | Path, run: DemoRun) -> Path:
     )
     return write_story(
         folder, title=f"vcs demo: {run.name}", lead=lead, sections=sections, files=files
-    )
-
-
-def write_plan_report(
-    folder: str | Path,
-    roadmap: PictureRoadmap,
-    path: RoadmapPath,
-    frames: NDArray[np.uint8],
-    *,
-    source: str,
-    summary: Mapping[str, Any] | None = None,
-) -> Path:
-    """Write the report of a ``vcs plan`` into ``folder``: ``summary.json`` and
-    ``index.html`` with the i-representation's stages, the obstacles, the route and the
-    frames along it (``frames``: the workspace with its obstacles, the robot drawn in from the
-    nearest sightings, as the offline local planner checked it). Returns the page."""
-    folder = Path(folder)
-    irep = roadmap.irep
-    sections = _irep_sections(folder, irep)
-    sections.append(obstacle_section(folder, roadmap))
-    sections.append(roadmap_section(folder, roadmap, path))
-    sections.append(
-        execution_section(
-            folder,
-            frames,
-            path.q,
-            sentences=[
-                "No robot was moved: the plan was made offline. Each frame is the sighting "
-                "nearest to the via-point, its robot drawn over the workspace with the "
-                "obstacles, the way the offline local planner checked it. Execute it with "
-                "care, or check it again with the robot at hand."
-            ],
-        )
-    )
-    numbers: dict[str, Any] = {
-        "i_representation": source,
-        "dof": irep.dof,
-        "joints": list(irep.joint_names),
-        "n_sightings": irep.n_sightings,
-        "dof_evidence": irep.dof_evidence,
-        "fidelity": irep.fidelity.to_record() if irep.fidelity is not None else None,
-        "distinguishable": (
-            irep.fidelity.distinguishability.distinguishable if irep.fidelity is not None else None
-        ),
-        "roadmap": {"nodes": roadmap.n_nodes, "kept": int(roadmap.node_free.sum())},
-        "plan": {
-            "nodes": len(path.nodes),
-            "via_points": len(path.q),
-            "length": path.length,
-            "observations": path.observations,
-            "start_q": path.q[0],
-            "goal_q": path.q[-1],
-        },
-        **(summary or {}),
-    }
-    write_summary(folder, numbers)
-    lead = [
-        f"A plan on the i-representation {source}: {irep.n_sightings} sightings, DOF "
-        f"{irep.dof}, joints {joined(irep.joint_names)}. The route from q = "
-        f"({q_text(path.q[0])}) to ({q_text(path.q[-1])}) passes "
-        f"{count(len(path.nodes), 'roadmap node')} around "
-        f"{count(len(roadmap.workspace.obstacles), 'pictured obstacle')}."
-    ]
-    files: Sequence[tuple[str, Path]] = _files(
-        folder, {"every number of this plan, for programs": "summary.json"}
-    )
-    return write_story(
-        folder, title=f"vcs plan: {Path(source).name}", lead=lead, sections=sections, files=files
     )

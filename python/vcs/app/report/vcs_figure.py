@@ -54,6 +54,8 @@ def vcs_path_figure(
     route_v: ArrayLike | None = None,
     start_v: ArrayLike | None = None,
     goal_v: ArrayLike | None = None,
+    routes_v: Sequence[ArrayLike] = (),
+    route_labels: Sequence[str] = (),
     title: str = "",
 ) -> Path:
     """The Visual Roadmap in the VCS: one panel per joint, obstacle nodes black, the route red.
@@ -79,6 +81,11 @@ def vcs_path_figure(
         VCS coordinates along the planned route, drawn as a red line.
     start_v, goal_v : array-like of shape (dof,), optional
         Start (green circle) and goal (red star); default the ends of ``route_v``.
+    routes_v : sequence of array-like of shape (m_k, dof), optional
+        Many routes (``vcs plan --pairs``), instead of ``route_v``: each a thinner red line
+        with its start and goal marked small.
+    route_labels : sequence of str, optional
+        One label per route of ``routes_v``, written at its goal (the pair's row).
     title : str, optional
         Figure title.
 
@@ -128,6 +135,16 @@ def vcs_path_figure(
         route = _as_2d(route_v, "route_v") if dof > 1 else _as_2d(np.ravel(route_v), "route_v")
         if route.shape[1] != dof:
             raise InputError(f"route_v must have {dof} columns like v, got {route.shape}")
+    if len(routes_v) and route_v is not None:
+        raise InputError("give route_v or routes_v, not both")
+    many = [
+        _as_2d(r, f"routes_v[{k}]") if dof > 1 else _as_2d(np.ravel(r), f"routes_v[{k}]")
+        for k, r in enumerate(routes_v)
+    ]
+    if any(r.shape[1] != dof for r in many):
+        raise InputError(f"every route of routes_v must have {dof} columns like v")
+    if route_labels and len(route_labels) != len(many):
+        raise InputError(f"{len(route_labels)} route_labels for {len(many)} routes")
     start = _as_point(start_v, dof, "start_v") if start_v is not None else None
     goal = _as_point(goal_v, dof, "goal_v") if goal_v is not None else None
     if route is not None:
@@ -186,6 +203,20 @@ def vcs_path_figure(
         if route is not None:
             rx, ry = xy(route)
             ax.plot(rx, ry, "-", color="red", lw=1.6, label="planned route")
+        for k, r in enumerate(many):
+            rx, ry = xy(r)
+            label = f"planned routes ({len(many)})" if k == 0 else None
+            ax.plot(rx, ry, "-", color="red", lw=0.9, alpha=0.8, label=label)
+            ax.plot(rx[:1], ry[:1], "o", color="limegreen", mec="black", ms=4, mew=0.5)
+            ax.plot(rx[-1:], ry[-1:], "*", color="red", mec="black", ms=7, mew=0.5)
+            if route_labels:
+                ax.annotate(
+                    route_labels[k],
+                    (rx[-1], ry[-1]),
+                    xytext=(3, 3),
+                    textcoords="offset points",
+                    fontsize=6,
+                )
         if start is not None:
             sx, sy = xy(start[None])
             ax.plot(sx, sy, "o", color="limegreen", mec="black", ms=8, label="start")

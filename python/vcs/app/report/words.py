@@ -16,6 +16,7 @@ from vcs.errors import InputError, PlanReason
 from vcs.irep.fidelity_report import FidelityReport
 
 __all__ = [
+    "BAD_INPUT",
     "REFUSAL_SENTENCES",
     "count",
     "failure_sentences",
@@ -49,7 +50,7 @@ REFUSAL_SENTENCES: Mapping[PlanReason, str] = {
 
 #: Rows that failed before planning (``vcs plan --pairs``: a missing picture, a word for a
 #: number) carry this reason, which is not a :class:`PlanReason`.
-_BAD_INPUT = "bad_input"
+BAD_INPUT = "bad_input"
 
 
 def count(n: int, one: str, many: str | None = None) -> str:
@@ -78,7 +79,7 @@ def failure_sentences(reasons: Mapping[str, int]) -> list[str]:
             raise InputError(f"the count of {reason!r} must be a whole number >= 0, got {n!r}")
         if n == 0:
             continue
-        if reason == _BAD_INPUT:
+        if reason == BAD_INPUT:
             out.append(f"{count(int(n), 'pair')} not planned: the row could not be read.")
             continue
         try:
