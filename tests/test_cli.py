@@ -18,6 +18,10 @@ from vcs.app.report.words import REFUSAL_SENTENCES
 from vcs.errors import PlanReason
 from vcs.world import demo_scene, obstacle_pictures, sample
 
+#: The sections of algorithm 1 on every plan page, and those of one plan.
+IREP_SECTIONS = ["sightings", "dof", "vcs", "distinguishability"]
+PLAN_SECTIONS = [*IREP_SECTIONS, "obstacle", "ends", "roadmap"]
+
 
 def _write_png(path, rgb):
     assert cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
@@ -144,16 +148,7 @@ def test_plan_report_is_a_page_of_the_scene_with_the_obstacle(irep_file, tmp_pat
     argv = ["plan", str(irep_file), "--obstacle", obstacle, *ends, "--csv", str(tmp_path / "r.csv")]
     assert main([*argv, "--report", str(folder)]) == 0
     page = read_page(folder / "index.html")
-    assert page.order == [
-        "sightings",
-        "dof",
-        "vcs",
-        "distinguishability",
-        "obstacle",
-        "ends",
-        "roadmap",
-        "execution",
-    ]
+    assert page.order == [*PLAN_SECTIONS, "execution"]
     assert "summary.json" in page.links
     numbers = json.loads((folder / "summary.json").read_text())
     route = np.loadtxt(tmp_path / "r.csv", delimiter=",", skiprows=1)
@@ -181,15 +176,7 @@ def test_a_refused_plan_still_writes_a_page_that_says_why(irep_file, tmp_path, c
     assert captured.out == ""  # no via-points to execute
     assert "(start_blocked)" in captured.err and "report:" in captured.err
     page = read_page(folder / "index.html")
-    assert page.order == [
-        "sightings",
-        "dof",
-        "vcs",
-        "distinguishability",
-        "obstacle",
-        "ends",
-        "roadmap",
-    ]
+    assert page.order == PLAN_SECTIONS  # nothing to execute
     why = f"No route was planned: {REFUSAL_SENTENCES[PlanReason.START_BLOCKED]}."
     assert why in page.sections["roadmap"].text and why in page.lead
     assert "The planner said" not in page.sections["roadmap"].text  # it would say it twice
@@ -210,6 +197,15 @@ def test_a_refused_plan_still_writes_a_page_that_says_why(irep_file, tmp_path, c
     assert "The planner said: goal: the pose is outside the sighted space" in roadmap.text
     assert "goal not marked: outside the sighted range" in roadmap.captions[0]
     assert "outside the range the robot was sighted in" in read_page(far / "index.html").text
+    # A start picture without the robot in it: not located, and the page says so.
+    empty = _write_png(tmp_path / "empty.png", scene.observe(None, "obstacles"))
+    hidden = tmp_path / "hidden"
+    argv = ["plan", str(irep_file), "--obstacle", obstacle, "--start", empty, "--goal", goal]
+    assert main([*argv, "--report", str(hidden)]) == EXIT_NO_PATH
+    page = read_page(hidden / "index.html")
+    assert "empty.png, in which the robot is not visible" in page.sections["ends"].text
+    assert page.sections["ends"].images == ["start.png", "goal.png"]
+    assert REFUSAL_SENTENCES[PlanReason.NOT_VISIBLE] in page.sections["roadmap"].text
 
 
 def test_plan_with_obstacle_pictures_that_show_the_robot(irep_file, tmp_path, capsys):
@@ -275,10 +271,7 @@ def test_plan_many_pairs_in_one_run(irep_file, tmp_path, capsys):
     # The page of them all: the scene, every route in the roadmap, each pair's outcome, and
     # the refusals counted by reason in words, as summary.csv has them.
     page = read_page(out / "index.html")
-    assert page.order == ["sightings", "dof", "vcs", "distinguishability", "obstacle"] + [
-        "roadmap",
-        "pairs",
-    ]
+    assert page.order == [*IREP_SECTIONS, "obstacle", "roadmap", "pairs"]
     assert page.sections["obstacle"].images == ["obstacle.png"]
     assert "the 2 routes planned in red" in page.sections["roadmap"].captions[0]
     pairs = page.sections["pairs"]

@@ -215,6 +215,15 @@ def _outcome_words(p: PairOutcome) -> str:
     return f"refused{which}: {REFUSAL_SENTENCES[PlanReason(p.reason)]}"
 
 
+def _failures(outcomes: Sequence[PairOutcome]) -> dict[str, int]:
+    """The pairs not planned, counted by reason."""
+    counts: dict[str, int] = {}
+    for p in outcomes:
+        if p.path is None:
+            counts[p.reason] = counts.get(p.reason, 0) + 1
+    return counts
+
+
 def _nbsp(text: str) -> str:
     return text.replace(" ", "\N{NO-BREAK SPACE}")
 
@@ -261,10 +270,7 @@ def _pairs_sections(
             )
         ],
     )
-    refused: dict[str, int] = {}
-    for p in outcomes:
-        if p.path is None:
-            refused[p.reason] = refused.get(p.reason, 0) + 1
+    refused = _failures(outcomes)
     bars = {"planned": len(planned)}
     for reason, n in sorted(refused.items(), key=lambda kv: -kv[1]):
         what = "not read" if reason == BAD_INPUT else "refused"
@@ -310,10 +316,7 @@ def write_pairs_report(
     sections.append(obstacle_section(folder, roadmap))
     sections.extend(_pairs_sections(folder, roadmap, outcomes, pairs_file))
     found = sum(p.path is not None for p in outcomes)
-    failures: dict[str, int] = {}
-    for p in outcomes:
-        if p.path is None:
-            failures[p.reason] = failures.get(p.reason, 0) + 1
+    failures = _failures(outcomes)
     numbers = _irep_numbers(roadmap, source)
     numbers["pairs"] = {
         "file": pairs_file,

@@ -167,7 +167,8 @@ def roadmap_section(
     marks = {"start": ("the start (green)", start_v), "goal": ("the goal (star)", goal_v)}
     marked = [what for what, v in marks.values() if v is not None]
     if marked:
-        caption += f"; {' and '.join(marked)} at the sighting nearest to each"
+        each = "each" if len(marked) > 1 else "it"
+        caption += f"; {' and '.join(marked)} at the sighting nearest to {each}"
     outside = [
         side
         for (side, (_, v)), q in zip(marks.items(), ends_q, strict=True)
