@@ -2,8 +2,9 @@
 
 A run leaves a folder that opens in a browser with no server. ``index.html`` is one section
 per stage of the paper, each a few sentences and its pictures (:mod:`.story` writes the page,
-:mod:`.irep_sections` and :mod:`.plan_sections` make the sections, :mod:`.runs` puts together
-``vcs demo``'s and ``vcs plan --report``'s, :mod:`.words` says the codes and numbers in words);
+:mod:`.irep_sections`, :mod:`.plan_sections` and :mod:`.plan_ends` make the sections,
+:mod:`.runs` puts together ``vcs demo``'s and :mod:`.plan_runs` ``vcs plan --report``'s, of one
+plan, a refused one, or ``--pairs``, :mod:`.words` says the codes and numbers in words);
 ``summary.json`` (:func:`write_summary`) keeps the numbers for programs. :func:`write_index` is
 the plain page of a list of figures and tables. The figures are
 
