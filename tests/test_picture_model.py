@@ -81,3 +81,20 @@ def test_bad_input_is_named(fitted):
     with pytest.raises(InputError, match="q must have shape"):
         PictureModel().fit(np.zeros(10), np.zeros((10, 4)))
     assert model.locate(np.zeros((0, 196)), np.zeros((0, 2))).shape == (0, 2)
+
+
+def test_a_search_that_misses_is_retried_from_the_alternatives(fitted):
+    model, q = fitted
+    rng = np.random.default_rng(2)
+    truth = np.column_stack([rng.uniform(-1.2, 1.2, 40), rng.uniform(-1.8, 1.8, 40)])
+    wrong = truth.copy()
+    wrong[:, 0] = -truth[:, 0] - np.sign(truth[:, 0]) * 0.3  # the long link pointing elsewhere
+    near = truth + 0.03 * rng.standard_normal(truth.shape)
+    pictures = _blobs(truth)
+    missed = np.abs(model.locate(pictures, wrong) - truth).max(axis=1)
+    assert np.mean(missed > 0.3) > 0.2  # many searches end in the wrong place
+    alternatives = np.stack([wrong + 0.5, near], axis=1)
+    found = model.locate(pictures, wrong, alternatives=alternatives)
+    assert np.abs(found - truth).max() < 0.2  # every search found the right basin
+    with pytest.raises(InputError, match="alternatives must have shape"):
+        model.locate(pictures, wrong, alternatives=near)

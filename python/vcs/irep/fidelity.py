@@ -118,7 +118,7 @@ def joint_fidelity(
         q_hat = irep.inverse_map.predict(v)
     else:  # as IRepresentation.locate_features places a picture
         q_local = np.einsum("nk,nkj->nj", w, irep.q[idx])
-        q_hat = irep.picture_model.locate(vq.features_[probes], q_local)
+        q_hat = irep.picture_model.locate(vq.features_[probes], q_local, alternatives=irep.q[idx])
     q_true = irep.q[probes]
     query_rms = np.sqrt(np.mean((q_hat - q_true) ** 2, axis=0))
     span = joint_span(irep.q[:n])

@@ -203,7 +203,7 @@ class IRepresentation:
         else:
             # Between the sightings: the command whose expected picture is nearest, found
             # from the neighbours' commands, and its place in the VCS.
-            q = self.picture_model.locate(feats, q_local)
+            q = self.picture_model.locate(feats, q_local, alternatives=self.q[idx])
             v = self.forward_map.predict(q)
         return QueryBatch(
             v=v,

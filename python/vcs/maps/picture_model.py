@@ -35,6 +35,9 @@ __all__ = ["PictureModel"]
 #: Levenberg-Marquardt iterations of :meth:`PictureModel.locate`: it starts within a few
 #: sighting spacings of the answer, where a handful of steps converge.
 _LOCATE_ITERATIONS = 15
+#: A search that ends this many times farther (in squared distance) from its picture than the
+#: model's held-out error is taken to have missed, and retried from the other starts.
+_RETRY_FACTOR = 4.0
 #: Central-difference step of the Jacobians, in standardised command units (each joint's
 #: spread is 1): small beside the distance between sightings, large beside float32 rounding.
 _JACOBIAN_STEP = 1e-2
@@ -141,7 +144,12 @@ class PictureModel:
         return self.map_.predict(q)
 
     def locate(
-        self, features: ArrayLike, start: ArrayLike, *, iterations: int = _LOCATE_ITERATIONS
+        self,
+        features: ArrayLike,
+        start: ArrayLike,
+        *,
+        alternatives: ArrayLike | None = None,
+        iterations: int = _LOCATE_ITERATIONS,
     ) -> NDArray[np.float64]:
         """The commands whose expected pictures are nearest ``features``, from ``start``.
 
@@ -156,6 +164,12 @@ class PictureModel:
             Pictures' features, as the model was trained on.
         start : array-like of shape (n, n_joints)
             Where to start each (the visual query's estimate).
+        alternatives : array-like of shape (n, m, n_joints), optional
+            Other starts (the query's neighbours' commands), tried for the rows whose search
+            from ``start`` ends farther from its picture than the model's own held-out error
+            allows: a start beyond the basin of the right command ends in a look-alike's
+            (on the 3-link arm 3 pictures in 600, each off by over 10% of a joint's range).
+            The nearest end is kept.
         iterations : int, default=15
 
         Returns
@@ -172,9 +186,39 @@ class PictureModel:
             raise InputError(
                 f"start must have shape ({len(x)}, {m.n_features_in_}), got {q0.shape}"
             )
+        others = None if alternatives is None else np.asarray(alternatives, dtype=np.float64)
+        if others is not None and (others.ndim != 3 or others.shape[::2] != q0.shape):
+            raise InputError(
+                f"alternatives must have shape ({len(x)}, m, {m.n_features_in_}), "
+                f"got {others.shape}"
+            )
         steps = int(check_number("iterations", iterations, minimum=0))
         if len(x) == 0:
             return q0.copy()
+        q, cost = self._search(x, q0, steps)
+        if others is None or others.shape[1] == 0:
+            return q
+        # The squared distance a picture lies from its expected one at its own command,
+        # on the held-out sightings; a search ending well beyond it missed.
+        typical = float(np.sum(m.validation_rmse_**2))
+        retry = np.flatnonzero(cost > _RETRY_FACTOR * typical)
+        if retry.size:
+            k = others.shape[1]
+            tries, costs = self._search(
+                np.repeat(x[retry], k, axis=0), others[retry].reshape(-1, q0.shape[1]), steps
+            )
+            tries, costs = tries.reshape(len(retry), k, -1), costs.reshape(len(retry), k)
+            best = np.argmin(costs, axis=1)
+            better = costs[np.arange(len(retry)), best] < cost[retry]
+            q[retry[better]] = tries[np.arange(len(retry)), best][better]
+        return q
+
+    def _search(
+        self, x: NDArray[np.float64], q0: NDArray[np.float64], steps: int
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Levenberg-Marquardt from ``q0``: the commands and their squared distances from
+        ``x`` in feature units."""
+        m = self.map_
         span = self.joint_high_ - self.joint_low_
         low = (self.joint_low_ - _OUTSIDE_SHARE * span - m.x_mean_) / m.x_scale_
         high = (self.joint_high_ + _OUTSIDE_SHARE * span - m.x_mean_) / m.x_scale_
@@ -205,7 +249,9 @@ class PictureModel:
                 residual = torch.where(better[:, None], trial_residual, residual)
                 cost = torch.where(better, trial_cost, cost)
                 damping = torch.where(better, damping / 3.0, damping * 4.0).clamp(1e-9, 1e9)
-        return z.cpu().numpy().astype(np.float64) * m.x_scale_ + m.x_mean_
+        q = z.cpu().numpy().astype(np.float64) * m.x_scale_ + m.x_mean_
+        scale = float(np.mean(m.y_scale_)) ** 2  # one shared output scale
+        return q, cost.cpu().numpy().astype(np.float64) * scale
 
     # -- plain-array state ----------------------------------------------------------------
 
