@@ -81,7 +81,8 @@ class IRepresentation:
     step_seconds : dict of str to float
         Wall-clock seconds of each step of the :func:`discover` run that made this
         representation, in order (``"silhouettes"``, ``"neighbourhood graph"``, ``"vcs"``,
-        ``"dof"``, ``"smoothing"``, ``"query"``, ``"maps"``, ``"fidelity"``); empty for a
+        ``"dof"``, ``"smoothing"``, ``"query"``, ``"maps"``, ``"fidelity"``, and
+        ``"picture model"`` where one was tried); empty for a
         loaded one (timings are not stored in files).
     """
 
