@@ -8,6 +8,7 @@ import pytest
 import vcs
 from vcs.plan.roadmap import _ESCAPE_PIXELS, MaskRoadmap, VisualRoadmap
 from vcs.plan.senses import CameraSenses, NearestSightingSenses
+from vcs.sense.masks import unpack_masks
 from vcs.sense.segmentation import BackgroundSubtractor, segment_obstacle
 from vcs.space.graph import NeighbourhoodGraph
 from vcs.world import demo_scene, sample
@@ -619,3 +620,89 @@ def test_parts_the_graph_leaves_apart_are_bridged_by_a_free_motion():
     with pytest.raises(vcs.PlanningError) as err:
         walled.plan([0.0, 0.0], [7.0, 0.0])
     assert err.value.reason is vcs.PlanReason.DISCONNECTED
+
+
+def _s_corridor(budget: int, *, offline: bool = False) -> tuple[MaskRoadmap, np.ndarray]:
+    """A pixel robot at q = (x, y) is pixel (round(2 y), round(2 x)) of a 24 x 40 view.
+    Sightings fill two rooms, x = 0 .. 3 and x = 16 .. 19 (y = 0 .. 11), joined to those one
+    unit away; between them a wall (columns 8-31) with an S-shaped corridor through it, 7 px
+    wide: along the top (rows 16-22) to x = 10, down (columns 14-20), along the bottom
+    (rows 2-8) to the right room. No sighting stands in the corridor, and every straight
+    motion between the rooms crosses the wall. Returns the roadmap and the wall."""
+    left = [(x, y) for x in range(4) for y in range(12)]
+    right = [(x, y) for x in range(16, 20) for y in range(12)]
+    q = np.array(left + right, dtype=np.float64)
+    wall = np.zeros((24, 40), bool)
+    wall[:, 8:32] = True
+    wall[16:23, 8:21] = False
+    wall[2:23, 14:21] = False
+    wall[2:9, 14:32] = False
+    roadmap = _pixel_roadmap(q, shape=(24, 40), resolution=0.02)
+    if offline:
+        masks = unpack_masks(roadmap._node_bits[:, 0], (24, 40))
+        roadmap.senses = NearestSightingSenses(q, masks, grow=0)
+    roadmap.node_budget = budget
+    roadmap.add_obstacle(wall)
+    return roadmap, wall
+
+
+def _on_wall(wall: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Ground truth of the pixel robot: which commands ``(n, 2)`` put it on a wall pixel."""
+    pixel = np.floor(2 * np.atleast_2d(q) + 0.5).astype(int)
+    return wall[pixel[:, 1], pixel[:, 0]]
+
+
+def test_the_planner_adds_nodes_in_a_passage_the_sightings_miss():
+    """The S-shaped corridor of :func:`_s_corridor`: the free graph leaves the rooms apart
+    and no straight bridge between them is free, so with no pictures to spend on new nodes
+    the plan is refused as disconnected. With them the planner pictures the robot at new
+    commands in the gap, adds the free ones as nodes and plans through the corridor: the
+    route never touches the wall (checked every 0.01 of a unit), nor does any added node."""
+    roadmap, wall = _s_corridor(0)
+    start, goal = [0.0, 10.0], [19.0, 2.0]
+    assert not roadmap.segment_free([3.0, 10.0], [17.0, 10.0])
+    with pytest.raises(vcs.PlanningError) as err:
+        roadmap.plan(start, goal)
+    assert err.value.reason is vcs.PlanReason.DISCONNECTED
+    assert roadmap.added.size == 0
+
+    roadmap, wall = _s_corridor(256)
+    path = roadmap.plan(start, goal, shortcut=False)
+    assert path.q[0].tolist() == start and path.q[-1].tolist() == goal
+    added = roadmap.added
+    assert path.new_nodes == added.size > 0
+    assert roadmap.n_nodes == roadmap.n_sightings + added.size == 96 + added.size
+    # The route runs through added nodes (ids past the sightings), in the corridor.
+    through = path.nodes[path.nodes >= roadmap.n_sightings]
+    assert (
+        through.size > 0
+        and np.all(roadmap.q[through, 0] > 4)
+        and np.all(roadmap.q[through, 0] < 16)
+    )
+    steps = np.linspace(0.0, 1.0, 101)[:, None]
+    dense = np.concatenate([a + steps * (b - a) for a, b in zip(path.q, path.q[1:], strict=False)])
+    assert not _on_wall(wall, dense).any()
+    assert not _on_wall(wall, roadmap.q[added]).any()
+    assert roadmap.node_free[added].all()
+    # The nodes stay for the next plan, which then needs no new ones ...
+    again = roadmap.plan(start, goal)
+    assert again.new_nodes == 0 and roadmap.added.size == added.size
+    assert not _on_wall(
+        wall,
+        np.concatenate([a + steps * (b - a) for a, b in zip(again.q, again.q[1:], strict=False)]),
+    ).any()
+    # ... until an obstacle changes: their silhouettes were taken with the old ones in view.
+    roadmap.add_obstacle(np.zeros((24, 40), bool))
+    assert roadmap.added.size == 0 and roadmap.n_nodes == 96
+
+
+def test_offline_planning_adds_no_nodes():
+    """With the sightings' silhouettes for senses (no robot at hand) a new picture would only
+    copy the nearest sighting's: the planner adds nothing and refuses the S corridor as
+    disconnected, whatever its budget."""
+    roadmap, _ = _s_corridor(256, offline=True)
+    assert not roadmap.senses.at_hand
+    with pytest.raises(vcs.PlanningError) as err:
+        roadmap.plan([0.0, 10.0], [19.0, 2.0])
+    assert err.value.reason is vcs.PlanReason.DISCONNECTED
+    assert roadmap.added.size == 0 and roadmap.n_nodes == 96

@@ -280,9 +280,9 @@ def run_demo(
         },
         "roadmap": {
             "nodes": int(len(truth_nodes)),
-            "kept": int(roadmap.node_free.sum()),
+            "kept": int(roadmap.node_free[: len(truth_nodes)].sum()),
             "truly_free": int((~truth_nodes).sum()),
-            "colliding_kept": int((roadmap.node_free & truth_nodes).sum()),
+            "colliding_kept": int((roadmap.node_free[: len(truth_nodes)] & truth_nodes).sum()),
         },
         "trials": {
             "pairs": len(trials),

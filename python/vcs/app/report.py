@@ -759,7 +759,7 @@ def roadmap_figure(
         irep.q,
         path,
         joint_names=irep.joint_names,
-        node_free=roadmap.node_free,
+        node_free=roadmap.node_free[: roadmap.n_sightings],
         route_v=route_v,
         start_v=route_v[0],
         goal_v=route_v[-1],

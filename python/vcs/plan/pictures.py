@@ -357,6 +357,12 @@ class PictureSenses:
         return self.workspace.n_cameras
 
     @property
+    def at_hand(self) -> bool:
+        """Whether the look moves the robot and pictures it (the planner may then add
+        nodes, :class:`~vcs.plan.roadmap.MaskRoadmap`)."""
+        return bool(getattr(self.look, "at_hand", False))
+
+    @property
     def mask_shape(self) -> tuple[int, int]:
         """``(H, W)`` of every silhouette."""
         return self.workspace.mask_shape
@@ -584,12 +590,13 @@ class PictureRoadmap:
 
     @property
     def q(self) -> NDArray[np.float64]:
-        """The nodes' commands (the sightings')."""
+        """The nodes' commands (the sightings', then the added nodes')."""
         return self.mask_roadmap.q
 
     @property
     def n_nodes(self) -> int:
-        """Roadmap nodes (sightings)."""
+        """Roadmap nodes: the sightings, then the nodes the planner added from new pictures
+        (:attr:`MaskRoadmap.added <vcs.plan.roadmap.MaskRoadmap.added>`)."""
         return self.mask_roadmap.n_nodes
 
     @property

@@ -10,6 +10,11 @@ silhouettes, subdividing until the commands of neighbouring checks differ by les
 resolution. Planning runs Dijkstra on what remains; in lazy mode (as OMPL's LazyPRM) only the
 edges of candidate shortest paths are checked.
 
+Where the free graph leaves the start apart from the goal, the planner first tries straight
+motions between the nearest nodes of the two parts (bridges); and with the robot at hand it
+then takes pictures at new commands in the gap between the parts and adds the free ones as
+nodes of their own (:meth:`MaskRoadmap.plan`), as a PRM grows its roadmap where it is thin.
+
 As in OMPL, where a planner consults a ``StateValidityChecker`` and a ``MotionValidator``, the
 roadmap keeps the two tests apart: :meth:`MaskRoadmap.silhouettes_free` and
 :meth:`MaskRoadmap.pose_free` judge one pose, :meth:`MaskRoadmap.segment_free` a motion.
@@ -64,6 +69,16 @@ _BRIDGE_TRIES = 32
 #: the margin while a longer straight motion beside it is free (2-link arm, 3 of 108 pairs).
 _BRIDGE_REACH = 3.0
 
+#: Pictures the planner may take per plan to add nodes in a passage the sightings miss (the
+#: new poses and the motions that join them): the default ``node_budget``. About three plans'
+#: worth of pictures on the built-in scenes (a lazy plan takes 20 to 160).
+_NODE_PICTURES = 256
+#: A new node's command is chosen toward a target this often among the other part's nodes
+#: nearest to the gap (RRT-Connect's goal bias), else uniformly in the box round the gap.
+_NODE_GOAL_BIAS = 0.5
+#: The other part's nearest nodes a new node tries to join, at most one k-NN edge away.
+_NODE_JOIN = 3
+
 #: A sensorimotor map applied to rows: ``(m, n_dof) -> (m, dof)`` or back.
 Map = Callable[[NDArray[np.float64]], NDArray[np.float64]]
 
@@ -76,7 +91,9 @@ class RoadmapPath:
     ----------
     nodes : ndarray of int64
         Roadmap node ids from the start's connection to the goal's (may be empty when start
-        and goal connect directly).
+        and goal connect directly). Ids below the roadmap's ``n_sightings`` are sightings;
+        those at or past it are nodes the planner added from new pictures
+        (:attr:`MaskRoadmap.added`), whose commands are ``roadmap.q[id]``.
     q : ndarray of shape (n_points, n_dof)
         Joint via-points for the controller: start, the interpolated points of every edge,
         and goal.
@@ -87,6 +104,8 @@ class RoadmapPath:
     v : ndarray of shape (n_points, dof) or None
         The via-points in the VCS, ``f(q)``, when the roadmap knows the maps (an
         i-representation's always does).
+    new_nodes : int
+        Nodes this plan added to the roadmap (their pictures count in ``observations``).
     """
 
     nodes: NDArray[np.int64]
@@ -94,6 +113,7 @@ class RoadmapPath:
     length: float
     observations: int
     v: NDArray[np.float64] | None = None
+    new_nodes: int = 0
 
 
 @dataclass(frozen=True)
@@ -154,6 +174,7 @@ def _dilated(masks: NDArray[np.bool_]) -> NDArray[np.bool_]:
 @dataclass
 class _Counters:
     observations: int = 0
+    new_nodes: int = 0
 
 
 class MaskRoadmap:
@@ -194,6 +215,11 @@ class MaskRoadmap:
         Given, ``robot_masks`` are already packed bitmasks, uint64 ``(n_nodes[, n_cameras],
         words)`` as :func:`vcs.sense.masks.pack_masks` makes them (a sighting store's): a
         large roadmap then never holds its silhouettes unpacked.
+    node_budget : int, default=256
+        Pictures a plan may take to add nodes where the free graph leaves the start apart
+        from the goal and no straight bridge joins them. Only senses with the robot at hand
+        (``senses.at_hand``, :class:`~vcs.plan.senses.CameraSenses`) add nodes; 0 never
+        does.
 
     Raises
     ------
@@ -216,6 +242,7 @@ class MaskRoadmap:
         v: ArrayLike | None = None,
         maps: tuple[Map, Map] | None = None,
         mask_shape: tuple[int, int] | None = None,
+        node_budget: int = _NODE_PICTURES,
     ) -> None:
         self.q = np.ascontiguousarray(q, dtype=np.float64)
         if self.q.ndim != 2 or not np.isfinite(self.q).all():
@@ -247,6 +274,12 @@ class MaskRoadmap:
             raise InputError(f"graph has {graph.n_nodes} nodes, q has {len(self.q)} rows")
         if not 0 < resolution < 1:
             raise InputError(f"resolution must lie in (0, 1), got {resolution}")
+        if int(node_budget) < 0:
+            raise InputError(f"node_budget must be at least 0, got {node_budget}")
+        self.node_budget = int(node_budget)
+        self._n_sightings = len(self.q)
+        # Draws the commands of added nodes: seeded, so that a plan is repeatable.
+        self._rng = np.random.default_rng(0)
         self.n_cameras: int = int(n_cameras)
         self.mask_shape: tuple[int, int] = shape
         if mask_shape is not None:
@@ -263,7 +296,8 @@ class MaskRoadmap:
         self._obstacles: dict[int, _Obstacle] = {}
         self._next_id = 0
         self._edges_free: dict[tuple[int, int], bool] = {}
-        # Edges the planner added between parts the k-NN graph left apart (bridges).
+        # Edges the planner added between parts the k-NN graph left apart (bridges), and
+        # those of the nodes it added.
         self._bridges: set[tuple[int, int]] = set()
         if (v is None) != (maps is None):
             raise InputError("v and maps go together: give both or neither")
@@ -290,8 +324,20 @@ class MaskRoadmap:
 
     @property
     def n_nodes(self) -> int:
-        """Roadmap nodes (sightings)."""
+        """Roadmap nodes: the sightings, then the nodes the planner added."""
         return len(self.q)
+
+    @property
+    def n_sightings(self) -> int:
+        """The sightings: nodes ``0 .. n_sightings - 1``, whose order is the k-NN graph's."""
+        return self._n_sightings
+
+    @property
+    def added(self) -> NDArray[np.int64]:
+        """The nodes the planner added from new pictures (ids ``n_sightings`` on). They stay
+        until an obstacle is added, moved or removed: their silhouettes were segmented with
+        the obstacles of their time in view, which may hide a part of the robot."""
+        return np.arange(self._n_sightings, len(self.q), dtype=np.int64)
 
     @property
     def senses(self) -> Senses:
@@ -317,9 +363,10 @@ class MaskRoadmap:
         m = np.asarray(masks, dtype=bool)
         if m.ndim == 3:
             m = m[:, None]
-        if m.shape != (len(self.q), self.n_cameras, *self.mask_shape):
+        n = self._n_sightings
+        if m.shape != (n, self.n_cameras, *self.mask_shape):
             raise InputError(
-                f"{name} must be ({len(self.q)}, {self.n_cameras}, {self.mask_shape[0]}, "
+                f"{name} must be ({n}, {self.n_cameras}, {self.mask_shape[0]}, "
                 f"{self.mask_shape[1]}) (node, camera, H, W), got {np.shape(masks)}"
             )
         flat = np.ascontiguousarray(m.reshape(-1, *self.mask_shape))
@@ -344,8 +391,10 @@ class MaskRoadmap:
     def add_obstacle(self, masks: ArrayLike) -> int:
         """Add an obstacle by its silhouette in each camera (``(n_cameras, H, W)`` bool, or
         ``(H, W)`` for one camera). Returns its id. The manifold is not refitted: only the
-        node tests of this obstacle run (algorithm 2, step 2)."""
+        node tests of this obstacle run (algorithm 2, step 2). The nodes the planner added
+        are forgotten (:attr:`added`)."""
         bits = self._obstacle_bits(masks)
+        self._forget_added()
         hits = np.stack(
             [
                 _core.overlap_any(np.ascontiguousarray(self._node_bits[:, c]), bits[c : c + 1])[
@@ -370,6 +419,7 @@ class MaskRoadmap:
         """Remove an obstacle; edges found blocked are checked again when next needed."""
         if oid not in self._obstacles:
             raise InputError(f"no obstacle {oid}; obstacles are {sorted(self._obstacles)}")
+        self._forget_added()
         del self._obstacles[oid]
         self._edges_free = {e: ok for e, ok in self._edges_free.items() if ok}
 
@@ -377,6 +427,19 @@ class MaskRoadmap:
         """Replace an obstacle's silhouettes (it moved); returns the new id."""
         self.remove_obstacle(oid)
         return self.add_obstacle(masks)
+
+    def _forget_added(self) -> None:
+        """Drop the added nodes and every edge of theirs."""
+        n = self._n_sightings
+        if len(self.q) == n:
+            return
+        self.q, self._node_bits = self.q[:n], self._node_bits[:n]
+        if self.v is not None:
+            self.v = self.v[:n]
+        for o in self._obstacles.values():
+            o.node_hits = o.node_hits[:n]
+        self._edges_free = {e: ok for e, ok in self._edges_free.items() if e[1] < n}
+        self._bridges = {e for e in self._bridges if e[1] < n}
 
     @property
     def obstacle_ids(self) -> list[int]:
@@ -610,7 +673,7 @@ class MaskRoadmap:
         counters = _Counters()
         free = self.node_free
         g = self.graph
-        for i in np.flatnonzero(free):
+        for i in np.flatnonzero(free[: self._n_sightings]):
             for j in g.neighbours(int(i)):
                 if j > i and free[j]:
                     self._edge_free(int(i), int(j), counters)
@@ -625,8 +688,8 @@ class MaskRoadmap:
         """The graph on free nodes without the edges found blocked, weighted by length in q."""
         free = self.node_free
         g = self.graph
-        n = g.n_nodes
-        rows = np.repeat(np.arange(n), np.diff(g.indptr))
+        n = self.n_nodes
+        rows = np.repeat(np.arange(g.n_nodes), np.diff(g.indptr))
         cols = g.indices
         if self._bridges:
             extra = np.array(sorted(self._bridges), dtype=np.int64)
@@ -674,7 +737,7 @@ class MaskRoadmap:
         edges of each candidate, deletes the blocked ones and searches again."""
         if not lazy:
             self.check_edges()
-        tries = [_BRIDGE_TRIES]
+        tries, pictures = [_BRIDGE_TRIES], [self.node_budget]
         while True:
             graph = self._free_graph()
             dist, pred, source = dijkstra(
@@ -683,6 +746,8 @@ class MaskRoadmap:
             total = dist[goals] + to_goal
             if not np.isfinite(total).any():
                 if self._bridge(graph, starts, goals, tries, counters):
+                    continue
+                if self._grow(graph, starts, goals, pictures, counters):
                     continue
                 raise PlanningError(
                     self._cut_off_reason(graph, starts, goals), PlanReason.DISCONNECTED
@@ -735,6 +800,121 @@ class MaskRoadmap:
                 self._bridges.add(key)
                 return True
         return False
+
+    def _grow(
+        self,
+        graph: sp.csr_matrix,
+        starts: list[int],
+        goals: list[int],
+        pictures: list[int],
+        counters: _Counters,
+    ) -> bool:
+        """Add nodes in the gap between the start's part of the free graph and the goal's,
+        from new pictures, until a free motion joins the two parts; ``pictures[0]`` is what
+        this plan may still spend. Whether they were joined.
+
+        The parts grow toward each other in turn, as RRT-Connect's trees: a target is drawn
+        (one of the other part's nodes nearest the gap, or a point of the box round the
+        gap), the part's node nearest to it steps at most one k-NN edge toward it, and the
+        robot is pictured there. A pose free in one view, with the margin, as a node must
+        be, reached by a free motion, becomes a node; it then tries to join the other
+        part's nearest nodes. Where the maps are known the steps are straight in the VCS
+        and mapped back by ``f^-1``, as edges are (a closed chain stays closed)."""
+        if pictures[0] <= 0 or not getattr(self._senses, "at_hand", False):
+            return False  # offline: a new node could only copy its nearest sighting
+        from scipy.sparse.csgraph import connected_components
+
+        _, labels = connected_components(graph, directed=False)
+        parts = [
+            [int(i) for i in np.flatnonzero(np.isin(labels, labels[ends]))]
+            for ends in (starts, goals)
+        ]
+        x, lo, hi, step = self._gap_units()
+        gap, nearest = cKDTree(x[parts[1]]).query(x[parts[0]])
+        closest = np.argsort(gap, kind="stable")[:8]
+        # The nodes on either side of the gap, targets for the other side's growth.
+        rims = [np.asarray(parts[0])[closest], np.asarray(parts[1])[nearest[closest]]]
+        ends = x[np.concatenate(rims)]
+        widen = max(float(gap[closest].max()), step)
+        lo, hi = np.maximum(ends.min(axis=0) - widen, lo), np.minimum(ends.max(axis=0) + widen, hi)
+        spent_before, side = counters.observations, 0
+        while counters.observations - spent_before < pictures[0]:
+            mine, other = parts[side], parts[1 - side]
+            side = 1 - side
+            if self._rng.random() < _NODE_GOAL_BIAS:
+                target = x[int(self._rng.choice(rims[side]))]
+            else:
+                target = self._rng.uniform(lo, hi)
+            d = np.linalg.norm(x[mine] - target, axis=1)
+            near = mine[int(np.argmin(d))]
+            if d.min() < 1e-9:
+                continue
+            new = self._gap_end(x[near] + min(1.0, step / d.min()) * (target - x[near]))
+            masks = self._look(new.q)
+            counters.observations += 1
+            if not self.silhouettes_free(masks):
+                continue
+            if not self._motion_free(self._node(near), new, counters):
+                continue
+            i = self._add_node(new, masks)
+            counters.new_nodes += 1
+            self._edges_free[(near, i)] = True
+            self._bridges.add((near, i))
+            mine.append(i)
+            x = self._gap_units()[0]
+            d = np.linalg.norm(x[other] - x[i], axis=1)
+            for k in np.argsort(d, kind="stable")[:_NODE_JOIN]:
+                j = other[int(k)]
+                if d[k] > 2 * step:
+                    break
+                if self._edge_free(i, j, counters):
+                    self._bridges.add((j, i))
+                    pictures[0] -= counters.observations - spent_before
+                    return True
+        pictures[0] = 0
+        return False
+
+    def _gap_units(
+        self,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float]:
+        """Where new nodes are drawn: every node's commands, or its VCS coordinates when the
+        maps are known, scaled by the sightings' ranges; the sightings' bounds in them; and
+        the longest k-NN edge in those units."""
+        n = self._n_sightings
+        if self._maps is None or self.v is None:
+            _, span, reach = self._sighted_index()
+            x = self.q / span
+        else:
+            span = joint_span(self.v[:n])
+            x = self.v / span
+            rows = np.repeat(np.arange(n), np.diff(self.graph.indptr))
+            reach = float(np.max(np.linalg.norm(x[rows] - x[self.graph.indices], axis=1)))
+        return x, x[:n].min(axis=0), x[:n].max(axis=0), reach
+
+    def _gap_end(self, x: NDArray[np.float64]) -> _End:
+        """The motion end at scaled coordinates ``x`` of :meth:`_gap_units`."""
+        n = self._n_sightings
+        if self._maps is None or self.v is None:
+            return _End(np.clip(x * joint_span(self.q[:n]), self._q_lo, self._q_hi), None)
+        forward, inverse = self._maps
+        q = np.clip(inverse((x * joint_span(self.v[:n]))[None])[0], self._q_lo, self._q_hi)
+        return _End(q, forward(q[None])[0])
+
+    def _add_node(self, end: _End, masks: NDArray[np.bool_]) -> int:
+        """Make a pictured pose a node: its command, silhouettes, obstacle hits and VCS
+        coordinates join the roadmap's. Returns its id."""
+        bits = _core.pack_masks(np.ascontiguousarray(masks).view(np.uint8))[None]
+        for o in self._obstacles.values():
+            hits = [
+                _core.overlap_any(np.ascontiguousarray(bits[:, c]), o.bits[c : c + 1])[:, 0]
+                for c in range(self.n_cameras)
+            ]
+            o.node_hits = np.vstack([o.node_hits, np.stack(hits, axis=1)])
+        self._node_bits = np.concatenate([self._node_bits, bits])
+        self.q = np.vstack([self.q, end.q])
+        if self.v is not None and end.v is not None:
+            self.v = np.vstack([self.v, end.v])
+        return len(self.q) - 1
 
     def _check_free(self, end: _End, side: str, counters: _Counters) -> _End:
         """``end``, with the silhouettes it was judged by, when it is free as the robot's
@@ -807,7 +987,9 @@ class MaskRoadmap:
         margin, so that a part beside the target touches it."""
         target = self._obstacle_bits(target_masks)
         bits = self._node_bits if part_masks is None else self._pack_nodes(part_masks, "part_masks")
-        hits = np.stack(
+        hits = np.zeros(self.n_nodes, dtype=np.bool_)
+        # Part masks are the sightings': the added nodes have no parts to tell.
+        hits[: len(bits)] = np.stack(
             [
                 _core.overlap_any(np.ascontiguousarray(bits[:, c]), target[c : c + 1])[:, 0]
                 for c in range(self.n_cameras)
@@ -922,8 +1104,9 @@ class MaskRoadmap:
         """The sightings' commands scaled by their ranges (a k-d tree), the ranges, and the
         longest k-NN edge in those units."""
         if self._sighted is None:
-            span = joint_span(self.q)
-            scaled = self.q / span
+            sighted = self.q[: self._n_sightings]
+            span = joint_span(sighted)
+            scaled = sighted / span
             rows = np.repeat(np.arange(self.graph.n_nodes), np.diff(self.graph.indptr))
             reach = float(np.max(np.linalg.norm(scaled[rows] - scaled[self.graph.indices], axis=1)))
             self._sighted = (cKDTree(scaled), span, reach)
@@ -959,7 +1142,9 @@ class MaskRoadmap:
             points.append(b.q)
         q = np.asarray(points)
         length = float(np.sum(np.linalg.norm(np.diff(q, axis=0), axis=1)))
-        return RoadmapPath(np.asarray(ids, dtype=np.int64), q, length, c.observations)
+        return RoadmapPath(
+            np.asarray(ids, dtype=np.int64), q, length, c.observations, new_nodes=c.new_nodes
+        )
 
 
 #: The mask roadmap under its earlier name, kept for existing code.

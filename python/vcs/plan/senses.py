@@ -56,6 +56,10 @@ class Senses(Protocol):
         The views the silhouettes come in.
     mask_shape : (H, W)
         The size of each view's silhouette.
+
+    Senses may also say ``at_hand = True``: each look moves the robot and pictures it, so
+    the planner may take pictures at new commands and add them as nodes where the roadmap is
+    thin. Senses without it are taken to be offline.
     """
 
     @property
@@ -141,6 +145,9 @@ class CameraSenses:
         self._n_cameras = int(n_cameras)
         self._mask_shape = _mask_shape(mask_shape)
 
+    #: Each look moves the robot and pictures it: the planner may add nodes.
+    at_hand = True
+
     @property
     def n_cameras(self) -> int:
         """The cameras ``observe`` returns images of."""
@@ -202,6 +209,9 @@ class NearestSightingSenses:
         self.grow = int(grow)
         self._scale = 1.0 / joint_span(self.q)
         self._kernel = np.ones((2 * self.grow + 1,) * 2, np.uint8)
+
+    #: Offline: a look at a new command would only copy its nearest sighting.
+    at_hand = False
 
     @property
     def n_cameras(self) -> int:
