@@ -706,3 +706,34 @@ def test_offline_planning_adds_no_nodes():
         roadmap.plan([0.0, 10.0], [19.0, 2.0])
     assert err.value.reason is vcs.PlanReason.DISCONNECTED
     assert roadmap.added.size == 0 and roadmap.n_nodes == 96
+
+
+def test_a_round_robot_may_touch_an_obstacles_corner():
+    """The disk demo's refused start (0.3 px from the table's corner, free by its exact
+    silhouette) as the camera pictured it: the disk's edge passes the table's corner as a
+    staircase two pixels deep and shares the corner pixel alone, two pixels from the disk's
+    inside. That is a touch (the rule before took it for overlap, as a shared pixel had to
+    border the robot's inside); two pixels further right the disk reaches into the table's
+    inside and is refused."""
+    picture = [
+        "RRR.................",
+        "RRRR................",
+        "RRRR................",
+        "RRRRR...............",
+        "RRRRXOOOOOOOOOOOOOOO",
+        "RRRROOOOOOOOOOOOOOOO",
+        "RRRROOOOOOOOOOOOOOOO",
+        "RRRROOOOOOOOOOOOOOOO",
+        "RRR.OOOOOOOOOOOOOOOO",
+        "....OOOOOOOOOOOOOOOO",
+        "....OOOOOOOOOOOOOOOO",
+        "....OOOOOOOOOOOOOOOO",
+        "....................",
+    ]
+    chars = np.array([list(row) for row in picture])
+    robot, table = np.isin(chars, ["R", "X"]), np.isin(chars, ["O", "X"])
+    roadmap = _pixel_roadmap(np.array([[0.0, 0.0], [1.0, 0.0]]), shape=robot.shape, resolution=0.1)
+    roadmap.add_obstacle(table)
+    assert not roadmap.silhouettes_free(robot, exact=True)
+    assert roadmap.silhouettes_free(robot, contact=True)
+    assert not roadmap.silhouettes_free(np.roll(robot, 2, axis=1), contact=True)

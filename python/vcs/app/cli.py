@@ -111,7 +111,8 @@ def _demo(args: argparse.Namespace) -> int:
     if len(names) > 1:
         header = ["robot", "true DOF", "estimated DOF"]
         header += [f"RV d={d}" for d in range(1, _TABLE_DIMS + 1)]
-        header += ["planned", "collision-free", "fig. 6 ratio", "seconds"]
+        header += ["planned", "refused: truth agrees", "cameras cannot tell", "planner's own"]
+        header += ["collision-free", "fig. 6 ratio", "seconds"]
         rows = [_table_row(s) for s in summaries]
         print(_format_table(header, rows))
         write_summary(out, {"cases": summaries, "seconds": round(time.perf_counter() - t0, 1)})
@@ -141,12 +142,20 @@ def _table_row(s: dict) -> list[str]:
     rv = list(np.asarray(s["residual_variance"], dtype=float))[:_TABLE_DIMS]
     rv += [float("nan")] * (_TABLE_DIMS - len(rv))
     t = s["trials"]
+    judged = t.get("failures_by_truth", {})
+
+    def refused(*verdicts: str) -> str:
+        return str(sum(sum(judged.get(v, {}).values()) for v in verdicts))
+
     return [
         s["robot"],
         str(s["true_dof"]),
         str(s["estimated_dof"]),
         *(f"{v:.3g}" for v in rv),
         f"{t['found']}/{t['pairs']}",
+        refused("truly blocked", "truly disconnected"),
+        refused("cameras cannot tell"),
+        refused("planner: truth connects"),
         f"{100 * t['collision_free_share']:.0f}%",
         f"{s['figure6']['ratio']:.1f}",
         f"{s['seconds_total']:.0f}",

@@ -6,7 +6,9 @@ from the pictures alone, discovers the VCS and the sensorimotor maps (algorithm 
 the figure-6 experiment, photographs the obstacles, builds the Visual Roadmap, plans between
 two pictures of the robot (algorithm 2), and executes the plan in the simulator, where the
 ground truth (``Scene.collides``) judges it. A batch of random start/goal pairs measures the
-planner's success and the collision-free share of its routes. Everything lands in a report
+planner's success and the collision-free share of its routes; each pair it refuses is judged
+by the truth too (:mod:`vcs.app.truth`): truly blocked or disconnected, a pose the cameras
+cannot tell free, or the planner's own failure. Everything lands in a report
 folder: figures, an animation, ``summary.json`` and an ``index.html`` that opens without a
 server.
 """
@@ -125,6 +127,7 @@ def run_demo(
 
     from vcs.app.plots import scree_plot
     from vcs.app.report import animation, filmstrip, roadmap_figure, write_index, write_summary
+    from vcs.app.truth import VERDICTS, GroundTruth
     from vcs.irep.discovery import discover
     from vcs.maps.figure6 import figure6, plot_figure6
     from vcs.plan.pictures import PictureRoadmap
@@ -239,12 +242,21 @@ def run_demo(
             p = roadmap.plan(a, b)
             trials.append({"found": True, "safe": _route_free(scene, p.q), "length": p.length})
         except PlanningError as e:
-            trials.append({"found": False, "reason": str(e.reason)})
+            trials.append({"found": False, "reason": str(e.reason), "start": a, "goal": b})
     found = [t for t in trials if t["found"]]
     reasons: dict[str, int] = {}
+    by_truth: dict[str, dict[str, int]] = {v: {} for v in VERDICTS}
+    truth = None
     for t in trials:
         if not t["found"]:
             reasons[t["reason"]] = reasons.get(t["reason"], 0) + 1
+            truth = truth or GroundTruth(scene, irep.q, irep.graph)
+            t["truth"] = truth.judge(t.pop("start"), t.pop("goal"), t["reason"])
+            verdict = by_truth[t["truth"]]
+            verdict[t["reason"]] = verdict.get(t["reason"], 0) + 1
+    for verdict_name, counts in by_truth.items():
+        if counts:
+            log(f"{name}: refused, {verdict_name}: {counts}")
     lap("planning trials")
 
     summary: dict[str, Any] = {
@@ -283,6 +295,12 @@ def run_demo(
             "kept": int(roadmap.node_free[: len(truth_nodes)].sum()),
             "truly_free": int((~truth_nodes).sum()),
             "colliding_kept": int((roadmap.node_free[: len(truth_nodes)] & truth_nodes).sum()),
+            # Nodes the planner added from new pictures while planning, and those in truth
+            # colliding (must be 0).
+            "added": int(roadmap.mask_roadmap.added.size),
+            "added_colliding": int(
+                sum(scene.collides(q) for q in roadmap.q[roadmap.mask_roadmap.added])
+            ),
         },
         "trials": {
             "pairs": len(trials),
@@ -292,6 +310,7 @@ def run_demo(
                 float(np.mean([t["safe"] for t in found])) if found else float("nan")
             ),
             "failures": reasons,
+            "failures_by_truth": {v: c for v, c in by_truth.items() if c},
         },
     }
     if demo_path is not None and demo_pair is not None:

@@ -165,9 +165,9 @@ def _eroded(masks: NDArray[np.bool_]) -> NDArray[np.bool_]:
     return np.stack([cv2.erode(m.astype(np.uint8), kernel) > 0 for m in masks])
 
 
-def _dilated(masks: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """Each ``(H, W)`` mask grown by a pixel (8-neighbours)."""
-    kernel = np.ones((3, 3), np.uint8)
+def _dilated(masks: NDArray[np.bool_], pixels: int = 1) -> NDArray[np.bool_]:
+    """Each ``(H, W)`` mask grown by ``pixels`` (8-neighbours)."""
+    kernel = np.ones((2 * pixels + 1,) * 2, np.uint8)
     return np.stack([cv2.dilate(m.astype(np.uint8), kernel) > 0 for m in masks])
 
 
@@ -518,12 +518,16 @@ class MaskRoadmap:
 
     def _in_contact(self, robot: NDArray[np.bool_], camera: int) -> bool:
         """Whether the robot's silhouette in one view meets the obstacles at most along
-        the edges of both: every shared pixel is on the edge of each and borders the inside
-        of each. Then the view cannot tell a touch, or a sliver of clearance, from overlap.
-        A part or an obstacle too thin to have an inside (under three pixels) is never
-        judged in contact: there sharing a pixel may be lying across it."""
+        the edges of both: every shared pixel is on the edge of each, borders the inside of
+        the obstacle and lies within two pixels of the robot's inside. Then the view cannot
+        tell a touch, or a sliver of clearance, from overlap. A part or an obstacle too thin
+        to have an inside (under three pixels) is never judged in contact: there sharing a
+        pixel may be lying across it. Two pixels on the robot's side: where a round robot
+        passes an obstacle's corner its edge is a diagonal staircase two pixels deep (the
+        disk demo's start 0.3 px from the table's corner, free by its exact silhouette,
+        shared the corner pixel two pixels from its inside)."""
         inside = _eroded(robot[None])[0]
-        near_inside = _dilated(inside[None])[0]
+        near_inside = _dilated(inside[None], 2)[0]
         for o in self._obstacles.values():
             shared = robot & o.given[camera]
             if not shared.any():
