@@ -78,6 +78,9 @@ _NODE_PICTURES = 256
 _NODE_GOAL_BIAS = 0.5
 #: The other part's nearest nodes a new node tries to join, at most one k-NN edge away.
 _NODE_JOIN = 3
+#: Added nodes at most, as a share of the sightings, until an obstacle changes: each pair
+#: that is truly cut off spends the whole budget, and the roadmap must not grow without end.
+_NODE_SHARE = 1.0
 
 #: A sensorimotor map applied to rows: ``(m, n_dof) -> (m, dof)`` or back.
 Map = Callable[[NDArray[np.float64]], NDArray[np.float64]]
@@ -219,7 +222,8 @@ class MaskRoadmap:
         Pictures a plan may take to add nodes where the free graph leaves the start apart
         from the goal and no straight bridge joins them. Only senses with the robot at hand
         (``senses.at_hand``, :class:`~vcs.plan.senses.CameraSenses`) add nodes; 0 never
-        does.
+        does. The added nodes stay until an obstacle changes, at most as many as the
+        sightings.
 
     Raises
     ------
@@ -824,7 +828,8 @@ class MaskRoadmap:
         be, reached by a free motion, becomes a node; it then tries to join the other
         part's nearest nodes. Where the maps are known the steps are straight in the VCS
         and mapped back by ``f^-1``, as edges are (a closed chain stays closed)."""
-        if pictures[0] <= 0 or not getattr(self._senses, "at_hand", False):
+        room = int(_NODE_SHARE * self._n_sightings) - (len(self.q) - self._n_sightings)
+        if pictures[0] <= 0 or room <= 0 or not getattr(self._senses, "at_hand", False):
             return False  # offline: a new node could only copy its nearest sighting
         from scipy.sparse.csgraph import connected_components
 
@@ -842,7 +847,7 @@ class MaskRoadmap:
         widen = max(float(gap[closest].max()), step)
         lo, hi = np.maximum(ends.min(axis=0) - widen, lo), np.minimum(ends.max(axis=0) + widen, hi)
         spent_before, side = counters.observations, 0
-        while counters.observations - spent_before < pictures[0]:
+        while counters.observations - spent_before < pictures[0] and room > 0:
             mine, other = parts[side], parts[1 - side]
             side = 1 - side
             if self._rng.random() < _NODE_GOAL_BIAS:
@@ -862,6 +867,7 @@ class MaskRoadmap:
                 continue
             i = self._add_node(new, masks)
             counters.new_nodes += 1
+            room -= 1
             self._edges_free[(near, i)] = True
             self._bridges.add((near, i))
             mine.append(i)
