@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from vcs.app.cli import EXIT_BAD_INPUT, EXIT_NO_PATH, main
+from vcs.app.truth import VERDICTS
 from vcs.world import demo_scene, obstacle_pictures, sample
 
 
@@ -218,6 +219,13 @@ def test_demo_runs_the_paper_end_to_end(tmp_path, capsys):
     assert summary["roadmap"]["colliding_kept"] == 0
     assert summary["plan"]["execution_collision_free"] is True
     assert summary["trials"]["collision_free_share"] == 1.0
+    # Every refused pair is judged by the truth; nodes added while planning are truly free.
+    judged = summary["trials"]["failures_by_truth"]
+    assert set(judged) <= set(VERDICTS)
+    assert sum(sum(c.values()) for c in judged.values()) == sum(
+        summary["trials"]["failures"].values()
+    )
+    assert summary["roadmap"]["added_colliding"] == 0
     assert summary["figure6"]["ratio"] > 3
     html = (out / "index.html").read_text()
     for name in ("scree.png", "figure6.png", "vcs.png", "filmstrip.png", "execution.gif"):

@@ -43,7 +43,7 @@ from vcs._joints import joint_span
 from vcs._validation import check_choice, check_images, check_number
 from vcs.errors import InputError, ObstaclePictureWarning, PlanningError, PlanReason
 from vcs.maps.query import reconstruction_weights
-from vcs.plan.roadmap import MaskRoadmap, Reach, RoadmapPath
+from vcs.plan.roadmap import _NODE_PICTURES, MaskRoadmap, Reach, RoadmapPath
 from vcs.plan.senses import CameraSenses, NearestSightingSenses, Observe, Senses
 from vcs.sense.segmentation import (
     BackgroundSubtractor,
@@ -477,6 +477,9 @@ class PictureRoadmap:
         A start or goal picture is refused when the sightings it is located by disagree on
         a joint by more than this share of its range (:meth:`locate`): a plan must start
         where the robot is.
+    node_budget : int, default=256
+        Pictures a plan may take to add nodes in a passage the sightings miss
+        (:class:`~vcs.plan.roadmap.MaskRoadmap`); 0 never adds. Offline roadmaps add none.
 
     Attributes
     ----------
@@ -506,8 +509,11 @@ class PictureRoadmap:
         margin: int = 1,
         interpolate: Literal["q", "v"] = "q",
         locate_tolerance: float = LOCATE_TOLERANCE,
+        node_budget: int = _NODE_PICTURES,
     ) -> None:
         check_choice("interpolate", interpolate, ("q", "v"))
+        if int(node_budget) < 0:
+            raise InputError(f"node_budget must be at least 0, got {node_budget}")
         workspace = Workspace(irep, views, backgrounds)
         look = CameraSenses(
             observe,
@@ -518,6 +524,7 @@ class PictureRoadmap:
         self._build(
             workspace, look, obstacle_images, resolution, margin, interpolate, locate_tolerance
         )
+        self.mask_roadmap.node_budget = int(node_budget)
 
     @classmethod
     def offline(
