@@ -43,7 +43,7 @@ from vcs._joints import joint_span
 from vcs._validation import check_choice, check_images, check_number
 from vcs.errors import InputError, ObstaclePictureWarning, PlanningError, PlanReason
 from vcs.maps.query import reconstruction_weights
-from vcs.plan.roadmap import MaskRoadmap, Reach, RoadmapPath
+from vcs.plan.roadmap import _NODE_PICTURES, MaskRoadmap, Reach, RoadmapPath
 from vcs.plan.senses import CameraSenses, NearestSightingSenses, Observe, Senses
 from vcs.sense.segmentation import (
     BackgroundSubtractor,
@@ -359,6 +359,12 @@ class PictureSenses:
         return self.workspace.n_cameras
 
     @property
+    def at_hand(self) -> bool:
+        """Whether the look moves the robot and pictures it (the planner may then add
+        nodes, :class:`~vcs.plan.roadmap.MaskRoadmap`)."""
+        return bool(getattr(self.look, "at_hand", False))
+
+    @property
     def mask_shape(self) -> tuple[int, int]:
         """``(H, W)`` of every silhouette."""
         return self.workspace.mask_shape
@@ -478,6 +484,9 @@ class PictureRoadmap:
         A start or goal picture is refused when the sightings it is located by disagree on
         a joint by more than this share of its range (:meth:`locate`): a plan must start
         where the robot is.
+    node_budget : int, default=256
+        Pictures a plan may take to add nodes in a passage the sightings miss
+        (:class:`~vcs.plan.roadmap.MaskRoadmap`); 0 never adds. Offline roadmaps add none.
 
     Attributes
     ----------
@@ -507,8 +516,11 @@ class PictureRoadmap:
         margin: int = 1,
         interpolate: Literal["q", "v"] = "q",
         locate_tolerance: float = LOCATE_TOLERANCE,
+        node_budget: int = _NODE_PICTURES,
     ) -> None:
         check_choice("interpolate", interpolate, ("q", "v"))
+        if int(node_budget) < 0:
+            raise InputError(f"node_budget must be at least 0, got {node_budget}")
         workspace = Workspace(irep, views, backgrounds)
         look = CameraSenses(
             observe,
@@ -519,6 +531,7 @@ class PictureRoadmap:
         self._build(
             workspace, look, obstacle_images, resolution, margin, interpolate, locate_tolerance
         )
+        self.mask_roadmap.node_budget = int(node_budget)
 
     @classmethod
     def offline(
@@ -591,12 +604,13 @@ class PictureRoadmap:
 
     @property
     def q(self) -> NDArray[np.float64]:
-        """The nodes' commands (the sightings')."""
+        """The nodes' commands (the sightings', then the added nodes')."""
         return self.mask_roadmap.q
 
     @property
     def n_nodes(self) -> int:
-        """Roadmap nodes (sightings)."""
+        """Roadmap nodes: the sightings, then the nodes the planner added from new pictures
+        (:attr:`MaskRoadmap.added <vcs.plan.roadmap.MaskRoadmap.added>`)."""
         return self.mask_roadmap.n_nodes
 
     @property

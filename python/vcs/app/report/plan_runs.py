@@ -59,7 +59,10 @@ def _irep_numbers(roadmap: PictureRoadmap, source: str) -> dict[str, Any]:
         "distinguishable": (
             irep.fidelity.distinguishability.distinguishable if irep.fidelity is not None else None
         ),
-        "roadmap": {"nodes": roadmap.n_nodes, "kept": int(roadmap.node_free.sum())},
+        "roadmap": {
+            "nodes": roadmap.n_nodes,
+            "kept": int(roadmap.node_free[: roadmap.irep.n_sightings].sum()),
+        },
     }
 
 
@@ -239,7 +242,7 @@ def _pairs_sections(
         irep.q,
         folder / "vcs.png",
         joint_names=irep.joint_names,
-        node_free=roadmap.node_free,
+        node_free=roadmap.node_free[: roadmap.irep.n_sightings],
         routes_v=[irep.forward(p.path.q) for p in drawn if p.path is not None],
         route_labels=[str(p.row) for p in drawn],
         title="Visual Roadmap in the VCS",

@@ -82,7 +82,7 @@ def obstacle_section(folder: Path, roadmap: PictureRoadmap) -> Section:
 
 def deleted_sentence(roadmap: PictureRoadmap) -> str:
     """How many roadmap nodes the obstacles deleted, and how many remain."""
-    free = roadmap.node_free
+    free = roadmap.node_free[: roadmap.irep.n_sightings]
     return (
         f"Every sighting is a node of the Visual Roadmap, joined to its neighbours. The "
         f"obstacle deleted {int((~free).sum())} of the {len(free)} nodes, those whose silhouette "
@@ -109,7 +109,7 @@ def roadmap_section(
     (start and goal commands, where known) are then marked at their nearest sightings.
     """
     irep = roadmap.irep
-    free = roadmap.node_free
+    free = roadmap.node_free[: roadmap.irep.n_sightings]
     n = len(free)
     sentences = [deleted_sentence(roadmap)]
     if colliding is not None:
