@@ -64,6 +64,8 @@ def robots(n: int, quick: bool):
                                       colours=[(0.9, 0.9, 0.1), (0.1, 0.8, 0.8), (0.5, 0.1, 0.5)]),
         "arm2 thin 48px": dict(n_links=2, res=48, lengths=[0.3, 0.15], widths=0.03,
                                joint_range=170),
+        "arm4 64px": dict(n_links=4, res=64, lengths=[0.16, 0.12, 0.1, 0.06], widths=0.045,
+                          joint_range=110),
     }  # fmt: skip
     for name, kw in variants.items():
         kw = dict(kw)
@@ -71,6 +73,9 @@ def robots(n: int, quick: bool):
         imgs, q = sr.planar_arm(n + n_test, n_links, res, seed=11, **kw)
         imgs = _uint8(imgs)
         yield name, imgs[:n], q[:n], imgs[n:], q[n:]
+    imgs, q = sr.telescoping_arm(n + n_test, 64, seed=13)
+    imgs = _uint8(imgs)
+    yield "telescoping 2-DOF 64px", imgs[:n], q[:n], imgs[n:], q[n:]
     imgs, q = sr.rigid_body(n + n_test, 64, seed=12)
     imgs = _uint8(imgs)
     yield "rigid body 3 DOF", imgs[:n], q[:n], imgs[n:], q[n:]

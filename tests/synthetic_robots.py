@@ -145,6 +145,23 @@ def trajectory_arm(
     return out, t[:, None]
 
 
+def telescoping_arm(
+    n: int, res: int = 64, *, seed: int = 0, reach: tuple[float, float] = (0.15, 0.42)
+) -> tuple[np.ndarray, np.ndarray]:
+    """A revolute base (+-137 degrees) carrying a telescoping (prismatic) link whose length
+    is the second joint, in ``reach``: 2 DOF, one of them a slide."""
+    rng = _rng(seed)
+    q = np.column_stack([rng.uniform(-2.4, 2.4, n), rng.uniform(*reach, n)])
+    out = np.empty((n, res, res, 3), np.float32)
+    for i, (angle, length) in enumerate(q):
+        img = _canvas(res, BACKGROUND)
+        tip = (0.5 + length * np.cos(angle), 0.5 + length * np.sin(angle))
+        _bar(img, (0.5, 0.5), tip, 0.05, DEFAULT_COLOURS[0])
+        _circle(img, (0.5, 0.5), 0.04, DEFAULT_COLOURS[1])
+        out[i] = _finish(img, res)
+    return out, q
+
+
 def rigid_body(
     n: int,
     res: int = 32,
