@@ -53,10 +53,14 @@ def run_discover(path: str) -> dict:
 
     images, q = _load(path)
     t = time.perf_counter()
-    irep = vcs.discover(images, q, progress=False)
+    discover = vcs.discover  # imports torch and the maps: once per process, not per call
+    imported = time.perf_counter() - t
+    t = time.perf_counter()
+    irep = discover(images, q, progress=False)
     seconds = time.perf_counter() - t
     return {
         "seconds": seconds,
+        "import_seconds": imported,
         "steps": irep.step_seconds,
         "dof": irep.dof,
         "inverse_rmse": irep.inverse_map.validation_rmse_.tolist(),

@@ -16,6 +16,7 @@ pub mod graph;
 pub mod knn;
 pub mod mds;
 pub mod overlap;
+pub mod pixels;
 pub mod prepare;
 pub mod residual;
 pub mod rng;

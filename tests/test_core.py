@@ -190,6 +190,15 @@ def test_kernel_errors_are_typed_python_exceptions(rng):
         _core.classical_mds(np.zeros((3, 4)), 2)
     with pytest.raises(vcs.InputError):
         _core.top_eigenpairs(np.eye(3), 4)
+    images = np.zeros((2, 4, 5, 3), np.uint8)
+    with pytest.raises(vcs.InputError, match="same size"):
+        _core.foreground_u8(images, np.zeros((4, 4, 3), np.uint8), 10.0)
+    with pytest.raises(vcs.InputError, match="NaN"):
+        _core.foreground_u8(images, images[0], float("nan"))
+    with pytest.raises(vcs.InputError, match="C-contiguous"):
+        _core.median_u8(images[:, ::2])
+    with pytest.raises(vcs.InputError, match="no images"):
+        _core.median_u8(images[:0])
     # Every kernel error belongs to the vcs family and to ValueError.
     assert issubclass(vcs.InputError, ValueError) and issubclass(vcs.InputError, vcs.VcsError)
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import cv2
 import numpy as np
 import pytest
 import synthetic_robots as robots
@@ -489,6 +490,37 @@ def test_preprocess_blur_downsample_and_mask() -> None:
     mask[:, :32] = True
     out = features.preprocess_images(gray, blur=0.0, mask=mask).reshape(3, 64, 64)
     assert np.all(out[:, :, 32:] == 0) and np.all(out[:, :, :32] == gray[:, :, :32])
+
+
+@pytest.mark.parametrize(
+    ("shape", "blur", "downsample", "masked"),
+    [
+        ((7, 64, 64, 3), 0.09, True, False),  # the default: sigma 5.76, area factor 5
+        ((5, 50, 37, 3), 0.09, True, True),  # not square, not divisible, a mask per image
+        ((4, 48, 48), 0.2, True, False),  # grey, a wide blur
+        ((3, 40, 40, 3), 0.05, False, False),  # blurred, not downsampled
+        ((3, 24, 30, 1), 0.0, True, False),  # neither
+    ],
+)
+def test_preprocess_equals_opencv_image_by_image(shape, blur, downsample, masked) -> None:
+    """The two matrix products per stack give what OpenCV's blur and area resize give on
+    each image, whatever the size, channels, blur and mask."""
+    rng = np.random.default_rng(sum(shape))
+    images = rng.integers(0, 256, size=shape, dtype=np.uint8)
+    mask = rng.random(shape[:3]) < 0.7 if masked else None
+    got = features.preprocess_images(images, blur, downsample=downsample, mask=mask)
+    n, h, w = shape[:3]
+    sigma = blur * max(h, w)
+    factor = max(1, int(np.floor(sigma))) if downsample else 1
+    for i in range(n):
+        im = images[i].astype(np.float32) / 255
+        if mask is not None:
+            im = im * (mask[i][..., None] if im.ndim == 3 else mask[i])
+        if sigma > 0:
+            im = cv2.GaussianBlur(im, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
+        if factor > 1:
+            im = cv2.resize(im, (w // factor, h // factor), interpolation=cv2.INTER_AREA)
+        np.testing.assert_allclose(got[i], im.reshape(-1), atol=2e-6)
 
 
 # ------------------------------------------------------------------------------------------

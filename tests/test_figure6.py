@@ -8,6 +8,7 @@ import synthetic_robots as robots
 
 from vcs.errors import InputError
 from vcs.maps.figure6 import figure6, local_linear_rmse
+from vcs.maps.joint_training import fit_jointly
 from vcs.maps.sensorimotor import SensorimotorMap
 
 
@@ -73,14 +74,21 @@ def test_the_image_learner_is_the_map_it_is_said_to_be(disk, scale):
     assert r.image_batch_size == r.vcs_batch_size == 64
     pixels = images.reshape(len(images), -1) / 255.0
     train, test = r.train_index, r.test_index
-    by_hand = SensorimotorMap(
-        max_epochs=12,
-        patience=None,
-        batch_size=64,
-        learning_rate=3e-3,
-        input_scale=scale,
-        random_state=2,
-    ).fit(pixels[train], q[train])
+    # Trained as figure6 trains its learners: through the stacked trainer.
+    (by_hand,) = fit_jointly(
+        [
+            SensorimotorMap(
+                max_epochs=12,
+                patience=None,
+                batch_size=64,
+                learning_rate=3e-3,
+                input_scale=scale,
+                random_state=2,
+            )
+        ],
+        [pixels[train]],
+        [q[train]],
+    )
     err = by_hand.predict(pixels[test]) - q[test]
     assert r.image_rmse == pytest.approx(np.sqrt(np.mean(err**2)), rel=1e-6)
     if scale == "shared":

@@ -101,3 +101,87 @@ def test_bad_input_is_refused(data):
         fit_jointly(_maps(), [q], [v, q])
     with pytest.raises(InputError):
         fit_jointly(_maps(), [q, np.full_like(v, np.nan)], [v, q])
+
+
+@pytest.mark.parametrize("activation", ["tanh", "relu", "silu"])
+def test_written_out_gradients_are_autograds(data, activation):
+    """The stacked trainer's own back-propagation gives the gradient torch's autograd
+    computes for the same weights, batch and loss (each map's mean squared error over its
+    own outputs, padding left out), for every activation."""
+    from vcs.maps.joint_training import _Stack
+
+    q, v = data
+    maps = _maps(hidden=(16, 8), activation=activation)
+    xs = [q, v[:, :2]]
+    ys = [v, q]
+    stack = _Stack(maps, xs, ys)
+    rows = torch.arange(40)
+    x, y = stack.x_tr[:, rows], stack.y_tr[:, rows]
+    sse = stack.gradients(x, y)
+
+    flat = stack.flat.detach().clone().requires_grad_()
+    layers = [stack._view(flat, *where) for where in stack._places]
+    act = {"tanh": torch.tanh, "relu": torch.relu, "silu": torch.nn.functional.silu}[activation]
+    h = x
+    for k, (w, b) in enumerate(layers):
+        h = torch.baddbmm(b, h, w)
+        if k < len(layers) - 1:
+            h = act(h)
+    err2 = (h - y) ** 2 * stack.weight
+    loss = torch.sum(err2) / x.shape[1]
+    loss.backward()
+    assert flat.grad is not None
+    torch.testing.assert_close(stack.grad, flat.grad, rtol=1e-4, atol=1e-6)
+    torch.testing.assert_close(sse, torch.sum(err2, dim=(1, 2)).detach(), rtol=1e-5, atol=1e-7)
+    # The padding of the narrower map's input and output gets no gradient.
+    w_first, _ = stack._view(stack.grad, *stack._places[0])
+    assert torch.all(w_first[1, 2:] == 0)
+
+
+def test_cosine_schedule_falls_from_the_rate_to_its_floor(data):
+    q, v = data
+    (m,) = fit_jointly(
+        _maps(1, max_epochs=30, patience=None, schedule="cosine", learning_rate=1e-2), [q], [v]
+    )
+    lr = np.asarray(m.history_["lr"])
+    assert lr[0] == pytest.approx(1e-2)
+    assert lr[-1] == pytest.approx(1e-5)
+    assert np.all(np.diff(lr) < 0)
+
+
+def test_plateau_rule_is_torchs():
+    """The written-out plateau schedule halves the rate on the epochs torch's
+    ReduceLROnPlateau does, for the same losses, down to the same floor."""
+    from vcs.maps.joint_training import _Plateau
+
+    losses = [1.0, 0.9, 0.9, 0.95, 0.9, 0.91, 0.92, 0.5, 0.5, 0.5, 0.5] + [0.5] * 40
+    ours = _Plateau(0.1, 2)
+    opt = torch.optim.SGD([torch.zeros(1, requires_grad=True)], lr=0.1)
+    theirs = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5, patience=2, min_lr=1e-4)
+    for loss in losses:
+        ours.step(loss)
+        theirs.step(loss)
+        assert ours.rate == pytest.approx(opt.param_groups[0]["lr"])
+
+
+def test_shared_inputs_and_eval_sets_match_each_maps_own(data):
+    """Maps given one input array (here two step sizes) keep one copy of it, and record the
+    eval-set error of their own weights every epoch, as SensorimotorMap.fit does."""
+    q, v = data
+    rng = np.random.default_rng(5)
+    q_new = rng.uniform(-1, 1, size=(120, 3))
+    v_new = _forward(q_new)
+    maps = fit_jointly(
+        [SensorimotorMap(max_epochs=12, patience=None, learning_rate=r) for r in (3e-3, 3e-2)],
+        [q, q],
+        [v, v],
+        eval_sets=[(q_new, v_new), (q_new[:50], v_new[:50])],
+    )
+    for m, rows in zip(maps, (120, 50), strict=True):
+        curve = m.history_["eval_rmse"]
+        assert len(curve) == m.n_epochs_ == 12
+        # The restored weights are those of the best epoch, whose eval error was recorded.
+        err = m.predict(q_new[:rows]) - v_new[:rows]
+        assert curve[m.best_epoch_] == pytest.approx(float(np.sqrt(np.mean(err**2))), rel=1e-4)
+        assert curve[-1] < curve[0]
+    assert maps[0].history_["eval_rmse"] != maps[1].history_["eval_rmse"]

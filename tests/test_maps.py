@@ -243,3 +243,20 @@ def test_discover_draws_no_bars_into_a_log(capsys):
     s = sample(demo_scene("disk", obstacles=False), 120, seed=0, progress=False)
     vcs.discover(s.images, s.q, progress=True, max_epochs=3, dof=2)
     assert capsys.readouterr().err == ""
+
+
+def test_cosine_schedule_runs_its_whole_budget_from_the_rate_to_the_floor():
+    """Under ``schedule="cosine"`` the step follows half a cosine to 1e-3 of the start and
+    patience does not cut the budget short (noise: nothing to learn, so the plateau
+    schedule stops at once)."""
+    rng = np.random.default_rng(0)
+    X, y = rng.normal(size=(200, 2)), rng.normal(size=(200, 1))
+    m = SensorimotorMap(max_epochs=25, patience=3, schedule="cosine", learning_rate=1e-2).fit(X, y)
+    lr = np.asarray(m.history_["lr"])
+    assert m.n_epochs_ == 25
+    assert lr[0] == pytest.approx(1e-2) and lr[-1] == pytest.approx(1e-5)
+    assert np.all(np.diff(lr) < 0)
+    plateau = SensorimotorMap(max_epochs=25, patience=3, learning_rate=1e-2).fit(X, y)
+    assert plateau.n_epochs_ < 25
+    with pytest.raises(InputError, match="schedule"):
+        SensorimotorMap(schedule="step").fit(X, y)

@@ -161,3 +161,36 @@ def test_pack_masks_rejects_bad_input():
         pack_masks(np.zeros((8, 8), bool))
     with pytest.raises(InputError, match="bool or uint8"):
         pack_masks(np.zeros((1, 8, 8), np.float32))
+
+
+@pytest.mark.parametrize("n", [1, 2, 9, 40])
+def test_median_background_and_foreground_equal_numpys(n):
+    """The core's counted median is numpy's ``rint(median)`` (ties to even, even stacks
+    the mean of the middle two), and its foreground test numpy's largest channel
+    difference, on random pictures of an odd size with few grey levels (many ties)."""
+    rng = np.random.default_rng(n)
+    images = (rng.integers(0, 6, size=(n, 13, 7, 3)) * 51).astype(np.uint8)
+    background = median_background(images)
+    np.testing.assert_array_equal(background, np.rint(np.median(images, axis=0)).astype(np.uint8))
+    sub = BackgroundSubtractor(threshold=50.0, min_area=1).fit(images)
+    diff = np.abs(images.astype(np.int16) - background.astype(np.int16)).max(axis=-1)
+    np.testing.assert_array_equal(sub.transform(images), diff > 50.0)
+
+
+def test_speckle_is_judged_per_mask_as_opencv_labels_each():
+    """Masks labelled in one stacked call keep exactly the regions that labelling each mask
+    alone keeps: regions on a mask's last row and the next mask's first do not merge."""
+    import cv2
+
+    from vcs.sense.segmentation import _drop_speckle
+
+    rng = np.random.default_rng(0)
+    masks = rng.random((30, 9, 11)) < 0.3
+    masks[::2, -1, :3] = True  # a region on the last row ...
+    masks[1::2, 0, :3] = True  # ... over one on the next mask's first row
+    got = _drop_speckle(masks, 4)
+    for m, g in zip(masks, got, strict=True):
+        _, labels, stats, _ = cv2.connectedComponentsWithStats(m.astype(np.uint8), connectivity=8)
+        keep = stats[:, cv2.CC_STAT_AREA] >= 4
+        keep[0] = False
+        np.testing.assert_array_equal(g, keep[labels])

@@ -15,10 +15,12 @@ __all__ = [
     "closest_pairs_between_components",
     "double_centre",
     "exact_byte_kernel",
+    "foreground_u8",
     "graph_components",
     "graph_from_edges",
     "knn",
     "knn_query",
+    "median_u8",
     "overlap_any",
     "pack_masks",
     "residual_variance",
@@ -88,4 +90,8 @@ def residual_variance(
     g: NDArray[np.float64], embedding: NDArray[np.float64]
 ) -> NDArray[np.float64]: ...
 def pack_masks(masks: NDArray[np.uint8]) -> NDArray[np.uint64]: ...
+def median_u8(stack: NDArray[np.uint8]) -> NDArray[np.uint8]: ...
+def foreground_u8(
+    images: NDArray[np.uint8], background: NDArray[np.uint8], threshold: float
+) -> NDArray[np.bool_]: ...
 def overlap_any(nodes: NDArray[np.uint64], obstacles: NDArray[np.uint64]) -> NDArray[np.bool_]: ...

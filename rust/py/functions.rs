@@ -1,7 +1,7 @@
 //! The `#[pyfunction]`s of `vcs._core`. Signatures and documentation are mirrored in
 //! `python/vcs/_core.pyi`.
 
-use numpy::ndarray::Array1;
+use numpy::ndarray::{Array1, ArrayD, IxDyn};
 use numpy::{
     Element, IntoPyArray, PyArray1, PyArray2, PyArrayDescrMethods, PyReadonlyArray1, PyReadonlyArray2,
     PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods,
@@ -11,7 +11,7 @@ use pyo3::prelude::*;
 use super::convert::{array2, graph_from_arrays, input_error, input_type_error, run, slice1, slice2};
 use crate::graph::Graph;
 use crate::knn::Neighbours;
-use crate::{geodesic, geodesic_fm, knn, mds, overlap, prepare, residual};
+use crate::{geodesic, geodesic_fm, knn, mds, overlap, pixels, prepare, residual};
 
 type Py2<'py, T> = Bound<'py, PyArray2<T>>;
 type Py1<'py, T> = Bound<'py, PyArray1<T>>;
@@ -338,6 +338,53 @@ fn pack_masks_py<'py>(py: Python<'py>, masks: PyReadonlyArrayDyn<'py, u8>) -> Py
     array2(py, bits, n, overlap::words_for(pixels))
 }
 
+/// The bytes of a C-contiguous uint8 array of at least one axis, and its shape.
+fn contiguous_bytes<'a>(name: &str, a: &'a PyReadonlyArrayDyn<'_, u8>) -> PyResult<(&'a [u8], Vec<usize>)> {
+    let shape = a.shape().to_vec();
+    if shape.is_empty() {
+        return Err(input_error(format!("{name} must have at least one axis")));
+    }
+    let data = a.as_slice().map_err(|_| input_error(format!("{name} must be a C-contiguous array")))?;
+    Ok((data, shape))
+}
+
+/// `data` as a numpy array of `shape`, without a copy.
+fn shaped<'py, T: Element>(py: Python<'py>, data: Vec<T>, shape: &[usize]) -> PyResult<Bound<'py, numpy::PyArrayDyn<T>>> {
+    let array = ArrayD::from_shape_vec(IxDyn(shape), data).map_err(|e| input_error(format!("result shape: {e}")))?;
+    Ok(array.into_pyarray(py))
+}
+
+/// Per-pixel median of a uint8 stack (n, ...) over its first axis, rounded half to even:
+/// uint8 of shape (...).
+#[pyfunction(name = "median_u8")]
+fn median_u8_py<'py>(py: Python<'py>, stack: PyReadonlyArrayDyn<'py, u8>) -> PyResult<Bound<'py, PyAny>> {
+    let (data, shape) = contiguous_bytes("stack", &stack)?;
+    let pixels: usize = shape[1..].iter().product();
+    let median = run(py, || pixels::median_u8(data, shape[0], pixels))?;
+    Ok(shaped(py, median, &shape[1..])?.into_any())
+}
+
+/// Foreground of uint8 images (n, h, w, c) against a background (h, w, c): bool (n, h, w),
+/// true where some channel differs by more than `threshold`.
+#[pyfunction(name = "foreground_u8")]
+fn foreground_u8_py<'py>(
+    py: Python<'py>,
+    images: PyReadonlyArrayDyn<'py, u8>,
+    background: PyReadonlyArrayDyn<'py, u8>,
+    threshold: f64,
+) -> PyResult<Bound<'py, PyAny>> {
+    let (data, shape) = contiguous_bytes("images", &images)?;
+    let (bg, bg_shape) = contiguous_bytes("background", &background)?;
+    if shape.len() != 4 || bg_shape[..] != shape[1..] {
+        return Err(input_error(format!(
+            "images must be (n, h, w, c) and the background (h, w, c) of the same size, got {shape:?} and {bg_shape:?}"
+        )));
+    }
+    let mask = run(py, || pixels::foreground_u8(data, shape[0], bg, shape[3], threshold))?;
+    let flags: Vec<bool> = mask.into_iter().map(|m| m != 0).collect();
+    Ok(shaped(py, flags, &shape[..3])?.into_any())
+}
+
 #[allow(clippy::type_complexity)]
 fn word_args<'a>(
     a: &'a PyReadonlyArray2<'_, u64>,
@@ -379,6 +426,8 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(centre_varying_py, m)?)?;
     m.add_function(wrap_pyfunction!(residual_variance_py, m)?)?;
     m.add_function(wrap_pyfunction!(pack_masks_py, m)?)?;
+    m.add_function(wrap_pyfunction!(median_u8_py, m)?)?;
+    m.add_function(wrap_pyfunction!(foreground_u8_py, m)?)?;
     m.add_function(wrap_pyfunction!(overlap_any_py, m)?)?;
     Ok(())
 }

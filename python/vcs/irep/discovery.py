@@ -187,6 +187,7 @@ def discover(
         max_epochs=s.max_epochs,
         patience=s.patience,
         learning_rate=s.learning_rate,
+        schedule=s.schedule,
         random_state=s.random_state,
         device=device,
     )

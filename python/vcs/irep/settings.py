@@ -22,6 +22,7 @@ NeighbourhoodSource = Literal["commands", "images"]
 Axes = Literal["nonharmonic", "leading"]
 Tangents = Literal["commands", "images"]
 PictureModelUse = Literal["auto", "always", "never"]
+MapSchedule = Literal["cosine", "plateau"]
 
 
 def _check_count(name: str, value: object, minimum: int) -> int:
@@ -112,8 +113,13 @@ class DiscoverSettings:
         training a net of a few hundred outputs; ``"always"`` and ``"never"`` decide anyway.
     hidden : tuple of int, default=(64, 64)
         Hidden layers of both maps (step 4).
-    max_epochs, patience : int, default=600, 60
-        Training budget and early-stopping patience of both maps.
+    max_epochs, patience : int, default=300, 60
+        Training budget of both maps, and their early-stopping patience under the
+        ``"plateau"`` schedule.
+    schedule : {"cosine", "plateau"}, default="cosine"
+        How the maps' step size falls (:class:`vcs.SensorimotorMap`). The cosine over 300
+        epochs gives the 2-link arm's inverse map a held-out 0.0041 / 0.0074 rad at N = 4000,
+        where the plateau schedule gave 0.0044 / 0.0080 in 600 (docs/benchmarks.md).
     learning_rate : float, default=3e-2
         Adam step size of both maps: ten times :class:`vcs.SensorimotorMap`'s default, which
         suits high-dimensional inputs; between q and a few VCS coordinates the larger step
@@ -135,8 +141,9 @@ class DiscoverSettings:
     tangents: Tangents = "commands"
     picture_model: PictureModelUse = "auto"
     hidden: tuple[int, ...] = (64, 64)
-    max_epochs: int = 600
+    max_epochs: int = 300
     patience: int = 60
+    schedule: MapSchedule = "cosine"
     learning_rate: float = 3e-2
     segmentation: Segmentation = dataclasses.field(default_factory=Segmentation)
 
@@ -154,6 +161,7 @@ class DiscoverSettings:
         check_choice("axes", self.axes, ("nonharmonic", "leading"))
         check_choice("tangents", self.tangents, ("commands", "images"))
         check_choice("picture_model", self.picture_model, ("auto", "always", "never"))
+        check_choice("schedule", self.schedule, ("cosine", "plateau"))
         check_choice("geodesics", self.geodesics, ("triangles", "edges"))
         check_choice("disconnected", self.disconnected, ("raise", "connect"))
         put("smoothing", check_number("smoothing", self.smoothing, minimum=0.0))
@@ -206,6 +214,8 @@ class DiscoverSettings:
         values.setdefault("axes", "leading")
         values.setdefault("tangents", "images")
         values.setdefault("picture_model", "never")
+        values.setdefault("schedule", "plateau")
+        values.setdefault("max_epochs", 600)
         if isinstance(values.get("segmentation"), Mapping):
             seg = values["segmentation"]
             values["segmentation"] = Segmentation(

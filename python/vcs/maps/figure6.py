@@ -27,6 +27,7 @@ from sklearn.neighbors import NearestNeighbors
 from vcs._progress import progress_bar
 from vcs._validation import check_choice, check_number
 from vcs.errors import InputError
+from vcs.maps.joint_training import fit_jointly
 from vcs.maps.sensorimotor import InputScale, SensorimotorMap
 
 __all__ = ["Figure6Result", "figure6", "local_linear_rmse", "plot_figure6"]
@@ -199,18 +200,24 @@ def figure6(
     input_scales: dict[str, InputScale] = {"image": image_input_scale, "vcs": "per_input"}
 
     results = {}
-    bar = progress_bar(total=2 * len(settings), desc="figure 6", enabled=progress)
+    bar = progress_bar(total=2 * len(settings) * int(epochs), desc="figure 6", enabled=progress)
     for name, X in (("image", X_img), ("vcs", V)):
-        fitted = []
-        for rate, batch in settings:
-            source = "images" if name == "image" else "v"
-            bar.set_postfix_str(f"q from {source}, step {rate:g}, batch {batch}")
-            fitted.append(
-                learner(rate, batch, input_scales[name]).fit(
-                    X[train], Q[train], eval_set=(X[test], Q[test])
-                )
+        source = "images" if name == "image" else "v"
+        bar.set_postfix_str(f"q from {source}")
+        x_train = X[train]
+        fitted: list[SensorimotorMap] = []
+        # The step sizes of one batch size train together, on one copy of the inputs.
+        for batch in batches:
+            group = [learner(rate, batch, input_scales[name]) for rate in rates]
+            fitted += fit_jointly(
+                group,
+                [x_train] * len(group),
+                [Q[train]] * len(group),
+                eval_sets=[(X[test], Q[test])] * len(group),
+                on_epoch=lambda *_: bar.update(),
             )
-            bar.update()
+        # fitted follows (batch, rate); settings (rate, batch).
+        fitted = [fitted[batches.index(b) * len(rates) + rates.index(r)] for r, b in settings]
         # Chosen on the learner's own validation split: the test sightings stay unseen.
         best = int(np.argmin([np.mean(m.validation_rmse_**2) for m in fitted]))
         m = fitted[best]

@@ -28,6 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from vcs._validation import check_number
 from vcs.errors import InputError, NotFittedError
+from vcs.maps.joint_training import fit_jointly
 from vcs.maps.sensorimotor import EpochCallback, SensorimotorMap
 
 __all__ = ["PictureModel"]
@@ -118,7 +119,14 @@ class PictureModel:
         qa = np.asarray(q, dtype=np.float64)
         if qa.ndim != 2:
             raise InputError(f"q must have shape (n_samples, n_joints), got {qa.shape}")
-        self.map_ = self._new_map().fit(qa, features, on_epoch=on_epoch)
+        # Through the stacked trainer, whose written-out gradients and flat Adam step take
+        # about a third of autograd's time for a net this size (docs/benchmarks.md).
+        (self.map_,) = fit_jointly(
+            [self._new_map()],
+            [qa],
+            [features],
+            on_epoch=None if on_epoch is None else lambda _, *args: on_epoch(*args),
+        )
         self.joint_low_, self.joint_high_ = qa.min(axis=0), qa.max(axis=0)
         return self
 

@@ -33,6 +33,7 @@ __all__ = ["SensorimotorMap", "pick_device"]
 Activation = Literal["tanh", "relu", "silu"]
 InputScale = Literal["per_input", "shared"]
 OutputScale = Literal["per_output", "shared"]
+Schedule = Literal["plateau", "cosine"]
 _ACTIVATIONS: dict[str, type[torch.nn.Module]] = {
     "tanh": torch.nn.Tanh,
     "relu": torch.nn.ReLU,
@@ -48,6 +49,18 @@ _CONSTANT_SCALE = 1e-12
 #: waiting for each other took them from 54 s to 830 s. An image-input learner (figure 6)
 #: has real products to share out and keeps torch's threads.
 _ONE_THREAD_BELOW = 1 << 22
+
+#: The learning rate's floor, as a share of its start, under either schedule.
+_MIN_RATE = 1e-3
+
+
+def cosine_rate(learning_rate: float, epoch: int, max_epochs: int) -> float:
+    """The step size of ``epoch`` under the cosine schedule: half a cosine from
+    ``learning_rate`` down to ``_MIN_RATE`` of it at the last epoch (Loshchilov and Hutter,
+    2017, without restarts)."""
+    fall = 0.5 * (1.0 + math.cos(math.pi * epoch / max(1, max_epochs - 1)))
+    return learning_rate * (_MIN_RATE + (1.0 - _MIN_RATE) * fall)
+
 
 #: Called after every epoch with ``(epoch, max_epochs, val_rmse)``: progress for the caller.
 EpochCallback = Callable[[int, int, float], None]
@@ -168,8 +181,16 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
     batch_size : int, default=128
         Samples per Adam step.
     learning_rate : float, default=3e-3
-        Initial Adam step size; halved whenever the validation loss stalls for
-        ``max(5, patience // 4)`` epochs (20 without early stopping), down to 1e-3 of it.
+        Initial Adam step size.
+    schedule : {"plateau", "cosine"}, default="plateau"
+        How the step size falls. ``"plateau"``: halved whenever the validation loss stalls
+        for ``max(5, patience // 4)`` epochs (20 without early stopping), down to 1e-3 of
+        it. ``"cosine"``: half a cosine from ``learning_rate`` to 1e-3 of it over
+        ``max_epochs``, whatever the loss does: a fixed budget, so ``patience`` does not
+        stop it early (its early epochs at the full rate are noisy on purpose), and the
+        best held-out epoch is restored as ever. On the maps of :func:`vcs.discover` it
+        reaches in 300 epochs the held-out error the plateau schedule reaches in 600
+        (docs/benchmarks.md).
     weight_decay : float, default=0.0
         Adam's L2 penalty.
     input_scale : {"per_input", "shared"}, default="per_input"
@@ -235,6 +256,7 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         patience: int | None = 60,
         batch_size: int = 128,
         learning_rate: float = 3e-3,
+        schedule: Schedule = "plateau",
         weight_decay: float = 0.0,
         input_scale: InputScale = "per_input",
         output_scale: OutputScale = "per_output",
@@ -248,6 +270,7 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         self.patience = patience
         self.batch_size = batch_size
         self.learning_rate = learning_rate
+        self.schedule = schedule
         self.weight_decay = weight_decay
         self.input_scale = input_scale
         self.output_scale = output_scale
@@ -281,6 +304,7 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         check_number("weight_decay", self.weight_decay, minimum=0.0)
         check_choice("input_scale", self.input_scale, get_args(InputScale))
         check_choice("output_scale", self.output_scale, get_args(OutputScale))
+        check_choice("schedule", self.schedule, get_args(Schedule))
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "model_"):
@@ -399,7 +423,7 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         )
         stall = 20 if self.patience is None else max(5, int(self.patience) // 4)
         scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(
-            optimiser, factor=0.5, patience=stall, min_lr=1e-3 * float(self.learning_rate)
+            optimiser, factor=0.5, patience=stall, min_lr=_MIN_RATE * float(self.learning_rate)
         )
         y_scale_t = torch.as_tensor(self.y_scale_, dtype=torch.float32, device=device)
         x_ev = tensor(self._scale_x(eval_xy[0])) if eval_xy is not None else None
@@ -417,7 +441,12 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         best_loss, best_epoch, best_state = math.inf, 0, copy.deepcopy(model.state_dict())
         n_train, batch = len(train_idx), int(self.batch_size)
         epoch = -1
+        cosine = self.schedule == "cosine"
         for epoch in range(int(self.max_epochs)):
+            if cosine:
+                rate = cosine_rate(float(self.learning_rate), epoch, int(self.max_epochs))
+                for group in optimiser.param_groups:
+                    group["lr"] = rate
             model.train()
             perm = torch.randperm(n_train, generator=generator).to(device)
             for start in range(0, n_train, batch):
@@ -444,14 +473,19 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
             history["lr"].append(float(optimiser.param_groups[0]["lr"]))
             if on_epoch is not None:
                 on_epoch(epoch, int(self.max_epochs), val_rmse)
-            scheduler.step(val_loss)
+            if not cosine:
+                scheduler.step(val_loss)
             if not n_val:
                 best_epoch = epoch
                 continue
             if val_loss < best_loss:
                 best_loss, best_epoch = val_loss, epoch
                 best_state = copy.deepcopy(model.state_dict())
-            elif self.patience is not None and epoch - best_epoch >= int(self.patience):
+            elif (
+                not cosine
+                and self.patience is not None
+                and epoch - best_epoch >= int(self.patience)
+            ):
                 break
         if n_val:
             model.load_state_dict(best_state)
@@ -529,6 +563,7 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
                 "patience": None if self.patience is None else int(self.patience),
                 "batch_size": int(self.batch_size),
                 "learning_rate": float(self.learning_rate),
+                "schedule": str(self.schedule),
                 "weight_decay": float(self.weight_decay),
                 "input_scale": str(self.input_scale),
                 "output_scale": str(self.output_scale),

@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from vcs import _core
 from vcs._validation import check_images
 from vcs.errors import InputError, NotFittedError
 
@@ -43,7 +44,9 @@ def median_background(images: ArrayLike) -> NDArray[np.uint8]:
     than half of them (a robot's fixed base, covered always, counts as background then).
     """
     arr, _ = _images(images)
-    return np.rint(np.median(arr, axis=0)).astype(np.uint8)
+    # Counted per pixel in the core: numpy's median sorts along the stack's strided first
+    # axis (1.4 s against 0.05 s on 4000 64 x 64 sightings), with the same rounding.
+    return _core.median_u8(np.ascontiguousarray(arr))
 
 
 def _drop_speckle(masks: NDArray[np.bool_], min_area: int) -> NDArray[np.bool_]:
@@ -53,15 +56,29 @@ def _drop_speckle(masks: NDArray[np.bool_], min_area: int) -> NDArray[np.bool_]:
     and a link or a pillar one or two pixels wide is exactly what a collision test must not
     lose. Isolated noise pixels are small regions; thin parts are long ones.
     """
-    if min_area <= 1:
+    if min_area <= 1 or masks.size == 0:
         return masks
+    # All masks labelled in one call, stacked into one tall picture with an empty row after
+    # each: no region can reach across an empty row, so each is one mask's own. One call
+    # instead of one per mask is 10x faster on 4000 sightings.
+    # (In chunks, so that the labels, 4 bytes a pixel, stay small.)
+    n, h, w = masks.shape
     out = np.empty_like(masks)
-    for i, m in enumerate(masks.view(np.uint8)):
-        _, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    for start in range(0, n, _SPECKLE_CHUNK):
+        part = masks[start : start + _SPECKLE_CHUNK]
+        tall = np.zeros((len(part), h + 1, w), np.uint8)
+        tall[:, :h] = part
+        _, labels, stats, _ = cv2.connectedComponentsWithStats(
+            tall.reshape(-1, w), connectivity=8, ltype=cv2.CV_32S
+        )
         keep = stats[:, cv2.CC_STAT_AREA] >= min_area
         keep[0] = False  # label 0 is the background
-        out[i] = keep[labels]
+        out[start : start + len(part)] = keep[labels].reshape(len(part), h + 1, w)[:, :h]
     return out
+
+
+#: Masks labelled per call of :func:`_drop_speckle`.
+_SPECKLE_CHUNK = 1024
 
 
 class BackgroundSubtractor:
@@ -147,8 +164,11 @@ class BackgroundSubtractor:
         if self._mog is None:
             # Max over channels of |I - B|: a robot part differs from the floor in its hue, not
             # necessarily in its brightness.
-            diff = np.abs(arr.astype(np.int16) - self.background_.astype(np.int16)).max(axis=-1)
-            fg = diff > self.threshold
+            fg = _core.foreground_u8(
+                np.ascontiguousarray(arr),
+                np.ascontiguousarray(self.background_, dtype=np.uint8),
+                float(self.threshold),
+            )
         else:
             fg = np.stack([self._mog.apply(img, learningRate=0) > 0 for img in arr])
         fg = _drop_speckle(np.ascontiguousarray(fg), int(self.min_area))

@@ -546,6 +546,10 @@ def _local_estimates(
     }
 
 
+#: Neighbourhoods of the torus reference that are averaged.
+_REFERENCE_ROWS = 1024
+
+
 @functools.lru_cache(maxsize=32)
 def _torus_reference(n: int, k: int, max_d: int, seed: int) -> dict[str, tuple[float, ...]]:
     """Each local estimator on ``n`` uniform samples of the flat d-torus, d = 1..max_d.
@@ -560,7 +564,11 @@ def _torus_reference(n: int, k: int, max_d: int, seed: int) -> dict[str, tuple[f
         # the unit cube with periodic distances: flat exactly, unlike a product of circles
         # in R^2d, whose extrinsic curvature at high d is comparable to the neighbour spacing
         pts = rng.uniform(0.0, 1.0, size=(n, d))
-        dist, idx = cKDTree(pts, boxsize=1.0).query(pts, k=k + 1)
+        # The mean over the neighbourhoods of the first _REFERENCE_ROWS samples (a random
+        # sample already): at n = 4000 it moves the curve by at most 0.017, less than
+        # another seed does (0.02), and the search at d = 6, 7 was 0.8 s of the estimate.
+        rows = min(n, _REFERENCE_ROWS)
+        _, idx = cKDTree(pts, boxsize=1.0).query(pts[:rows], k=k + 1)
         hood = idx  # self first: all distances are distinct almost surely
 
         def offsets(rows, pts=pts, hood=hood):
@@ -571,7 +579,7 @@ def _torus_reference(n: int, k: int, max_d: int, seed: int) -> dict[str, tuple[f
         # calibration against one reference sample would only add to: they are used as is
         ref["twonn"].append(float(d))
         ref["mle"].append(float(d))
-        ref["local_pca"].append(_mean_pca_count(offsets, n, 0.9, 512))
+        ref["local_pca"].append(_mean_pca_count(offsets, rows, 0.9, 512))
     return {name: tuple(v) for name, v in ref.items()}
 
 
