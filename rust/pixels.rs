@@ -90,8 +90,10 @@ pub fn foreground_u8(
     threshold: f64,
 ) -> Result<Vec<u8>> {
     let pixels = background.len();
-    if channels == 0 || pixels % channels != 0 {
-        return Err(Error::Shape(format!("{pixels} background bytes are not whole {channels}-channel pixels")));
+    if channels == 0 || !pixels.is_multiple_of(channels) {
+        return Err(Error::Shape(format!(
+            "{pixels} background bytes are not whole {channels}-channel pixels"
+        )));
     }
     check_stack("images", images.len(), n, pixels)?;
     if threshold.is_nan() {
@@ -103,7 +105,9 @@ pub fn foreground_u8(
         return Ok(out);
     }
     out.par_chunks_mut(per_image).zip(images.par_chunks_exact(pixels)).for_each(|(mask, image)| {
-        for ((m, pixel), bg) in mask.iter_mut().zip(image.chunks_exact(channels)).zip(background.chunks_exact(channels)) {
+        for ((m, pixel), bg) in
+            mask.iter_mut().zip(image.chunks_exact(channels)).zip(background.chunks_exact(channels))
+        {
             let diff = pixel.iter().zip(bg).map(|(&a, &b)| a.abs_diff(b)).max().unwrap_or(0);
             *m = (diff as f64 > threshold) as u8;
         }
@@ -162,6 +166,9 @@ mod tests {
         assert!(matches!(median_u8(&[], 0, 4), Err(Error::InvalidArgument(_))));
         assert!(matches!(foreground_u8(&[1, 2], 1, &[1, 2, 3], 3, 1.0), Err(Error::Shape(_))));
         assert!(matches!(foreground_u8(&[1, 2], 1, &[1, 2], 3, 1.0), Err(Error::Shape(_))));
-        assert!(matches!(foreground_u8(&[1, 2, 3], 1, &[1, 2, 3], 3, f64::NAN), Err(Error::InvalidArgument(_))));
+        assert!(matches!(
+            foreground_u8(&[1, 2, 3], 1, &[1, 2, 3], 3, f64::NAN),
+            Err(Error::InvalidArgument(_))
+        ));
     }
 }

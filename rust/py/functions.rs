@@ -349,8 +349,13 @@ fn contiguous_bytes<'a>(name: &str, a: &'a PyReadonlyArrayDyn<'_, u8>) -> PyResu
 }
 
 /// `data` as a numpy array of `shape`, without a copy.
-fn shaped<'py, T: Element>(py: Python<'py>, data: Vec<T>, shape: &[usize]) -> PyResult<Bound<'py, numpy::PyArrayDyn<T>>> {
-    let array = ArrayD::from_shape_vec(IxDyn(shape), data).map_err(|e| input_error(format!("result shape: {e}")))?;
+fn shaped<'py, T: Element>(
+    py: Python<'py>,
+    data: Vec<T>,
+    shape: &[usize],
+) -> PyResult<Bound<'py, numpy::PyArrayDyn<T>>> {
+    let array =
+        ArrayD::from_shape_vec(IxDyn(shape), data).map_err(|e| input_error(format!("result shape: {e}")))?;
     Ok(array.into_pyarray(py))
 }
 
