@@ -185,3 +185,57 @@ def test_shared_inputs_and_eval_sets_match_each_maps_own(data):
         assert curve[m.best_epoch_] == pytest.approx(float(np.sqrt(np.mean(err**2))), rel=1e-4)
         assert curve[-1] < curve[0]
     assert maps[0].history_["eval_rmse"] != maps[1].history_["eval_rmse"]
+
+
+def test_pictures_mostly_one_background_train_sparse_with_the_dense_gradients():
+    """Wide shared inputs that differ from their median in few places (renders of a robot)
+    are kept sparse, and the first layer's gradient from the sparse rows and the offset is
+    the dense product's, for every map of the stack."""
+    from vcs.maps.joint_training import _Stack
+
+    rng = np.random.default_rng(0)
+    n, width = 200, 1200
+    x = np.full((n, width), 0.3)
+    spots = rng.random((n, width)) < 0.05
+    x[spots] = rng.random(int(spots.sum()))
+    y = rng.normal(size=(n, 2))
+    maps = [
+        SensorimotorMap(hidden=(8, 4), input_scale="shared", learning_rate=r) for r in (1e-3, 1e-2)
+    ]
+    stack = _Stack(maps, [x, x], [y, y], shared=True)
+    assert stack.sparse is not None and stack.x_tr is None
+    rows = np.arange(32)
+    y_batch = stack.y_tr[:, rows]
+    stack.gradients(stack.sparse.shuffled(rows), y_batch)
+    sparse = stack.grad.clone()
+    scaled = (x[stack.train_idx[rows]] - maps[0].x_mean_) / maps[0].x_scale_
+    stack.gradients(torch.as_tensor(scaled.astype(np.float32))[None], y_batch)
+    torch.testing.assert_close(sparse, stack.grad, rtol=1e-4, atol=1e-5)
+    # Noise everywhere leaves nothing sparse: the dense products are kept.
+    noisy = x + rng.normal(scale=0.01, size=x.shape)
+    assert _Stack(maps, [noisy, noisy], [y, y], shared=True).sparse is None
+
+
+def test_fused_and_written_out_adam_steps_agree(data, monkeypatch):
+    """torch's fused Adam kernel and the written-out step move the weights alike, a rate
+    per map, and a stopped map (rate 0) not at all."""
+    import vcs.maps.joint_training as jt
+
+    if not jt._FUSED_ADAM:
+        pytest.skip("this torch has no fused Adam kernel")
+    q, v = data
+    results = []
+    for fused in (True, False):
+        monkeypatch.setattr(jt, "_FUSED_ADAM", fused)
+        stack = jt._Stack(_maps(), [q, q], [v, v])
+        rates = [jt._Plateau(1e-2, 5), jt._Plateau(1e-3, 5)]
+        live = [True, False]
+        lr = torch.tensor([[1e-2], [0.0]])
+        moments, squares = torch.zeros_like(stack.flat), torch.zeros_like(stack.flat)
+        before = stack.flat.clone()
+        for step in (1, 2, 3):
+            stack.gradients(stack.x_tr[:, :64], stack.y_tr[:, :64])
+            stack._adam(moments, squares, lr, step, live, rates)
+        assert torch.equal(stack.flat[1], before[1])
+        results.append(stack.flat.clone())
+    torch.testing.assert_close(results[0], results[1], rtol=1e-5, atol=1e-7)

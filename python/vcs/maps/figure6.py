@@ -15,7 +15,9 @@ the pixels a robot seldom covers become outliers, and the learner on images is t
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import os
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import get_args
@@ -28,7 +30,7 @@ from vcs._progress import progress_bar
 from vcs._validation import check_choice, check_number
 from vcs.errors import InputError
 from vcs.maps.joint_training import fit_jointly
-from vcs.maps.sensorimotor import InputScale, SensorimotorMap
+from vcs.maps.sensorimotor import InputScale, SensorimotorMap, _torch_threads, pick_device
 
 __all__ = ["Figure6Result", "figure6", "local_linear_rmse", "plot_figure6"]
 
@@ -201,23 +203,32 @@ def figure6(
 
     results = {}
     bar = progress_bar(total=2 * len(settings) * int(epochs), desc="figure 6", enabled=progress)
-    for name, X in (("image", X_img), ("vcs", V)):
-        source = "images" if name == "image" else "v"
-        bar.set_postfix_str(f"q from {source}")
+    inputs: dict[str, NDArray[np.floating]] = {"image": X_img, "vcs": V}
+    # The image learners one per job (a big first layer each); the v learners of one batch
+    # size stacked in one job (their steps are too small to fill a core alone).
+    jobs = [("image", [setting]) for setting in settings] + [
+        ("vcs", [(rate, batch) for rate in rates]) for batch in batches
+    ]
+
+    def train_job(name: str, group: list[tuple[float, int]]) -> list[SensorimotorMap]:
+        X = inputs[name]
         x_train = X[train]
-        fitted: list[SensorimotorMap] = []
-        # The step sizes of one batch size train together, on one copy of the inputs.
-        for batch in batches:
-            group = [learner(rate, batch, input_scales[name]) for rate in rates]
-            fitted += fit_jointly(
-                group,
-                [x_train] * len(group),
-                [Q[train]] * len(group),
-                eval_sets=[(X[test], Q[test])] * len(group),
-                on_epoch=lambda *_: bar.update(),
-            )
-        # fitted follows (batch, rate); settings (rate, batch).
-        fitted = [fitted[batches.index(b) * len(rates) + rates.index(r)] for r, b in settings]
+        return fit_jointly(
+            [learner(rate, batch, input_scales[name]) for rate, batch in group],
+            [x_train] * len(group),
+            [Q[train]] * len(group),
+            eval_sets=[(X[test], Q[test])] * len(group),
+            on_epoch=lambda *_: bar.update(),
+        )
+
+    fitted_by: dict[tuple[str, float, int], SensorimotorMap] = {}
+    on_cpu = pick_device(device).type == "cpu"
+    for (name, group), maps in zip(jobs, _in_parallel(train_job, jobs, on_cpu), strict=True):
+        for setting, m in zip(group, maps, strict=True):
+            fitted_by[(name, *setting)] = m
+    for name in ("image", "vcs"):
+        X = inputs[name]
+        fitted = [fitted_by[(name, rate, batch)] for rate, batch in settings]
         # Chosen on the learner's own validation split: the test sightings stay unseen.
         best = int(np.argmin([np.mean(m.validation_rmse_**2) for m in fitted]))
         m = fitted[best]
@@ -249,6 +260,27 @@ def figure6(
         image_batch_size=results["image"][3][1],
         vcs_batch_size=results["vcs"][3][1],
     )
+
+
+def _in_parallel(
+    train_job: Callable[[str, list[tuple[float, int]]], list[SensorimotorMap]],
+    jobs: list[tuple[str, list[tuple[float, int]]]],
+    on_cpu: bool,
+) -> list[list[SensorimotorMap]]:
+    """Each job's learners, the jobs on as many threads as the CPU has cores, torch on one
+    thread within each.
+
+    Torch's own threads share each product out and wait for each other after it: when
+    another process holds a core they wait for it, and figure 6 on the disk ran 3.6x slower
+    on two threads than on one (10 epochs: 19.2 against 5.3 s, one core busy). Whole learners
+    on separate threads need no such waiting, and torch releases the GIL inside its products.
+    On a GPU the jobs run one after another, as torch's queue orders them anyway.
+    """
+    workers = max(1, min(len(jobs), os.cpu_count() or 1))
+    if workers == 1 or not on_cpu:
+        return [train_job(*job) for job in jobs]
+    with _torch_threads(1), ThreadPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(lambda job: train_job(*job), jobs))
 
 
 def _check_batch_size(value: object) -> int:

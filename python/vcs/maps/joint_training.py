@@ -24,6 +24,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 import torch
 from numpy.typing import ArrayLike, NDArray
 
@@ -39,6 +40,7 @@ from vcs.maps.sensorimotor import (
     cosine_rate,
     pick_device,
 )
+from vcs.maps.sparse_inputs import SparseRows, sparse_enough
 
 __all__ = ["fit_jointly", "JointEpochCallback"]
 
@@ -174,7 +176,6 @@ class _Stack:
         self.xs, self.ys = xs, ys
         width_in = max(x.shape[1] for x in xs)
         width_out = max(y.shape[1] for y in ys)
-        scaled_x: list[NDArray[np.float64]] = []
         scaled_y: list[NDArray[np.float64]] = []
         models = []
         for m, x, y in zip(maps, xs, ys, strict=True):
@@ -185,8 +186,6 @@ class _Stack:
                 y[self.train_idx], shared=m.output_scale == "shared"
             )
             m.n_features_in_, m.n_outputs_ = x.shape[1], y.shape[1]
-            if not (shared and scaled_x):
-                scaled_x.append(_pad((x - m.x_mean_) / m.x_scale_, width_in))
             scaled_y.append(_pad((y - m.y_mean_) / m.y_scale_, width_out))
             generator = torch.Generator().manual_seed(self.seed)
             hidden = tuple(int(h) for h in m.hidden)
@@ -197,22 +196,45 @@ class _Stack:
         def tensor(a: NDArray[np.float64]) -> torch.Tensor:
             return torch.as_tensor(np.ascontiguousarray(a, dtype=np.float32), device=self.device)
 
-        # (maps, n, width); shared inputs (1, n, width), broadcast over the maps.
-        x_all, y_all = np.stack(scaled_x), np.stack(scaled_y)
-        self.x_tr, self.y_tr = tensor(x_all[:, self.train_idx]), tensor(y_all[:, self.train_idx])
-        self.x_va, self.y_va = tensor(x_all[:, self.val_idx]), tensor(y_all[:, self.val_idx])
-        del x_all
-        # Eval sets: each map's inputs scaled as its own and stacked (zeros for a map
-        # without one, or with fewer rows), its targets in output units.
+        def scaled(rows: NDArray[np.int64] | slice, inputs: list[NDArray[np.float64]]) -> Any:
+            """Rows of every map's inputs as it standardises them: (maps, rows, width), or
+            (1, rows, width) for shared inputs, or the sparse rows of wide shared pictures
+            that are mostly one background (renders of a robot)."""
+            if self.sparse is not None:
+                return self.sparse.encode(inputs[0][rows])
+            used = maps[:1] if shared else maps
+            return tensor(
+                np.stack(
+                    [
+                        _pad((x[rows] - m.x_mean_) / m.x_scale_, width_in)
+                        for m, x in zip(used, inputs, strict=False)
+                    ]
+                )
+            )
+
+        self.sparse = (
+            SparseRows(xs[0][self.train_idx], maps[0].x_mean_, maps[0].x_scale_)
+            if shared and self.device.type == "cpu" and sparse_enough(xs[0][self.train_idx])
+            else None
+        )
+        y_all = np.stack(scaled_y)
+        self.x_tr = None if self.sparse is not None else scaled(self.train_idx, xs)
+        self.y_tr = tensor(y_all[:, self.train_idx])
+        self.x_va, self.y_va = scaled(self.val_idx, xs), tensor(y_all[:, self.val_idx])
+        # Eval sets: each map's inputs scaled as its own (one copy if they are one array),
+        # its targets in output units. Maps without one, or with fewer rows, get zero rows.
         evals = list(eval_sets) or [None] * len(maps)
         self.eval_targets = [None if e is None else e[1] for e in evals]
         if any(e is not None for e in evals):
             rows = max(len(e[0]) for e in evals if e is not None)
-            eval_x = np.zeros((len(maps), rows, width_in))
-            for i, (m, e) in enumerate(zip(maps, evals, strict=True)):
-                if e is not None:
-                    eval_x[i, : len(e[0])] = _pad((e[0] - m.x_mean_) / m.x_scale_, width_in)
-            self.eval_x = tensor(eval_x)
+            if shared and all(e is not None and e[0] is evals[0][0] for e in evals):  # type: ignore[index]
+                self.eval_x = scaled(slice(None), [evals[0][0]])  # type: ignore[index]
+            else:
+                eval_x = np.zeros((len(maps), rows, width_in))
+                for i, (m, e) in enumerate(zip(maps, evals, strict=True)):
+                    if e is not None:
+                        eval_x[i, : len(e[0])] = _pad((e[0] - m.x_mean_) / m.x_scale_, width_in)
+                self.eval_x = tensor(eval_x)
         # Each map's share of the loss per output: 1 / its output count on its own outputs,
         # 0 on padding, so that the loss of map i is its own mean squared error.
         weight = np.zeros((len(maps), 1, width_out))
@@ -256,15 +278,19 @@ class _Stack:
         b = flat[:, offset + rows * cols : offset + rows * cols + cols].view(-1, 1, cols)
         return w, b
 
-    def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
-        """Every layer's output from ``x`` (maps, rows, width_in): hidden activations and,
-        last, the maps' outputs. SiLU's layers keep their pre-activation too (its
-        derivative needs it): ``[z, h]`` in place of ``h``."""
+    def forward(self, x: torch.Tensor | sp.csr_matrix) -> list[torch.Tensor]:
+        """Every layer's output from ``x`` (maps, rows, width_in), or a batch of the sparse
+        training rows: hidden activations and, last, the maps' outputs. SiLU's layers keep
+        their pre-activation too (its derivative needs it): ``[z, h]`` in place of ``h``."""
         keep: list[torch.Tensor] = []
-        h = self._broadcast(x)
+        h = x if isinstance(x, sp.csr_matrix) else self._broadcast(x)
         last = len(self.layers) - 1
         for k, (w, b) in enumerate(self.layers):
-            z = torch.baddbmm(b, h, w)
+            if isinstance(h, sp.csr_matrix):
+                assert self.sparse is not None
+                z = self.sparse.forward(h, w, b)
+            else:
+                z = torch.baddbmm(b, h, w)
             if k == last:
                 keep.append(z)
             elif self.activation == "tanh":
@@ -298,18 +324,22 @@ class _Stack:
             s = torch.sigmoid(z)
             d.mul_(s.mul_(1.0 + z * (1.0 - s)))  # silu'(z) = s (1 + z (1 - s))
 
-    def gradients(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    def gradients(self, x: torch.Tensor | sp.csr_matrix, y: torch.Tensor) -> torch.Tensor:
         """Fill :attr:`grad` with the gradient of every map's mean squared error on the batch
         and return the maps' summed squared errors (maps,), for the epoch's training loss."""
         keep = self.forward(x)
         residual = keep[-1].sub_(y)
         weighted = residual * self.weight
         sse = torch.sum(weighted * residual, dim=(1, 2))
-        d = weighted.mul_(2.0 / x.shape[1])  # d loss / d output
+        d = weighted.mul_(2.0 / y.shape[1])  # d loss / d output
         for k in range(len(self.layers) - 1, -1, -1):
             w, _ = self.layers[k]
             gw, gb = self.grads[k]
-            below = self._broadcast(x) if k == 0 else self._hidden(keep, k - 1)
+            if k == 0 and isinstance(x, sp.csr_matrix):
+                assert self.sparse is not None
+                self.sparse.weight_gradient(x, d, gw, gb)
+                continue
+            below = self._broadcast(x) if k == 0 else self._hidden(keep, k - 1)  # type: ignore[arg-type]
             torch.bmm(below.transpose(1, 2), d, out=gw)
             torch.sum(d, dim=1, keepdim=True, out=gb)
             if k:
@@ -357,13 +387,18 @@ class _Stack:
             ).view(-1, 1)
             # Shuffled once per epoch, so that every batch is a slice, not a gather.
             perm = torch.randperm(n_train, generator=generator).to(self.device)
-            x_epoch, y_epoch = self.x_tr[:, perm], self.y_tr[:, perm]
+            y_epoch = torch.index_select(self.y_tr, 1, perm)
+            if self.sparse is not None:
+                rows_epoch = self.sparse.shuffled(perm.numpy())
+            else:
+                x_epoch = torch.index_select(self.x_tr, 1, perm)  # type: ignore[arg-type]
             sse = torch.zeros(n_maps, device=self.device)
             for start in range(0, n_train, batch):
                 rows = slice(start, start + batch)
-                sse += self.gradients(x_epoch[:, rows], y_epoch[:, rows])
+                x_batch = rows_epoch[rows] if self.sparse is not None else x_epoch[:, rows]
+                sse += self.gradients(x_batch, y_epoch[:, rows])
                 step += 1
-                self._adam(moments, squares, lr, step)
+                self._adam(moments, squares, lr, step, live, rates)
             with torch.no_grad():
                 train_loss = (sse / n_train).tolist()
                 err = (self.forward(self.x_va)[-1] - self.y_va) * self.weight.sqrt()
@@ -413,15 +448,52 @@ class _Stack:
         return rmse
 
     def _adam(
-        self, moments: torch.Tensor, squares: torch.Tensor, lr: torch.Tensor, step: int
+        self,
+        moments: torch.Tensor,
+        squares: torch.Tensor,
+        lr: torch.Tensor,
+        step: int,
+        live: list[bool],
+        rates: list[_Plateau],
     ) -> None:
         """One Adam step on the flat weights with a learning rate per map (``lr`` of shape
-        (maps, 1); 0 freezes a map that stopped)."""
+        (maps, 1); 0 freezes a map that stopped).
+
+        torch's fused Adam kernel, one map at a time, where this torch has it: one pass over
+        the weights instead of six, which an image learner's 800 000 weights need (1.9
+        against 9.2 ms a step)."""
+        if _FUSED_ADAM:
+            if not hasattr(self, "_step_count"):
+                self._step_count = torch.zeros((), device=self.device)
+            self._step_count.fill_(float(step))
+            for i, ok in enumerate(live):
+                if ok:
+                    torch._fused_adam_(  # type: ignore[attr-defined]
+                        [self.flat[i]],
+                        [self.grad[i]],
+                        [moments[i]],
+                        [squares[i]],
+                        [],
+                        [self._step_count],
+                        lr=rates[i].rate,
+                        beta1=_BETAS[0],
+                        beta2=_BETAS[1],
+                        weight_decay=0.0,
+                        eps=_EPS,
+                        amsgrad=False,
+                        maximize=False,
+                    )
+            return
         b1, b2 = _BETAS
         moments.lerp_(self.grad, 1 - b1)
         squares.mul_(b2).addcmul_(self.grad, self.grad, value=1 - b2)
-        denom = squares.sqrt().div_(math.sqrt(1 - b2**step)).add_(_EPS)
-        self.flat.addcdiv_(moments * (lr / (1 - b1**step)), denom, value=-1.0)
+        # Into buffers kept between steps: an image learner's weights are megabytes, and
+        # fresh tensors each step cost page faults.
+        if not hasattr(self, "_denom"):
+            self._denom, self._update = torch.empty_like(squares), torch.empty_like(moments)
+        denom = torch.sqrt(squares, out=self._denom).div_(math.sqrt(1 - b2**step)).add_(_EPS)
+        update = torch.mul(moments, lr / (1 - b1**step), out=self._update)
+        self.flat.addcdiv_(update, denom, value=-1.0)
 
     def _finish(
         self,
@@ -447,6 +519,10 @@ class _Stack:
         m.n_epochs_ = int((last_epoch if stopped_at is None else stopped_at) + 1)
         held_out = m.predict(self.xs[i][self.val_idx]) - self.ys[i][self.val_idx]
         m.validation_rmse_ = np.sqrt(np.mean(held_out**2, axis=0))
+
+
+#: Whether this torch has the fused Adam kernel on the CPU (torch 2.4 on).
+_FUSED_ADAM = hasattr(torch, "_fused_adam_")
 
 
 class _Plateau:
