@@ -27,7 +27,7 @@ fn bench(c: &mut Criterion) {
     group.finish();
     let mut group = c.benchmark_group("geodesic_all_pairs_triangles");
     group.sample_size(10);
-    for (n, graph) in graphs.iter().filter(|(n, _)| *n <= 2000) {
+    for (n, graph) in &graphs {
         group.throughput(Throughput::Elements((n * n) as u64));
         group.bench_with_input(BenchmarkId::from_parameter(n), graph, |b, g| {
             b.iter(|| _core::geodesic_fm::all_pairs_fast_marching(g).unwrap())

@@ -13,18 +13,16 @@
 
 use rayon::prelude::*;
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::geodesic::{check_connected, check_sources, IndexedHeap, Relabelled};
 use crate::graph::Graph;
 
-/// A node `w` closing a triangle with a directed edge `u -> x`, with the triangle's shape
-/// as the update through the segment `w u` needs it.
+/// The shape of a triangle `x u w`, as the update of `x` through the segment `w u` needs it.
 ///
 /// Along the line from `w` to `u`, `x`'s foot lies `foot` from `w` and `x` lies `height` off
 /// the line; `u` and `w` are `1 / inv_len` apart.
 #[derive(Clone, Copy)]
 struct Corner {
-    w: u32,
     foot: f64,
     height: f64,
     inv_len: f64,
@@ -33,11 +31,11 @@ struct Corner {
 impl Corner {
     /// From the triangle's sides: `x` lies `a` from `u` and `b` from `w`; `u`, `w` are `l`
     /// apart.
-    fn new(w: u32, a: f64, b: f64, l: f64) -> Self {
+    fn new(a: f64, b: f64, l: f64) -> Self {
         let foot = if l > 0.0 { (b * b - a * a + l * l) / (2.0 * l) } else { 0.0 };
         let height = (b * b - foot * foot).max(0.0).sqrt();
         let inv_len = if l > 0.0 { 1.0 / l } else { f64::INFINITY };
-        Self { w, foot, height, inv_len }
+        Self { foot, height, inv_len }
     }
 
     /// Arrival time at `x` through the segment, given `u` reached at `tu` and `w` at `tw`;
@@ -52,13 +50,13 @@ impl Corner {
     #[inline]
     fn arrival(&self, tu: f64, tw: f64) -> f64 {
         let slope = (tw - tu) * self.inv_len;
+        // |slope| >= 1, an infinite tw or a segment of length 0 leave c = 0 (`max` drops a
+        // NaN), and then no s_c passes the test below.
         let c = (1.0 - slope * slope).max(0.0).sqrt();
         // 0 < s < l, multiplied through by c / l > 0.
         let s_c = (self.foot * c + slope * self.height) * self.inv_len;
         let value = tw - slope * self.foot + self.height * c;
-        // NaN (an infinite tw, a segment of length 0) fails every comparison.
-        let crosses = (slope.abs() < 1.0) & (s_c > 0.0) & (s_c < c);
-        if crosses {
+        if (s_c > 0.0) & (s_c < c) {
             value
         } else {
             f64::INFINITY
@@ -66,94 +64,190 @@ impl Corner {
     }
 }
 
-/// For each directed edge `p = (u -> x)` of a graph, the corners that close a triangle with it.
-struct Triangles {
-    /// `entries[start[p]..start[p + 1]]` belong to edge `p` (CSR position).
-    start: Vec<usize>,
-    entries: Vec<Corner>,
+/// Rows of at most this many neighbours name their triangles with one bit mask per edge.
+const MASK_BITS: usize = 64;
+
+/// Searches advanced side by side on one thread (see [`shortest_paths_fast_marching`]).
+const BATCH: usize = 4;
+
+/// An edge `u -> x` with all that the update of `x` reads about it, in one place.
+#[derive(Clone, Copy)]
+struct Edge {
+    /// Bit `j` set where `u`'s `j`-th neighbour `w` closes a triangle `x u w` (rows of at
+    /// most [`MASK_BITS`] neighbours; 0 in longer ones).
+    mask: u64,
+    weight: f64,
+    x: u32,
+    /// The edge's corners start at `corners[first]`, in increasing `j`; the next edge's
+    /// start where they end.
+    first: u32,
 }
 
-impl Triangles {
-    fn new(graph: &Graph) -> Self {
+/// The triangles around each node `u`: for each of its edges `u -> x`, which other
+/// neighbours `w` of `u` close a triangle `x u w`, and the triangle's shape.
+///
+/// Neighbours are named by their position `j` in `u`'s row. When `u` is settled, the update
+/// it owes an unsettled neighbour `x` runs only through the neighbours `w` already settled:
+/// with those as a bit mask, `mask & settled` names just the corners that can cross, a
+/// third of all on the 2-link arm's graph. Reading every corner to find them cost two thirds
+/// of the search.
+struct Fans {
+    /// Parallel to the graph's CSR entries, and one more holding the end of the last.
+    edges: Vec<Edge>,
+    corners: Vec<Corner>,
+    /// `j` of each corner, for the rows longer than [`MASK_BITS`].
+    corner_j: Vec<u32>,
+}
+
+/// One node's part of [`Fans`] while it is built: each edge's mask and number of corners,
+/// the corners, their `j`.
+type NodeFan = (Vec<(u64, u32)>, Vec<Corner>, Vec<u32>);
+
+impl Fans {
+    fn new(graph: &Graph) -> Result<Self> {
         let n = graph.n;
-        // Per node u: for each of its edges, the triangles through it, in edge order.
-        let per_node: Vec<(Vec<u32>, Vec<Corner>)> = (0..n)
+        let per_node: Vec<NodeFan> = (0..n)
             .into_par_iter()
             .map_init(
-                || vec![f64::NAN; n],
-                |weight_to_u, u| {
-                    let edges = graph.indptr[u]..graph.indptr[u + 1];
-                    for p in edges.clone() {
-                        weight_to_u[graph.indices[p] as usize] = graph.weights[p];
+                || (vec![u32::MAX; n], Vec::new()),
+                |(position, found), u| {
+                    let row = graph.indptr[u]..graph.indptr[u + 1];
+                    for (j, &v) in graph.indices[row.clone()].iter().enumerate() {
+                        position[v as usize] = j as u32; // a repeated neighbour: its last copy
                     }
-                    let mut counts = Vec::with_capacity(edges.len());
-                    let mut entries = Vec::new();
-                    for p in edges.clone() {
+                    let short = row.len() <= MASK_BITS;
+                    let mut counts = Vec::with_capacity(row.len());
+                    let (mut corners, mut corner_j) = (Vec::new(), Vec::new());
+                    for p in row.clone() {
                         let x = graph.indices[p] as usize;
-                        let before = entries.len();
+                        found.clear();
                         for q in graph.indptr[x]..graph.indptr[x + 1] {
                             let w = graph.indices[q] as usize;
-                            let uw = weight_to_u[w];
-                            if w != u && !uw.is_nan() {
-                                entries.push(Corner::new(w as u32, graph.weights[p], graph.weights[q], uw));
+                            if w != u && position[w] != u32::MAX {
+                                found.push((position[w], graph.weights[q]));
                             }
                         }
-                        counts.push((entries.len() - before) as u32);
+                        // Stable: of a neighbour repeated in x's row, the first copy stays.
+                        found.sort_by_key(|&(j, _)| j);
+                        found.dedup_by_key(|&mut (j, _)| j);
+                        let mut mask = 0u64;
+                        for &(j, b) in found.iter() {
+                            let l = graph.weights[graph.indptr[u] + j as usize];
+                            corners.push(Corner::new(graph.weights[p], b, l));
+                            corner_j.push(j);
+                            if short {
+                                mask |= 1 << j;
+                            }
+                        }
+                        counts.push((mask, found.len() as u32));
                     }
-                    for p in edges {
-                        weight_to_u[graph.indices[p] as usize] = f64::NAN;
+                    for &v in &graph.indices[row] {
+                        position[v as usize] = u32::MAX;
                     }
-                    (counts, entries)
+                    (counts, corners, corner_j)
                 },
             )
             .collect();
-        let mut start = Vec::with_capacity(graph.indices.len() + 1);
-        start.push(0);
-        let mut entries = Vec::with_capacity(per_node.iter().map(|(_, e)| e.len()).sum());
-        for (counts, e) in per_node {
-            for c in counts {
-                start.push(start.last().copied().unwrap_or(0) + c as usize);
+        let total: usize = per_node.iter().map(|(_, c, _)| c.len()).sum();
+        let Ok(end) = u32::try_from(total) else {
+            return Err(Error::InvalidArgument(format!(
+                "the graph has {total} triangle corners; fast marching indexes at most 2^32"
+            )));
+        };
+        let mut edges = Vec::with_capacity(graph.indices.len() + 1);
+        let (mut corners, mut corner_j) = (Vec::with_capacity(total), Vec::with_capacity(total));
+        for (counts, c, j) in per_node {
+            let mut first = corners.len() as u32; // total fits in u32
+            for (mask, count) in counts {
+                let p = edges.len();
+                edges.push(Edge { mask, weight: graph.weights[p], x: graph.indices[p], first });
+                first += count;
             }
-            entries.extend(e);
+            corners.extend(c);
+            corner_j.extend(j);
         }
-        Self { start, entries }
+        edges.push(Edge { mask: 0, weight: 0.0, x: 0, first: end });
+        Ok(Self { edges, corners, corner_j })
     }
 }
 
-/// Single-source search with triangle updates into `dist`, reusing `heap` and `settled`.
-fn march_into(
-    graph: &Graph,
-    triangles: &Triangles,
-    source: usize,
-    dist: &mut [f64],
-    settled: &mut [bool],
-    heap: &mut IndexedHeap,
-) {
-    dist.fill(f64::INFINITY);
-    settled.fill(false);
-    heap.reset(graph.n);
-    dist[source] = 0.0;
-    heap.push_or_decrease(source as u32, dist);
-    while let Some(node) = heap.pop(dist) {
+/// One single-source search with triangle updates, settled a node at a time.
+#[derive(Default)]
+struct Search {
+    /// Tentative times, final once settled.
+    dist: Vec<f64>,
+    /// The final time of each settled node, infinity before: one load tells both.
+    known: Vec<f64>,
+    heap: IndexedHeap,
+}
+
+impl Search {
+    fn start(&mut self, n: usize, source: usize) {
+        self.dist.clear();
+        self.dist.resize(n, f64::INFINITY);
+        self.known.clear();
+        self.known.resize(n, f64::INFINITY);
+        self.heap.reset(n);
+        self.dist[source] = 0.0;
+        self.heap.push_or_decrease(source as u32, &self.dist);
+    }
+
+    /// Settles the nearest node and updates its unsettled neighbours, along the edges and
+    /// through the triangles whose third node is settled; false when no node is left.
+    ///
+    /// `near` is scratch for the known times of the node's neighbours.
+    fn step(&mut self, graph: &Graph, fans: &Fans, near: &mut Vec<f64>) -> bool {
+        let Some(node) = self.heap.pop(&self.dist) else { return false };
+        let (dist, heap) = (&mut self.dist, &mut self.heap);
         let u = node as usize;
-        settled[u] = true;
         let tu = dist[u];
-        for p in graph.indptr[u]..graph.indptr[u + 1] {
-            let x = graph.indices[p] as usize;
-            if settled[x] {
-                continue;
-            }
-            let mut best = tu + graph.weights[p];
-            for corner in &triangles.entries[triangles.start[p]..triangles.start[p + 1]] {
-                let w = corner.w as usize;
-                let tw = if settled[w] { dist[w] } else { f64::INFINITY };
-                best = best.min(corner.arrival(tu, tw));
-            }
+        self.known[u] = tu;
+        let first = graph.indptr[u];
+        let degree = graph.indptr[u + 1] - first;
+        let edges = &fans.edges[first..=first + degree];
+        near.clear();
+        near.extend(edges[..degree].iter().map(|e| self.known[e.x as usize]));
+        let mut relax = |x: usize, best: f64| {
             if best < dist[x] {
                 dist[x] = best;
                 heap.push_or_decrease(x as u32, dist);
             }
+        };
+        if degree <= MASK_BITS {
+            let settled =
+                near.iter().enumerate().fold(0u64, |m, (j, &t)| m | (u64::from(t < f64::INFINITY) << j));
+            let mut open = if degree == 0 { 0 } else { !settled & (u64::MAX >> (MASK_BITS - degree)) };
+            while open != 0 {
+                let i = open.trailing_zeros() as usize;
+                open &= open - 1;
+                let e = edges[i];
+                let mut best = tu + e.weight;
+                let mut through = e.mask & settled;
+                while through != 0 {
+                    let j = through.trailing_zeros();
+                    through &= through - 1;
+                    // The corners are stored in increasing j: j's rank among the mask's bits.
+                    let r = e.first as usize + (e.mask & ((1u64 << j) - 1)).count_ones() as usize;
+                    let a = fans.corners[r].arrival(tu, near[j as usize]);
+                    // Never NaN, so a plain comparison does: one instruction, where `min`
+                    // takes five.
+                    best = if a < best { a } else { best };
+                }
+                relax(e.x as usize, best);
+            }
+        } else {
+            for (i, e) in edges[..degree].iter().enumerate() {
+                if near[i] < f64::INFINITY {
+                    continue;
+                }
+                let mut best = tu + e.weight;
+                for r in e.first as usize..edges[i + 1].first as usize {
+                    best = best.min(fans.corners[r].arrival(tu, near[fans.corner_j[r] as usize]));
+                }
+                relax(e.x as usize, best);
+            }
         }
+        true
     }
 }
 
@@ -164,8 +258,14 @@ fn march_into(
 /// Unlike edge paths these are not symmetric: `d(s, t)` and `d(t, s)` are two estimates of
 /// the same geodesic. [`all_pairs_fast_marching`] keeps the smaller.
 ///
+/// Each search is on its own, so a row does not depend on the other sources. A thread
+/// advances [`BATCH`] searches from sources close in the graph side by side, a node each in
+/// turn: their fronts pass the same nodes at about the same time, and each node's triangles
+/// are read from cache by the searches after the first.
+///
 /// # Errors
-/// [`Error::InvalidArgument`] if a source is out of range; the graph's own checks.
+/// [`Error::InvalidArgument`] if a source is out of range or the graph has more than 2^32
+/// triangle corners; the graph's own checks.
 pub fn shortest_paths_fast_marching(graph: &Graph, sources: &[usize]) -> Result<Vec<f64>> {
     check_sources(graph, sources)?;
     let n = graph.n;
@@ -174,12 +274,28 @@ pub fn shortest_paths_fast_marching(graph: &Graph, sources: &[usize]) -> Result<
         return Ok(out);
     }
     let local = Relabelled::new(graph);
-    let triangles = Triangles::new(&local.graph);
-    let scratch = || (IndexedHeap::default(), vec![0.0f64; n], vec![false; n]);
-    out.par_chunks_mut(n).zip(sources).for_each_init(scratch, |(heap, dist, settled), (row, &s)| {
-        march_into(&local.graph, &triangles, local.new_id[s] as usize, dist, settled, heap);
-        for (o, &v) in row.iter_mut().zip(&local.new_id) {
-            *o = dist[v as usize];
+    let fans = Fans::new(&local.graph)?;
+    // Breadth-first numbers: consecutive sources lie close together.
+    let mut rows: Vec<(u32, &mut [f64])> =
+        out.chunks_mut(n).zip(sources).map(|(row, &s)| (local.new_id[s], row)).collect();
+    rows.sort_by_key(|&(s, _)| s);
+    let scratch = || (Vec::<Search>::new(), Vec::new());
+    rows.par_chunks_mut(BATCH).for_each_init(scratch, |(searches, near), batch| {
+        searches.resize_with(batch.len(), Search::default);
+        for (search, (s, _)) in searches.iter_mut().zip(batch.iter()) {
+            search.start(n, *s as usize);
+        }
+        let mut busy = true;
+        while busy {
+            busy = false;
+            for search in searches.iter_mut() {
+                busy |= search.step(&local.graph, &fans, near);
+            }
+        }
+        for (search, (_, row)) in searches.iter().zip(batch.iter_mut()) {
+            for (o, &v) in row.iter_mut().zip(&local.new_id) {
+                *o = search.dist[v as usize];
+            }
         }
     });
     Ok(out)
@@ -251,18 +367,18 @@ mod tests {
         // A wave moving along +y: T(p) = p.y. u = (1, 0), w = (-1, 0), x = (0.3, 0.8).
         let (u, w, x) = ([1.0f64, 0.0], [-1.0f64, 0.0], [0.3f64, 0.8]);
         let d = |p: [f64; 2], q: [f64; 2]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
-        let t = Corner::new(0, d(x, u), d(x, w), d(u, w)).arrival(u[1], w[1]);
+        let t = Corner::new(d(x, u), d(x, w), d(u, w)).arrival(u[1], w[1]);
         assert!((t - x[1]).abs() < 1e-12, "{t}");
         // A tilted wave T(p) = p . n with |n| = 1.
         let nrm = [0.6f64, 0.8];
         let tt = |p: [f64; 2]| p[0] * nrm[0] + p[1] * nrm[1] + 5.0;
-        let t = Corner::new(0, d(x, u), d(x, w), d(u, w)).arrival(tt(u), tt(w));
+        let t = Corner::new(d(x, u), d(x, w), d(u, w)).arrival(tt(u), tt(w));
         assert!((t - tt(x)).abs() < 1e-12, "{t} vs {}", tt(x));
         // A wave along the segment crosses it at an end point: left to the edges.
-        assert_eq!(Corner::new(0, 1.0, 1.0, 2.0).arrival(0.0, 2.0), f64::INFINITY);
+        assert_eq!(Corner::new(1.0, 1.0, 2.0).arrival(0.0, 2.0), f64::INFINITY);
         // Two samples at the same place: no segment to cross.
-        assert_eq!(Corner::new(0, 1.0, 1.0, 0.0).arrival(0.0, 0.0), f64::INFINITY);
-        assert_eq!(Corner::new(0, 1.0, 1.0, 2.0).arrival(0.0, f64::INFINITY), f64::INFINITY);
+        assert_eq!(Corner::new(1.0, 1.0, 0.0).arrival(0.0, 0.0), f64::INFINITY);
+        assert_eq!(Corner::new(1.0, 1.0, 2.0).arrival(0.0, f64::INFINITY), f64::INFINITY);
     }
 
     #[test]
@@ -311,6 +427,84 @@ mod tests {
         let (bias_fm, spread_fm) = excess(&fm, &pts, 0.3);
         assert!(bias_fm < 0.6 * bias_edge, "bias {bias_fm} vs {bias_edge}");
         assert!(spread_fm < 0.6 * spread_edge, "spread {spread_fm} vs {spread_edge}");
+    }
+
+    /// The search as first written, for reference: Dijkstra taking the nearest unsettled
+    /// node by a linear scan, and at each settled `u`, for each unsettled neighbour `x`, every
+    /// settled `w` joined to both, the triangle's shape worked out from its sides on the spot.
+    fn reference(graph: &Graph, source: usize) -> Vec<f64> {
+        let n = graph.n;
+        let row = |a: usize| graph.indptr[a]..graph.indptr[a + 1];
+        let weight =
+            |a: usize, b: usize| row(a).find(|&p| graph.indices[p] as usize == b).map(|p| graph.weights[p]);
+        let mut dist = vec![f64::INFINITY; n];
+        let mut settled = vec![false; n];
+        dist[source] = 0.0;
+        while let Some(u) = (0..n)
+            .filter(|&v| !settled[v] && dist[v].is_finite())
+            .min_by(|&a, &b| dist[a].total_cmp(&dist[b]))
+        {
+            settled[u] = true;
+            for p in row(u) {
+                let x = graph.indices[p] as usize;
+                if settled[x] {
+                    continue;
+                }
+                let mut best = dist[u] + graph.weights[p];
+                for q in row(x) {
+                    let w = graph.indices[q] as usize;
+                    if let (true, Some(l)) = (w != u && settled[w], weight(u, w)) {
+                        best = best.min(
+                            Corner::new(graph.weights[p], graph.weights[q], l).arrival(dist[u], dist[w]),
+                        );
+                    }
+                }
+                dist[x] = dist[x].min(best);
+            }
+        }
+        dist
+    }
+
+    #[test]
+    fn matches_the_reference_search_for_any_source_list() {
+        // A cloud with two hubs: node 0 has more neighbours than a bit mask holds, node 1
+        // exactly as many, so both ways of finding a node's triangles are exercised.
+        let (pts, cloud) = square_cloud(300, 8, 3);
+        let mut edges: Vec<(u32, u32, f64)> = (0..cloud.n)
+            .flat_map(|i| (cloud.indptr[i]..cloud.indptr[i + 1]).map(move |p| (i, p)))
+            .map(|(i, p)| (i as u32, cloud.indices[p], cloud.weights[p]))
+            .collect();
+        let mut rng = SplitMix64::new(9);
+        for hub in [0usize, 1] {
+            let want = if hub == 0 { 90 } else { MASK_BITS };
+            let mut joined: Vec<usize> =
+                cloud.indices[cloud.indptr[hub]..cloud.indptr[hub + 1]].iter().map(|&v| v as usize).collect();
+            while joined.len() < want {
+                let v = 2 + (rng.next_u64() % (cloud.n as u64 - 2)) as usize;
+                if !joined.contains(&v) {
+                    joined.push(v);
+                    edges.push((hub as u32, v as u32, euclid(&pts, hub, v)));
+                }
+            }
+        }
+        let g = Graph::from_edges(cloud.n, edges.into_iter());
+        let degree = |u: usize| g.indptr[u + 1] - g.indptr[u];
+        assert!(degree(0) > MASK_BITS && degree(1) == MASK_BITS);
+        assert!((2..g.n).all(|u| degree(u) < MASK_BITS));
+        let n = g.n;
+        // Out of order, repeated, and not a multiple of the batch.
+        let sources: Vec<usize> = (0..n).rev().chain([5, 5, 17]).collect();
+        assert!(!sources.len().is_multiple_of(BATCH));
+        let got = shortest_paths_fast_marching(&g, &sources).unwrap();
+        for (r, &s) in sources.iter().enumerate() {
+            let want = reference(&g, s);
+            for (t, (&a, &b)) in got[r * n..(r + 1) * n].iter().zip(&want).enumerate() {
+                assert!(b.is_finite() && (a - b).abs() <= 1e-12 * b, "source {s} node {t}: {a} vs {b}");
+            }
+        }
+        // The triangles do shorten paths here, so the comparison has teeth.
+        let edge = crate::geodesic::shortest_paths(&g, &sources[..1]).unwrap();
+        assert!(got[..n].iter().zip(&edge).filter(|(a, b)| a < b).count() > n / 2);
     }
 
     #[test]
