@@ -6,6 +6,8 @@
 //! threads and every thread writes its own output rows. The same kernel takes any list of
 //! sources, which is what landmark Isomap needs.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
@@ -218,6 +220,15 @@ fn derived_rows(graph: &Graph, sources: &[usize]) -> Vec<bool> {
 /// assert_eq!(d, vec![0.0, 1.0, 3.0, 3.0, 2.0, 0.0]);
 /// ```
 pub fn shortest_paths(graph: &Graph, sources: &[usize]) -> Result<Vec<f64>> {
+    shortest_paths_counted(graph, sources, &AtomicUsize::new(0))
+}
+
+/// [`shortest_paths`], adding to `done` the rows finished as they finish, so that another
+/// thread can show the progress of a long search.
+///
+/// # Errors
+/// As [`shortest_paths`].
+pub fn shortest_paths_counted(graph: &Graph, sources: &[usize], done: &AtomicUsize) -> Result<Vec<f64>> {
     check_sources(graph, sources)?;
     let n = graph.n;
     let mut out = vec![0.0f64; sources.len() * n];
@@ -234,6 +245,7 @@ pub fn shortest_paths(graph: &Graph, sources: &[usize]) -> Result<Vec<f64>> {
         for (o, &v) in row.iter_mut().zip(&local.new_id) {
             *o = dist[v as usize];
         }
+        done.fetch_add(1, Ordering::Relaxed);
     };
     let scratch = || (IndexedHeap::default(), Vec::new());
     if sources.len() * n < crate::distance::PARALLEL_THRESHOLD {
@@ -259,6 +271,7 @@ pub fn shortest_paths(graph: &Graph, sources: &[usize]) -> Result<Vec<f64>> {
         }
         row[s] = 0.0;
     });
+    done.fetch_add(rest.len(), Ordering::Relaxed);
     Ok(out)
 }
 

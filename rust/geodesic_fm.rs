@@ -11,6 +11,8 @@
 //! plane wave and, where the distance is convex (flat space), never undercuts the true
 //! geodesic; it needs no coordinates, only the three edge lengths of each triangle.
 
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
@@ -267,6 +269,19 @@ impl Search {
 /// [`Error::InvalidArgument`] if a source is out of range or the graph has more than 2^32
 /// triangle corners; the graph's own checks.
 pub fn shortest_paths_fast_marching(graph: &Graph, sources: &[usize]) -> Result<Vec<f64>> {
+    shortest_paths_fast_marching_counted(graph, sources, &AtomicUsize::new(0))
+}
+
+/// [`shortest_paths_fast_marching`], adding to `done` the rows finished as they finish, so
+/// that another thread can show the progress of a long search.
+///
+/// # Errors
+/// As [`shortest_paths_fast_marching`].
+pub fn shortest_paths_fast_marching_counted(
+    graph: &Graph,
+    sources: &[usize],
+    done: &AtomicUsize,
+) -> Result<Vec<f64>> {
     check_sources(graph, sources)?;
     let n = graph.n;
     let mut out = vec![0.0f64; sources.len() * n];
@@ -297,6 +312,7 @@ pub fn shortest_paths_fast_marching(graph: &Graph, sources: &[usize]) -> Result<
                 *o = search.dist[v as usize];
             }
         }
+        done.fetch_add(batch.len(), Ordering::Relaxed);
     });
     Ok(out)
 }
@@ -505,6 +521,20 @@ mod tests {
         // The triangles do shorten paths here, so the comparison has teeth.
         let edge = crate::geodesic::shortest_paths(&g, &sources[..1]).unwrap();
         assert!(got[..n].iter().zip(&edge).filter(|(a, b)| a < b).count() > n / 2);
+    }
+
+    #[test]
+    fn the_counted_search_counts_every_row_and_changes_none() {
+        let (_, g) = square_cloud(200, 8, 3);
+        let sources: Vec<usize> = (0..g.n).rev().step_by(3).collect();
+        let done = AtomicUsize::new(0);
+        let counted = shortest_paths_fast_marching_counted(&g, &sources, &done).unwrap();
+        assert_eq!(done.load(Ordering::Relaxed), sources.len());
+        assert_eq!(counted, shortest_paths_fast_marching(&g, &sources).unwrap());
+        let edges = AtomicUsize::new(0);
+        let by_edges = crate::geodesic::shortest_paths_counted(&g, &sources, &edges).unwrap();
+        assert_eq!(edges.load(Ordering::Relaxed), sources.len());
+        assert_eq!(by_edges, crate::geodesic::shortest_paths(&g, &sources).unwrap());
     }
 
     #[test]

@@ -211,3 +211,27 @@ def test_a_misaligned_buffer_is_refused_with_a_clear_message():
     assert x.flags.c_contiguous and not x.flags.aligned
     with pytest.raises(vcs.InputError, match="aligned"):
         _core.knn(x, 3)
+
+
+@pytest.mark.parametrize("through_triangles", [False, True])
+def test_geodesic_searches_count_their_rows_for_a_progress_bar(rng, through_triangles, monkeypatch):
+    """A counter handed to the search ends at the number of sources (edge paths count their
+    derived rows too), and the searched rows are those of a search without one; the bar's
+    path (the search in a worker thread, polled) gives the same matrix."""
+    import vcs.space.graph as graph_module
+
+    x = rng.normal(size=(300, 3)).astype(np.float32)
+    idx, dist = _core.knn(x, 8)
+    g = NeighbourhoodGraph.from_edges(300, np.repeat(np.arange(300), 8), idx.ravel(), dist.ravel())
+    args = (g.indptr, g.indices, g.weights)
+    counter = _core.Counter()
+    assert counter.value == 0
+    sources = np.arange(0, 300, 3, dtype=np.int64)
+    counted = _core.shortest_paths(*args, sources, through_triangles, counter=counter)
+    assert counter.value == len(sources)
+    np.testing.assert_array_equal(counted, _core.shortest_paths(*args, sources, through_triangles))
+    paths = "triangles" if through_triangles else "edges"
+    monkeypatch.setattr(graph_module, "shows_progress", lambda enabled: bool(enabled))
+    np.testing.assert_array_equal(
+        g.shortest_paths(paths=paths, progress=True), g.shortest_paths(paths=paths)
+    )

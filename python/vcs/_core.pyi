@@ -4,12 +4,15 @@ Arrays must be C-contiguous and of the dtype shown; the Python layer (``vcs.spac
 ``vcs.sense.segmentation``) converts and validates before calling these.
 """
 
+from typing import final
+
 import numpy as np
 from numpy.typing import NDArray
 
 __version__: str
 __all__ = [
     "__version__",
+    "Counter",
     "centre_varying",
     "classical_mds",
     "closest_pairs_between_components",
@@ -59,7 +62,17 @@ def shortest_paths(
     weights: NDArray[np.float64],
     sources: NDArray[np.int64] | None = None,
     through_triangles: bool = False,
+    counter: Counter | None = None,
 ) -> NDArray[np.float64]: ...
+
+@final
+class Counter:
+    """A count a kernel adds to while it runs without the GIL (rows of a geodesic search)."""
+
+    def __init__(self) -> None: ...
+    @property
+    def value(self) -> int: ...
+
 def double_centre(
     g: NDArray[np.float64],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:

@@ -7,6 +7,8 @@ use numpy::{
     PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
 
 use super::convert::{array2, graph_from_arrays, input_error, input_type_error, run, slice1, slice2};
 use crate::graph::Graph;
@@ -165,11 +167,33 @@ fn closest_pairs_py<'py>(
     ))
 }
 
+/// A count a kernel adds to while it runs without the GIL, for another Python thread to read
+/// (the rows of a long geodesic search, for a progress bar).
+#[pyclass(name = "Counter", frozen)]
+pub(crate) struct Counter {
+    done: Arc<AtomicUsize>,
+}
+
+#[pymethods]
+impl Counter {
+    #[new]
+    fn new() -> Self {
+        Self { done: Arc::new(AtomicUsize::new(0)) }
+    }
+
+    /// What the kernel has counted so far.
+    #[getter]
+    fn value(&self) -> usize {
+        self.done.load(Ordering::Relaxed)
+    }
+}
+
 /// Dijkstra distances (float64, (n_sources, n); inf where unreachable) from `sources`
 /// (all nodes when None) on a CSR graph; with `through_triangles`, also across the graph's
 /// triangles (fast marching), symmetrised by the smaller estimate when all nodes are sources.
+/// `counter`, when given, counts the rows finished.
 #[pyfunction(name = "shortest_paths")]
-#[pyo3(signature = (indptr, indices, weights, sources=None, through_triangles=false))]
+#[pyo3(signature = (indptr, indices, weights, sources=None, through_triangles=false, counter=None))]
 fn shortest_paths_py<'py>(
     py: Python<'py>,
     indptr: PyReadonlyArray1<'py, i64>,
@@ -177,7 +201,9 @@ fn shortest_paths_py<'py>(
     weights: PyReadonlyArray1<'py, f64>,
     sources: Option<PyReadonlyArray1<'py, i64>>,
     through_triangles: bool,
+    counter: Option<Bound<'py, Counter>>,
 ) -> PyResult<Py2<'py, f64>> {
+    let done = counter.map_or_else(|| Arc::new(AtomicUsize::new(0)), |c| c.get().done.clone());
     let g = graph_from_arrays(&indptr, &indices, &weights)?;
     let src: Vec<usize> = match &sources {
         None => (0..g.n).collect(),
@@ -193,14 +219,14 @@ fn shortest_paths_py<'py>(
     let all = sources.is_none();
     let out = if through_triangles {
         run(py, || {
-            let mut d = geodesic_fm::shortest_paths_fast_marching(&g, &src)?;
+            let mut d = geodesic_fm::shortest_paths_fast_marching_counted(&g, &src, &done)?;
             if all {
                 geodesic_fm::symmetrise_min(&mut d, n);
             }
             Ok(d)
         })?
     } else {
-        run(py, || geodesic::shortest_paths(&g, &src))?
+        run(py, || geodesic::shortest_paths_counted(&g, &src, &done))?
     };
     array2(py, out, src.len(), n)
 }
@@ -431,6 +457,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(centre_varying_py, m)?)?;
     m.add_function(wrap_pyfunction!(residual_variance_py, m)?)?;
     m.add_function(wrap_pyfunction!(pack_masks_py, m)?)?;
+    m.add_class::<Counter>()?;
     m.add_function(wrap_pyfunction!(median_u8_py, m)?)?;
     m.add_function(wrap_pyfunction!(foreground_u8_py, m)?)?;
     m.add_function(wrap_pyfunction!(overlap_any_py, m)?)?;

@@ -156,7 +156,7 @@ def discover(
         n_components=min(n - 1, max(s.max_dim, s.dof or 1) + extra),
         geodesics=s.geodesics,
         random_state=s.random_state,
-    ).fit_graph(knn.graph)
+    ).fit_graph(knn.graph, progress=progress)
     rv = np.asarray(iso.residual_variance_[: s.max_dim], dtype=np.float64)
     lap("vcs")
     if s.dof is None:

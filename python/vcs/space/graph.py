@@ -9,6 +9,8 @@ what to do when that graph falls apart.
 from __future__ import annotations
 
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import wait as futures_wait
 from dataclasses import dataclass
 from typing import Literal
 
@@ -17,6 +19,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from vcs import _core
+from vcs._progress import progress_bar, shows_progress
 from vcs._validation import check_choice
 from vcs.errors import DisconnectedGraphError
 
@@ -36,6 +39,8 @@ __all__ = [
 ]
 
 _CORE_DTYPES = (np.uint8, np.float32, np.float64)
+#: How often a geodesic search's progress bar is brought up to date.
+_PROGRESS_SECONDS = 0.25
 
 
 #: Joins the components of a graph: ``labels -> (i, j, distance)`` of the added edges.
@@ -111,7 +116,11 @@ class NeighbourhoodGraph:
         return _core.graph_components(self.indptr, self.indices, self.weights)
 
     def shortest_paths(
-        self, sources: ArrayLike | None = None, *, paths: Geodesics = "edges"
+        self,
+        sources: ArrayLike | None = None,
+        *,
+        paths: Geodesics = "edges",
+        progress: bool = False,
     ) -> NDArray[np.float64]:
         """Geodesic distances from ``sources`` (all nodes if None), shape (n_sources, n_nodes);
         ``inf`` where a node cannot be reached.
@@ -129,12 +138,27 @@ class NeighbourhoodGraph:
             removes much of that error, at about seven times the cost. These distances are
             one-way estimates; for all sources the matrix is made symmetric by keeping the
             smaller of ``d(s, t)`` and ``d(t, s)``.
+        progress : bool, default=False
+            Show the sources searched so far on a bar (on a terminal only): at N = 16000
+            the search across triangles takes most of a minute.
         """
         check_choice("paths", paths, ("edges", "triangles"))
         src = None if sources is None else np.ascontiguousarray(sources, dtype=np.int64)
-        return _core.shortest_paths(
-            self.indptr, self.indices, self.weights, src, paths == "triangles"
-        )
+        args = (self.indptr, self.indices, self.weights, src, paths == "triangles")
+        if not shows_progress(progress):
+            return _core.shortest_paths(*args)
+        # The kernel counts its rows without the GIL; this thread reads the count.
+        counter = _core.Counter()
+        total = self.n_nodes if src is None else len(src)
+        with (
+            progress_bar(total=total, desc="geodesics", unit="source", enabled=True) as bar,
+            ThreadPoolExecutor(max_workers=1) as pool,
+        ):
+            search = pool.submit(_core.shortest_paths, *args, counter=counter)
+            while not search.done():
+                futures_wait([search], timeout=_PROGRESS_SECONDS)
+                bar.update(counter.value - bar.n)
+            return search.result()
 
     def to_scipy(self) -> sp.csr_matrix:
         """The graph as a ``scipy.sparse.csr_matrix`` of edge weights."""

@@ -323,14 +323,15 @@ class Isomap(GraphEmbedding):
         knn, _ = self._fit_graph(X)
         return self._embed(knn.graph)
 
-    def fit_graph(self, graph: NeighbourhoodGraph) -> Isomap:
+    def fit_graph(self, graph: NeighbourhoodGraph, *, progress: bool = False) -> Isomap:
         """The embedding of a neighbourhood graph built elsewhere: :func:`vcs.discover`
         builds the sightings' graph once, for the DOF estimate, this embedding and visual
         querying.
 
         Sets the same attributes as :meth:`fit` except those of the training samples, so
         :meth:`transform` and :meth:`kneighbors` are unavailable (they raise
-        :class:`~vcs.errors.NotFittedError`).
+        :class:`~vcs.errors.NotFittedError`). ``progress`` shows the geodesic search on a
+        bar (on a terminal only).
 
         Raises
         ------
@@ -351,13 +352,13 @@ class Isomap(GraphEmbedding):
             )
         self._keep_samples(None)
         self.graph_ = graph
-        return self._embed(graph)
+        return self._embed(graph, progress=progress)
 
-    def _embed(self, graph: NeighbourhoodGraph) -> Isomap:
+    def _embed(self, graph: NeighbourhoodGraph, *, progress: bool = False) -> Isomap:
         m, n = int(self.n_components), graph.n_nodes
         if m > n:
             raise InputError(f"n_components = {m} exceeds n_samples = {n}")
-        geodesic = graph.shortest_paths(paths=self.geodesics)
+        geodesic = graph.shortest_paths(paths=self.geodesics, progress=progress)
         emb, evals, evecs, col_means, grand_mean = _core.classical_mds(
             geodesic, m, int(self.random_state)
         )
