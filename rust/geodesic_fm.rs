@@ -22,12 +22,12 @@ use crate::graph::Graph;
 /// The shape of a triangle `x u w`, as the update of `x` through the segment `w u` needs it.
 ///
 /// Along the line from `w` to `u`, `x`'s foot lies `foot` from `w` and `x` lies `height` off
-/// the line; `u` and `w` are `1 / inv_len` apart.
+/// the line. The segment's length is the edge `u -> w`'s: its inverse is kept there, once for
+/// all the triangles on it, so that a corner is 16 bytes (24 with it, 7% slower searches).
 #[derive(Clone, Copy)]
 struct Corner {
     foot: f64,
     height: f64,
-    inv_len: f64,
 }
 
 impl Corner {
@@ -36,12 +36,11 @@ impl Corner {
     fn new(a: f64, b: f64, l: f64) -> Self {
         let foot = if l > 0.0 { (b * b - a * a + l * l) / (2.0 * l) } else { 0.0 };
         let height = (b * b - foot * foot).max(0.0).sqrt();
-        let inv_len = if l > 0.0 { 1.0 / l } else { f64::INFINITY };
-        Self { foot, height, inv_len }
+        Self { foot, height }
     }
 
-    /// Arrival time at `x` through the segment, given `u` reached at `tu` and `w` at `tw`;
-    /// infinity when the best crossing is an end point (the plain edges cover those), or
+    /// Arrival time at `x` through the segment, given `u` reached at `tu` and `w` at `tw`
+    /// and the segment's [`inverse_length`]; infinity when the best crossing is an end point (the plain edges cover those), or
     /// when `tw` is infinite.
     ///
     /// Crossing at `s` from `w` arrives at `tw + (tu - tw) s / l + |x - p(s)|`. With
@@ -50,19 +49,28 @@ impl Corner {
     /// are combined into one select rather than branches, since which corner a front crosses
     /// is as good as random (measured in `docs/design-notes.md`).
     #[inline]
-    fn arrival(&self, tu: f64, tw: f64) -> f64 {
-        let slope = (tw - tu) * self.inv_len;
+    fn arrival(&self, tu: f64, tw: f64, inv_len: f64) -> f64 {
+        let slope = (tw - tu) * inv_len;
         // |slope| >= 1, an infinite tw or a segment of length 0 leave c = 0 (`max` drops a
         // NaN), and then no s_c passes the test below.
         let c = (1.0 - slope * slope).max(0.0).sqrt();
         // 0 < s < l, multiplied through by c / l > 0.
-        let s_c = (self.foot * c + slope * self.height) * self.inv_len;
+        let s_c = (self.foot * c + slope * self.height) * inv_len;
         let value = tw - slope * self.foot + self.height * c;
         if (s_c > 0.0) & (s_c < c) {
             value
         } else {
             f64::INFINITY
         }
+    }
+}
+
+/// `1 / l`, infinite for a segment of length 0 (no segment to cross).
+fn inverse_length(l: f64) -> f64 {
+    if l > 0.0 {
+        1.0 / l
+    } else {
+        f64::INFINITY
     }
 }
 
@@ -79,6 +87,8 @@ struct Edge {
     /// most [`MASK_BITS`] neighbours; 0 in longer ones).
     mask: u64,
     weight: f64,
+    /// [`inverse_length`] of the weight, for the triangles on the segment `u x`.
+    inv_weight: f64,
     x: u32,
     /// The edge's corners start at `corners[first]`, in increasing `j`; the next edge's
     /// start where they end.
@@ -162,13 +172,15 @@ impl Fans {
             let mut first = corners.len() as u32; // total fits in u32
             for (mask, count) in counts {
                 let p = edges.len();
-                edges.push(Edge { mask, weight: graph.weights[p], x: graph.indices[p], first });
+                let weight = graph.weights[p];
+                let inv_weight = inverse_length(weight);
+                edges.push(Edge { mask, weight, inv_weight, x: graph.indices[p], first });
                 first += count;
             }
             corners.extend(c);
             corner_j.extend(j);
         }
-        edges.push(Edge { mask: 0, weight: 0.0, x: 0, first: end });
+        edges.push(Edge { mask: 0, weight: 0.0, inv_weight: 0.0, x: 0, first: end });
         Ok(Self { edges, corners, corner_j })
     }
 }
@@ -230,7 +242,7 @@ impl Search {
                     through &= through - 1;
                     // The corners are stored in increasing j: j's rank among the mask's bits.
                     let r = e.first as usize + (e.mask & ((1u64 << j) - 1)).count_ones() as usize;
-                    let a = fans.corners[r].arrival(tu, near[j as usize]);
+                    let a = fans.corners[r].arrival(tu, near[j as usize], edges[j as usize].inv_weight);
                     // Never NaN, so a plain comparison does: one instruction, where `min`
                     // takes five.
                     best = if a < best { a } else { best };
@@ -244,7 +256,8 @@ impl Search {
                 }
                 let mut best = tu + e.weight;
                 for r in e.first as usize..edges[i + 1].first as usize {
-                    best = best.min(fans.corners[r].arrival(tu, near[fans.corner_j[r] as usize]));
+                    let j = fans.corner_j[r] as usize;
+                    best = best.min(fans.corners[r].arrival(tu, near[j], edges[j].inv_weight));
                 }
                 relax(e.x as usize, best);
             }
@@ -378,23 +391,29 @@ mod tests {
         ((pts[i][0] - pts[j][0]).powi(2) + (pts[i][1] - pts[j][1]).powi(2)).sqrt()
     }
 
+    /// Arrival at `x` through the segment `w u` of a triangle with sides `|xu| = a`,
+    /// `|xw| = b`, `|uw| = l`.
+    fn crossing(a: f64, b: f64, l: f64, tu: f64, tw: f64) -> f64 {
+        Corner::new(a, b, l).arrival(tu, tw, inverse_length(l))
+    }
+
     #[test]
     fn segment_crossing_is_exact_for_a_plane_wave() {
         // A wave moving along +y: T(p) = p.y. u = (1, 0), w = (-1, 0), x = (0.3, 0.8).
         let (u, w, x) = ([1.0f64, 0.0], [-1.0f64, 0.0], [0.3f64, 0.8]);
         let d = |p: [f64; 2], q: [f64; 2]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
-        let t = Corner::new(d(x, u), d(x, w), d(u, w)).arrival(u[1], w[1]);
+        let t = crossing(d(x, u), d(x, w), d(u, w), u[1], w[1]);
         assert!((t - x[1]).abs() < 1e-12, "{t}");
         // A tilted wave T(p) = p . n with |n| = 1.
         let nrm = [0.6f64, 0.8];
         let tt = |p: [f64; 2]| p[0] * nrm[0] + p[1] * nrm[1] + 5.0;
-        let t = Corner::new(d(x, u), d(x, w), d(u, w)).arrival(tt(u), tt(w));
+        let t = crossing(d(x, u), d(x, w), d(u, w), tt(u), tt(w));
         assert!((t - tt(x)).abs() < 1e-12, "{t} vs {}", tt(x));
         // A wave along the segment crosses it at an end point: left to the edges.
-        assert_eq!(Corner::new(1.0, 1.0, 2.0).arrival(0.0, 2.0), f64::INFINITY);
+        assert_eq!(crossing(1.0, 1.0, 2.0, 0.0, 2.0), f64::INFINITY);
         // Two samples at the same place: no segment to cross.
-        assert_eq!(Corner::new(1.0, 1.0, 0.0).arrival(0.0, 0.0), f64::INFINITY);
-        assert_eq!(Corner::new(1.0, 1.0, 2.0).arrival(0.0, f64::INFINITY), f64::INFINITY);
+        assert_eq!(crossing(1.0, 1.0, 0.0, 0.0, 0.0), f64::INFINITY);
+        assert_eq!(crossing(1.0, 1.0, 2.0, 0.0, f64::INFINITY), f64::INFINITY);
     }
 
     #[test]
@@ -470,9 +489,7 @@ mod tests {
                 for q in row(x) {
                     let w = graph.indices[q] as usize;
                     if let (true, Some(l)) = (w != u && settled[w], weight(u, w)) {
-                        best = best.min(
-                            Corner::new(graph.weights[p], graph.weights[q], l).arrival(dist[u], dist[w]),
-                        );
+                        best = best.min(crossing(graph.weights[p], graph.weights[q], l, dist[u], dist[w]));
                     }
                 }
                 dist[x] = dist[x].min(best);
