@@ -101,8 +101,8 @@ struct Edge {
 /// Neighbours are named by their position `j` in `u`'s row. When `u` is settled, the update
 /// it owes an unsettled neighbour `x` runs only through the neighbours `w` already settled:
 /// with those as a bit mask, `mask & settled` names just the corners that can cross, a
-/// third of all on the 2-link arm's graph. Reading every corner to find them cost two thirds
-/// of the search.
+/// third of all on the 2-link arm's graph (N = 4000). Reading every corner to find them, a
+/// search took 2.9 ms on one thread; through the masks 1.6 ms.
 struct Fans {
     /// Parallel to the graph's CSR entries, and one more holding the end of the last.
     edges: Vec<Edge>,
@@ -276,7 +276,8 @@ impl Search {
 /// Each search is on its own, so a row does not depend on the other sources. A thread
 /// advances [`BATCH`] searches from sources close in the graph side by side, a node each in
 /// turn: their fronts pass the same nodes at about the same time, and each node's triangles
-/// are read from cache by the searches after the first.
+/// are read from cache by the searches after the first (on the 2-link arm's graph, L2 misses
+/// per search 55k -> 20k in cachegrind, all pairs 2.21 -> 2.03 s on 2 cores).
 ///
 /// # Errors
 /// [`Error::InvalidArgument`] if a source is out of range or the graph has more than 2^32
