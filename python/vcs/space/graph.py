@@ -135,7 +135,8 @@ class NeighbourhoodGraph:
             neighbours, with the distance interpolated along it (fast marching on the graph's
             triangles). Edge paths zigzag from sample to sample and overestimate the geodesic
             by an amount that depends on how the samples happen to lie; crossing triangles
-            removes much of that error, at about seven times the cost. These distances are
+            removes much of that error, at about three times the cost (2.0 s against 0.6 s for all
+            pairs of the 2-link arm's 4000 sightings on 2 cores). These distances are
             one-way estimates; for all sources the matrix is made symmetric by keeping the
             smaller of ``d(s, t)`` and ``d(t, s)``.
         progress : bool, default=False

@@ -214,7 +214,7 @@ class Isomap(GraphEmbedding):
         How geodesics travel on the graph (:meth:`NeighbourhoodGraph.shortest_paths`):
         ``"edges"`` is scikit-learn's Dijkstra; ``"triangles"`` also crosses the graph's
         triangles (fast marching), which removes most of the zigzag error of edge paths and
-        gives a smoother embedding, at about seven times the geodesic cost. :meth:`transform`
+        gives a smoother embedding, at about three times the geodesic cost. :meth:`transform`
         still reaches new samples along the edges to their nearest training samples, so a
         training sample passed to it lands next to its ``embedding_`` row, not exactly on it.
     disconnected : {"raise", "connect"}, default="raise"
