@@ -368,7 +368,8 @@ def test_demo_all_skips_a_robot_whose_extra_is_missing(tmp_path, monkeypatch, ca
 
     monkeypatch.setattr(demo, "DEMO_SETTINGS", {"disk": None, "panda": None})
     monkeypatch.setattr(demo, "run_demo", run)
-    assert main(["demo", "all", "--out", str(tmp_path), "--quiet"]) == 0
+    # One job: the cases run in this process, where the stand-in for run_demo is.
+    assert main(["demo", "all", "--out", str(tmp_path), "--quiet", "--jobs", "1"]) == 0
     captured = capsys.readouterr()
     assert "panda: skipped" in captured.err and "visual-cspace[urdf]" in captured.err
     rows = captured.out.splitlines()

@@ -104,6 +104,35 @@ def test_lazy_and_eager_agree_and_lazy_looks_less():
     assert lazy_obs < eager_obs
 
 
+def test_lazy_joins_give_the_route_checking_every_join_gives_for_fewer_pictures():
+    """With every roadmap edge already checked, a plan's pictures are its joins to the
+    start's and goal's nearest nodes and its shortcuts: joining only the nodes a candidate
+    route uses must find the same route as joining all ten first (eager mode). The disk
+    goes round the table, where straight motions are blocked."""
+    lazy_map, scene, _ = _roadmap("disk", n=800)
+    eager_map, _, _ = _roadmap("disk", n=800)
+    lazy_map.check_edges()
+    eager_map.check_edges()
+    found, fewer, lazy_obs, eager_obs = 0, 0, 0, 0
+    for a, b in _free_pairs(scene, np.random.default_rng(11), 30):
+        try:
+            eager = eager_map.plan(a, b, mode="eager")
+        except vcs.PlanningError as exc:
+            with pytest.raises(vcs.PlanningError) as lazy_exc:
+                lazy_map.plan(a, b)
+            assert lazy_exc.value.reason == exc.reason
+            continue
+        lazy = lazy_map.plan(a, b)
+        np.testing.assert_array_equal(lazy.q, eager.q)
+        assert lazy.observations <= eager.observations
+        found += 1
+        fewer += lazy.observations < eager.observations
+        lazy_obs += lazy.observations
+        eager_obs += eager.observations
+    assert found >= 20 and fewer >= 5
+    assert lazy_obs < 0.9 * eager_obs
+
+
 def _toy(n_cameras: int):
     """Four nodes on a line in q; silhouettes drawn by hand, one pixel row per node."""
     q = np.array([[0.0], [1.0], [2.0], [3.0]])

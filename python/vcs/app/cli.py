@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, BinaryIO, Literal, get_args
 
 import numpy as np
 
-from vcs.errors import MissingDependencyError, ObstaclePictureWarning, PlanningError, VcsError
+from vcs.errors import ObstaclePictureWarning, PlanningError, VcsError
 from vcs.irep.settings import Axes, Disconnected, DiscoverSettings, NeighbourhoodSource
 from vcs.space.graph import Geodesics
 
@@ -67,6 +67,17 @@ def _output_file(path: str | None, option: str) -> None:
         raise InputError(f"{option} {out}: the folder {folder} is not writable")
 
 
+def _positive_int(text: str) -> int:
+    """An argparse type: an integer of at least 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is not at least 1")
+    return value
+
+
 def _output_folder(path: str | None, option: str) -> None:
     """Make an output folder before the work, so that a file in its place or a folder
     that cannot be made is reported at once."""
@@ -85,60 +96,54 @@ def _output_folder(path: str | None, option: str) -> None:
 
 def _demo(args: argparse.Namespace) -> int:
     from vcs.app.demo import DEMO_SETTINGS, run_demo
+    from vcs.app.demo_all import default_jobs, run_demos
     from vcs.app.report import write_summary
     from vcs.app.report.story import Section, Table, write_story
 
     names = list(DEMO_SETTINGS) if args.robot == "all" else [args.robot]
     _output_folder(args.out, "--out")
     out = Path(args.out)
-    summaries = []
     t0 = time.perf_counter()
-    failed = []
-    for name in names:
-        folder = out / name if len(names) > 1 else out
-        try:
-            summaries.append(
-                run_demo(name, folder, n_sightings=args.n, seed=args.seed, progress=not args.quiet)
-            )
-        except MissingDependencyError as exc:
-            if len(names) == 1:
-                raise
-            # An optional extra not installed is the user's choice, not a failed case study.
-            print(f"{name}: skipped: {exc}", file=sys.stderr)
-        except VcsError as exc:
-            if len(names) == 1:
-                raise
-            # One case study failing must not cost the others: report it and go on.
-            print(f"{name}: failed: {exc}", file=sys.stderr)
-            failed.append(name)
-    if len(names) > 1:
-        header = ["robot", "true DOF", "estimated DOF"]
-        header += [f"RV d={d}" for d in range(1, _TABLE_DIMS + 1)]
-        header += ["planned", "refused: truth agrees", "cameras cannot tell", "planner's own"]
-        header += ["collision-free", "fig. 6 ratio", "seconds"]
-        rows = [_table_row(s) for s in summaries]
+    if len(names) == 1:
+        # One case study: its errors are the command's.
+        run_demo(names[0], out, n_sightings=args.n, seed=args.seed, progress=not args.quiet)
+        return 0
+    jobs = default_jobs(len(names)) if args.jobs is None else args.jobs
+    results = run_demos(
+        names, out, jobs=jobs, n_sightings=args.n, seed=args.seed, progress=not args.quiet
+    )
+    summaries = [r.summary for r in results if r.summary is not None]
+    failed = [r.name for r in results if r.failed is not None]
+    header = ["robot", "true DOF", "estimated DOF"]
+    header += [f"RV d={d}" for d in range(1, _TABLE_DIMS + 1)]
+    header += ["planned", "refused: truth agrees", "cameras cannot tell", "planner's own"]
+    header += ["collision-free", "fig. 6 ratio", "seconds"]
+    rows = [_table_row(s) for s in summaries]
+    if rows:
         print(_format_table(header, rows))
-        write_summary(out, {"cases": summaries, "seconds": round(time.perf_counter() - t0, 1)})
-        write_story(
-            out,
-            title="vcs demo: the paper's case studies",
-            lead=[
-                f"{len(summaries)} case studies run end to end in "
-                f"{round(time.perf_counter() - t0)} s. Each robot's own report, one section "
-                "per stage, is linked in its section below."
-            ],
-            sections=[_case_section(out, s) for s in summaries]
-            + [
-                Section(
-                    "table",
-                    "All case studies",
-                    ["The numbers of every case, as the command line printed them."],
-                    tables=[Table("Case studies", header, rows)],
-                )
-            ],
-            files=[("every number of every case, for programs", out / "summary.json")],
-        )
-        print(f"report: {out / 'index.html'}")
+    seconds = round(time.perf_counter() - t0, 1)
+    write_summary(out, {"cases": summaries, "seconds": seconds, "jobs": jobs})
+    write_story(
+        out,
+        title="vcs demo: the paper's case studies",
+        lead=[
+            f"{len(summaries)} case studies run end to end in "
+            f"{seconds:.0f} s, {jobs} at a time (the seconds of each are "
+            "its own, on a shared machine). Each robot's own report, one section per "
+            "stage, is linked in its section below."
+        ],
+        sections=[_case_section(out, s) for s in summaries]
+        + [
+            Section(
+                "table",
+                "All case studies",
+                ["The numbers of every case, as the command line printed them."],
+                tables=[Table("Case studies", header, rows)],
+            )
+        ],
+        files=[("every number of every case, for programs", out / "summary.json")],
+    )
+    print(f"report: {out / 'index.html'}")
     if failed:
         print(f"vcs: error: demo failed for {', '.join(failed)}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -555,6 +560,13 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument(
         "--quiet", action="store_true", help="no progress bars (the summary still prints)"
+    )
+    demo.add_argument(
+        "--jobs",
+        type=_positive_int,
+        default=None,
+        help="case studies at once for 'all', each in its own process (default: one per "
+        "core, at most 4)",
     )
     demo.set_defaults(run=_demo)
 

@@ -180,6 +180,25 @@ class _Counters:
     new_nodes: int = 0
 
 
+@dataclass
+class _Side:
+    """One end of a plan and the roadmap nodes a route may leave it by (the start's) or
+    arrive at it by (the goal's), with the route's remaining cost from each.
+
+    A start or goal is joined to its nearest free nodes by the local planner, whose pictures
+    are the plan's cost: in lazy mode each join is checked only when a candidate route uses
+    it (``unchecked``), as the roadmap's own edges are. Nodes found cut off are dropped, so
+    the route found is the one checking every join first would give, for fewer pictures
+    (the Panda demo's 60 plans took 2274 pictures joining every node first, 1462 so)."""
+
+    end: _End | None  # None when the nodes are the ends themselves (reach's targets)
+    name: str
+    nodes: list[int]
+    cost: NDArray[np.float64]
+    unchecked: set[int]
+    taken: int  # nearest free nodes the end was offered, for the message
+
+
 class MaskRoadmap:
     """Roadmap on the sightings' silhouettes and commands, with obstacles given as masks.
 
@@ -713,58 +732,85 @@ class MaskRoadmap:
         weights = np.maximum(weights, 1e-12)
         return sp.csr_matrix((weights, (rows[keep], cols[keep])), shape=(n, n))
 
-    def _connect(self, end: _End, side: str, counters: _Counters, k: int) -> list[int]:
-        """Free nodes that ``end`` reaches through the local planner, nearest first in q."""
+    def _side(self, end: _End, name: str, k: int, *, cost: bool) -> _Side:
+        """``end``'s ``k`` nearest free nodes in q, not yet joined to it; with ``cost`` the
+        route's remaining length from each (the goal's side)."""
         free = np.flatnonzero(self.node_free)
         if free.size == 0:
             raise PlanningError(
                 "every roadmap node overlaps an obstacle: the roadmap is empty",
                 PlanReason.ROADMAP_EMPTY,
             )
-        order = free[np.argsort(np.linalg.norm(self.q[free] - end.q, axis=1))[:k]]
-        reached = [int(i) for i in order if self._motion_free(end, self._node(int(i)), counters)]
-        if not reached:
-            raise PlanningError(
-                f"{side}: the pose is cut off: none of its {len(order)} nearest free nodes can "
-                "be reached without overlapping an obstacle",
-                PlanReason.START_CUT_OFF if side == "start" else PlanReason.GOAL_CUT_OFF,
-                side,
-            )
-        return reached
+        gaps = np.linalg.norm(self.q[free] - end.q, axis=1)
+        near = np.argsort(gaps, kind="stable")[:k]
+        nodes = [int(i) for i in free[near]]
+        remaining = gaps[near] if cost else np.zeros(len(nodes))
+        return _Side(end, name, nodes, remaining, set(nodes), len(nodes))
 
-    def _shortest(
-        self,
-        starts: list[int],
-        goals: list[int],
-        to_goal: NDArray[np.float64],
-        lazy: bool,
-        counters: _Counters,
-    ) -> list[int]:
-        """Nodes of the shortest free route from any start node to any goal node, where
-        ``to_goal[i]`` is the remaining cost from goal node ``i``. Lazy mode checks the
-        edges of each candidate, deletes the blocked ones and searches again."""
+    def _targets(self, targets: NDArray[np.int64]) -> _Side:
+        """Nodes that are ends themselves, nothing to join (:meth:`reach`'s)."""
+        nodes = [int(i) for i in targets]
+        return _Side(None, "goal", nodes, np.zeros(len(nodes)), set(), len(nodes))
+
+    def _joined(self, side: _Side, i: int, counters: _Counters) -> bool:
+        """Whether the local planner joins ``side``'s end to node ``i``, checked once; a node
+        cut off leaves the side, and a side left with none is cut off."""
+        if i not in side.unchecked:
+            return True
+        side.unchecked.discard(i)
+        assert side.end is not None  # ends without joins have nothing unchecked
+        if self._motion_free(side.end, self._node(i), counters):
+            return True
+        keep = [k for k, j in enumerate(side.nodes) if j != i]
+        side.nodes = [side.nodes[k] for k in keep]
+        side.cost = side.cost[keep]
+        if not side.nodes:
+            raise PlanningError(
+                f"{side.name}: the pose is cut off: none of its {side.taken} nearest free "
+                "nodes can be reached without overlapping an obstacle",
+                PlanReason.START_CUT_OFF if side.name == "start" else PlanReason.GOAL_CUT_OFF,
+                side.name,
+            )
+        return False
+
+    def _join_all(self, side: _Side, counters: _Counters) -> None:
+        """Check every join of ``side`` (eager mode, and before the search widens the
+        roadmap: bridges and new nodes are only worth their pictures between joined ends)."""
+        for i in list(side.nodes):
+            self._joined(side, i, counters)
+
+    def _shortest(self, start: _Side, goal: _Side, lazy: bool, counters: _Counters) -> list[int]:
+        """Nodes of the shortest free route from a node of ``start`` to one of ``goal``
+        (plus the goal node's remaining cost). Lazy mode checks the joins and edges of each
+        candidate route, deletes the blocked ones and searches again."""
         if not lazy:
+            self._join_all(start, counters)
+            self._join_all(goal, counters)
             self.check_edges()
         tries, pictures = [_BRIDGE_TRIES], [self.node_budget]
         while True:
             graph = self._free_graph()
             dist, pred, source = dijkstra(
-                graph, directed=False, indices=starts, return_predecessors=True, min_only=True
+                graph, directed=False, indices=start.nodes, return_predecessors=True, min_only=True
             )
-            total = dist[goals] + to_goal
+            total = dist[goal.nodes] + goal.cost
             if not np.isfinite(total).any():
-                if self._bridge(graph, starts, goals, tries, counters):
+                self._join_all(start, counters)
+                self._join_all(goal, counters)
+                if self._bridge(graph, start.nodes, goal.nodes, tries, counters):
                     continue
-                if self._grow(graph, starts, goals, pictures, counters):
+                if self._grow(graph, start.nodes, goal.nodes, pictures, counters):
                     continue
                 raise PlanningError(
-                    self._cut_off_reason(graph, starts, goals), PlanReason.DISCONNECTED
+                    self._cut_off_reason(graph, start.nodes, goal.nodes), PlanReason.DISCONNECTED
                 )
-            end = goals[int(np.argmin(total))]
+            end = goal.nodes[int(np.argmin(total))]
             nodes = [end]
             while nodes[-1] != source[end]:
                 nodes.append(int(pred[nodes[-1]]))
             nodes.reverse()
+            if not (self._joined(start, nodes[0], counters) and self._joined(goal, end, counters)):
+                continue
             blocked = [
                 (a, b)
                 for a, b in zip(nodes, nodes[1:], strict=False)
@@ -981,10 +1027,9 @@ class MaskRoadmap:
         g = self._check_free(g, "goal", counters)
         if self._motion_free(s, g, counters):
             return self._path([], s, g, counters)
-        starts = self._connect(s, "start", counters, n_connect)
-        goals = self._connect(g, "goal", counters, n_connect)
-        to_goal = np.linalg.norm(self.q[goals] - g.q, axis=1)
-        nodes = self._shortest(starts, goals, to_goal, lazy, counters)
+        start_side = self._side(s, "start", n_connect, cost=False)
+        goal_side = self._side(g, "goal", n_connect, cost=True)
+        nodes = self._shortest(start_side, goal_side, lazy, counters)
         return self._path(nodes, s, g, counters, shortcut)
 
     def touching(
@@ -1033,8 +1078,8 @@ class MaskRoadmap:
             raise PlanningError("no free sighted pose touches the target", PlanReason.NO_TARGET)
         counters = _Counters()
         s = self._check_free(s, "start", counters)
-        starts = self._connect(s, "start", counters, n_connect)
-        nodes = self._shortest(starts, list(targets), np.zeros(targets.size), lazy, counters)
+        start_side = self._side(s, "start", n_connect, cost=False)
+        nodes = self._shortest(start_side, self._targets(targets), lazy, counters)
         end = nodes[-1]
         path = self._path(nodes[:-1], s, self._node(end), counters, shortcut)
         return Reach(targets, end, path)
