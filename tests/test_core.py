@@ -218,7 +218,7 @@ def test_geodesic_searches_count_their_rows_for_a_progress_bar(rng, through_tria
     """A counter handed to the search ends at the number of sources (edge paths count their
     derived rows too), and the searched rows are those of a search without one; the bar's
     path (the search in a worker thread, polled) gives the same matrix."""
-    import vcs.space.graph as graph_module
+    import vcs._progress as progress_module
 
     x = rng.normal(size=(300, 3)).astype(np.float32)
     idx, dist = _core.knn(x, 8)
@@ -231,7 +231,7 @@ def test_geodesic_searches_count_their_rows_for_a_progress_bar(rng, through_tria
     assert counter.value == len(sources)
     np.testing.assert_array_equal(counted, _core.shortest_paths(*args, sources, through_triangles))
     paths = "triangles" if through_triangles else "edges"
-    monkeypatch.setattr(graph_module, "shows_progress", lambda enabled: bool(enabled))
+    monkeypatch.setattr(progress_module, "shows_progress", lambda enabled: bool(enabled))
     np.testing.assert_array_equal(
         g.shortest_paths(paths=paths, progress=True), g.shortest_paths(paths=paths)
     )

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from vcs import _core
 from vcs._joints import joint_span
-from vcs._progress import progress_bar
+from vcs._progress import progress_bar, stage_bar
 from vcs._validation import check_images, check_q
 from vcs.errors import InputError
 from vcs.irep.fidelity import command_dimension, joint_fidelity
@@ -119,133 +119,155 @@ def discover(
     k = s.n_neighbors
     if n < k + 2:
         raise InputError(f"{n} sightings; discover needs at least n_neighbors + 2 = {k + 2}")
-    steps = progress_bar(total=6, desc="discover", enabled=progress)
-    seconds: dict[str, float] = {}
-    lap = _Lap(seconds)
+    with stage_bar(_STEPS, desc="discover", enabled=progress) as stage:
+        seconds: dict[str, float] = {}
+        lap = _Lap(seconds)
 
-    steps.set_postfix_str("silhouettes")
-    seg = s.segmentation
-    sub = BackgroundSubtractor(threshold=seg.threshold, min_area=seg.min_area)
-    sub.fit(imgs if background is None else background)
-    if sub.background_.shape != imgs.shape[1:]:
-        raise InputError(f"background is {sub.background_.shape}, the images {imgs.shape[1:]}")
-    mask_arr = sub.transform(imgs) if masks is None else _check_masks(masks, imgs.shape[:3])
-    lap("silhouettes")
-    steps.update()
+        stage("silhouettes")
+        seg = s.segmentation
+        sub = BackgroundSubtractor(threshold=seg.threshold, min_area=seg.min_area)
+        sub.fit(imgs if background is None else background)
+        if sub.background_.shape != imgs.shape[1:]:
+            raise InputError(f"background is {sub.background_.shape}, the images {imgs.shape[1:]}")
+        mask_arr = sub.transform(imgs) if masks is None else _check_masks(masks, imgs.shape[:3])
+        lap("silhouettes")
 
-    # Step 1: the features and their neighbourhood graph, once for everything after.
-    steps.set_postfix_str("neighbourhood graph")
-    features = preprocess_images(imgs, s.blur)
-    noise = noise_model(imgs, "auto", s.blur)
-    neighbours = exact_neighbours(features, neighbours_needed(n, k, noise) if s.dof is None else k)
-    image_neighbours = neighbours.first(k)
-    graph_neighbours = (
-        command_neighbours(features, qa / joint_span(qa), k)
-        if s.neighbourhoods == "commands"
-        else image_neighbours
-    )
-    knn = _graph(features, graph_neighbours, s.disconnected)
-    lap("neighbourhood graph")
-    steps.update()
+        # Step 1: the features and their neighbourhood graph, once for everything after.
+        stage("features")
+        features = preprocess_images(imgs, s.blur)
+        stage("noise")
+        noise = noise_model(imgs, "auto", s.blur)
+        stage("nearest neighbours")
+        neighbours = exact_neighbours(
+            features, neighbours_needed(n, k, noise) if s.dof is None else k
+        )
+        stage("neighbourhood graph")
+        image_neighbours = neighbours.first(k)
+        graph_neighbours = (
+            command_neighbours(features, qa / joint_span(qa), k)
+            if s.neighbourhoods == "commands"
+            else image_neighbours
+        )
+        knn = _graph(features, graph_neighbours, s.disconnected)
+        lap("neighbourhood graph")
 
-    # Steps 2-3: one eigendecomposition for the residual-variance curve and the VCS.
-    steps.set_postfix_str("VCS (Isomap)")
-    extra = _HARMONIC_CANDIDATES if s.axes == "nonharmonic" else 0
-    iso = Isomap(
-        n_neighbors=k,
-        n_components=min(n - 1, max(s.max_dim, s.dof or 1) + extra),
-        geodesics=s.geodesics,
-        random_state=s.random_state,
-    ).fit_graph(knn.graph, progress=progress)
-    rv = np.asarray(iso.residual_variance_[: s.max_dim], dtype=np.float64)
-    lap("vcs")
-    if s.dof is None:
-        estimate = _estimate(features, rv, noise, neighbours, knn, s)
-        n_dof, evidence = _at_most_the_commands(estimate.dof, estimate.evidence, qa, s)
-    else:
-        n_dof, evidence = s.dof, f"dof = {s.dof} given"
-    lap("dof")
-    axes = (
-        nonharmonic_axes(iso.embedding_[:, : n_dof + extra], n_dof)
-        if s.axes == "nonharmonic"
-        else np.arange(n_dof)
-    )
-    v = np.ascontiguousarray(iso.embedding_[:, axes])
-    if s.smoothing:
-        steps.set_postfix_str("VCS (tangent smoothing)")
-        commands = qa / joint_span(qa) if s.tangents == "commands" else None
-        v = smooth_embedding(features, v, knn.indices, strength=s.smoothing, commands=commands)
-    lap("smoothing")
-    querier = VisualQuery(n_neighbors=k, blur=s.blur).fit(features, v, image_neighbours)
-    lap("query")
-    steps.update()
+        # Steps 2-3: one eigendecomposition for the residual-variance curve and the VCS.
+        stage("VCS (Isomap)")
+        extra = _HARMONIC_CANDIDATES if s.axes == "nonharmonic" else 0
+        iso = Isomap(
+            n_neighbors=k,
+            n_components=min(n - 1, max(s.max_dim, s.dof or 1) + extra),
+            geodesics=s.geodesics,
+            random_state=s.random_state,
+        ).fit_graph(knn.graph, progress=progress)
+        rv = np.asarray(iso.residual_variance_[: s.max_dim], dtype=np.float64)
+        lap("vcs")
+        stage("DOF")
+        if s.dof is None:
+            estimate = _estimate(features, rv, noise, neighbours, knn, s, progress)
+            n_dof, evidence = _at_most_the_commands(estimate.dof, estimate.evidence, qa, s)
+        else:
+            n_dof, evidence = s.dof, f"dof = {s.dof} given"
+        lap("dof")
+        axes = (
+            nonharmonic_axes(iso.embedding_[:, : n_dof + extra], n_dof)
+            if s.axes == "nonharmonic"
+            else np.arange(n_dof)
+        )
+        v = np.ascontiguousarray(iso.embedding_[:, axes])
+        if s.smoothing:
+            stage("VCS (tangent smoothing)")
+            commands = qa / joint_span(qa) if s.tangents == "commands" else None
+            v = smooth_embedding(
+                features,
+                v,
+                knn.indices,
+                strength=s.smoothing,
+                commands=commands,
+                progress=progress,
+            )
+        lap("smoothing")
+        stage("visual query")
+        querier = VisualQuery(n_neighbors=k, blur=s.blur).fit(features, v, image_neighbours)
+        lap("query")
 
-    # Step 4: the sensorimotor maps.
-    steps.set_postfix_str("maps")
-    map_params: dict[str, Any] = dict(
-        hidden=s.hidden,
-        max_epochs=s.max_epochs,
-        patience=s.patience,
-        learning_rate=s.learning_rate,
-        schedule=s.schedule,
-        random_state=s.random_state,
-        device=device,
-    )
-    epochs = progress_bar(
-        total=2 * s.max_epochs, desc="maps", unit="epoch", enabled=progress, position=1
-    )
-    # Both maps in one loop: their steps are too small to keep the machine busy one by one.
-    forward_map, inverse_map = fit_jointly(
-        [SensorimotorMap(**map_params), SensorimotorMap(**map_params)],
-        [qa, v],
-        [v, qa],
-        on_epoch=_epoch_progress(epochs, ("f", "f^-1")),
-    )
-    epochs.update(2 * s.max_epochs - forward_map.n_epochs_ - inverse_map.n_epochs_)
-    epochs.close()
-    lap("maps")
-    steps.update()
+        # Step 4: the sensorimotor maps.
+        stage("maps")
+        map_params: dict[str, Any] = dict(
+            hidden=s.hidden,
+            max_epochs=s.max_epochs,
+            patience=s.patience,
+            learning_rate=s.learning_rate,
+            schedule=s.schedule,
+            random_state=s.random_state,
+            device=device,
+        )
+        epochs = progress_bar(
+            total=2 * s.max_epochs, desc="maps", unit="epoch", enabled=progress, position=1
+        )
+        # Both maps in one loop: their steps are too small to keep the machine busy one by one.
+        forward_map, inverse_map = fit_jointly(
+            [SensorimotorMap(**map_params), SensorimotorMap(**map_params)],
+            [qa, v],
+            [v, qa],
+            on_epoch=_epoch_progress(epochs, ("f", "f^-1")),
+        )
+        epochs.update(2 * s.max_epochs - forward_map.n_epochs_ - inverse_map.n_epochs_)
+        epochs.close()
+        lap("maps")
 
-    irep = IRepresentation(
-        dof=n_dof,
-        images=imgs,
-        masks=mask_arr,
-        background=sub.background_,
-        q=qa,
-        joint_names=names,
-        graph=knn.graph,
-        forward_map=forward_map,
-        inverse_map=inverse_map,
-        querier=querier,
-        residual_variance=rv,
-        dof_evidence=evidence,
-        n_fitted=n,
-        settings=s,
-    )
-    # What the camera sees of each joint, measured once here so that every user of the
-    # representation (the file, the command line, the report) is told the same.
-    steps.set_postfix_str("joint fidelity")
-    irep.fidelity = joint_fidelity(irep)
-    lap("fidelity")
-    if s.picture_model == "always" or (
-        s.picture_model == "auto" and not all(j.resolved for j in irep.fidelity.joints)
-    ):
-        steps.set_postfix_str("picture model")
-        without = irep.fidelity
-        irep.picture_model = _picture_model(qa, features, s, device, progress)
+        irep = IRepresentation(
+            dof=n_dof,
+            images=imgs,
+            masks=mask_arr,
+            background=sub.background_,
+            q=qa,
+            joint_names=names,
+            graph=knn.graph,
+            forward_map=forward_map,
+            inverse_map=inverse_map,
+            querier=querier,
+            residual_variance=rv,
+            dof_evidence=evidence,
+            n_fitted=n,
+            settings=s,
+        )
+        # What the camera sees of each joint, measured once here so that every user of the
+        # representation (the file, the command line, the report) is told the same.
+        stage("joint fidelity")
         irep.fidelity = joint_fidelity(irep)
-        if s.picture_model == "auto" and _mean_share(irep.fidelity) >= _mean_share(without):
-            # Too few sightings for the model to place pictures better than their
-            # neighbours do (a 3-link arm from 1500): the query stays as it was.
-            irep.picture_model, irep.fidelity = None, without
-        lap("picture model")
-    irep.step_seconds = seconds
-    steps.update()
-    steps.set_postfix_str("done")
-    steps.update()
-    steps.close()
-    return irep
+        lap("fidelity")
+        if s.picture_model == "always" or (
+            s.picture_model == "auto" and not all(j.resolved for j in irep.fidelity.joints)
+        ):
+            stage("picture model")
+            without = irep.fidelity
+            irep.picture_model = _picture_model(qa, features, s, device, progress)
+            irep.fidelity = joint_fidelity(irep)
+            if s.picture_model == "auto" and _mean_share(irep.fidelity) >= _mean_share(without):
+                # Too few sightings for the model to place pictures better than their
+                # neighbours do (a 3-link arm from 1500): the query stays as it was.
+                irep.picture_model, irep.fidelity = None, without
+            lap("picture model")
+        irep.step_seconds = seconds
+        return irep
 
+
+#: The steps of :func:`discover`, as its progress bar names them.
+_STEPS = (
+    "silhouettes",
+    "features",
+    "noise",
+    "nearest neighbours",
+    "neighbourhood graph",
+    "VCS (Isomap)",
+    "DOF",
+    "VCS (tangent smoothing)",
+    "visual query",
+    "maps",
+    "joint fidelity",
+    "picture model",
+)
 
 #: Coordinates beyond the DOF among which the non-harmonic ones are chosen: a base joint's
 #: second and third harmonics, and one of a second joint, can outrank a small joint.
@@ -366,6 +388,7 @@ def _estimate(
     neighbours: Neighbours,
     knn: KnnGraph,
     s: DiscoverSettings,
+    progress: bool,
 ) -> DofEstimate:
     notes = []
     if knn.n_components > 1:
@@ -382,4 +405,5 @@ def _estimate(
         neighbours=neighbours,
         random_state=s.random_state,
         notes=notes,
+        progress=progress,
     )

@@ -43,6 +43,7 @@ from scipy.optimize import brentq
 from scipy.spatial import cKDTree
 
 from vcs import _core
+from vcs._progress import stage_bar
 from vcs.errors import DisconnectedGraphError, InputError
 from vcs.sense.features import estimate_noise_std, preprocess_images
 from vcs.space.graph import NeighbourhoodGraph, Neighbours, exact_neighbours
@@ -846,6 +847,7 @@ def estimate_dof_from_features(
     neighbours: Neighbours | None = None,
     random_state: int | None = None,
     notes: Sequence[str] = (),
+    progress: bool = False,
 ) -> DofEstimate:
     """:func:`estimate_dof` on products made elsewhere: the sightings' features, the
     residual-variance curve of their Isomap, their noise (:func:`noise_model`) and,
@@ -856,29 +858,39 @@ def estimate_dof_from_features(
     zero first distance but a tie ``r1 = r2`` for every sample near the pair, which TwoNN
     reads as infinite dimension (a slow joint rendered at 32 px repeats whole images). With
     duplicates present the neighbours are therefore searched again among the distinct ones.
+    ``progress`` names each stage on a bar (on a terminal only).
     """
     notes = list(notes)
     rv = np.asarray(residual_variance, dtype=np.float64)
     k = int(n_neighbors)
-    distinct = np.unique(feats, axis=0)
-    n_dup = len(feats) - len(distinct)
-    if n_dup:
-        notes.append(f"{n_dup} samples duplicate another; the local estimators see each once")
-    if len(distinct) < k + 2:
-        raise InputError(f"X: only {len(distinct)} distinct samples for n_neighbors={k}")
-    needed = neighbours_needed(len(distinct), k, noise)
-    if neighbours is None or n_dup or neighbours.k < needed:
-        neighbours = exact_neighbours(distinct, needed)
-        points = distinct
-    else:
-        points = np.asarray(feats)
-    idx, dist = neighbours.indices[:, :needed], neighbours.distances[:, :needed]
-    n1, cleared = _noise_scale(dist, k, noise, notes) if noise.delta > 0.0 else (1, True)
-    edge_ratio = _noise_edge_ratio(noise.draw, k + 1) if noise.delta > 0.0 else 0.0
-    raw = _local_estimates(points, idx, dist, k, noise.delta, n1, edge_ratio)
-    seed = 0 if random_state is None else int(random_state)
-    ref = _torus_reference(len(distinct), k, int(max_dim) + 1, seed)
+    with stage_bar(_DOF_STAGES, desc="DOF", enabled=progress) as stage:
+        stage("distinct sightings")
+        distinct = np.unique(feats, axis=0)
+        n_dup = len(feats) - len(distinct)
+        if n_dup:
+            notes.append(f"{n_dup} samples duplicate another; the local estimators see each once")
+        if len(distinct) < k + 2:
+            raise InputError(f"X: only {len(distinct)} distinct samples for n_neighbors={k}")
+        needed = neighbours_needed(len(distinct), k, noise)
+        if neighbours is None or n_dup or neighbours.k < needed:
+            stage("nearest neighbours")
+            neighbours = exact_neighbours(distinct, needed)
+            points = distinct
+        else:
+            points = np.asarray(feats)
+        stage("local estimates")
+        idx, dist = neighbours.indices[:, :needed], neighbours.distances[:, :needed]
+        n1, cleared = _noise_scale(dist, k, noise, notes) if noise.delta > 0.0 else (1, True)
+        edge_ratio = _noise_edge_ratio(noise.draw, k + 1) if noise.delta > 0.0 else 0.0
+        raw = _local_estimates(points, idx, dist, k, noise.delta, n1, edge_ratio)
+        stage("torus reference")
+        seed = 0 if random_state is None else int(random_state)
+        ref = _torus_reference(len(distinct), k, int(max_dim) + 1, seed)
     return _combine(raw, ref, rv, int(max_dim), n1, cleared, noise, notes)
+
+
+#: What the DOF estimate does, as its progress bar names it.
+_DOF_STAGES = ("distinct sightings", "nearest neighbours", "local estimates", "torus reference")
 
 
 def _combine(

@@ -9,8 +9,6 @@ what to do when that graph falls apart.
 from __future__ import annotations
 
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
-from concurrent.futures import wait as futures_wait
 from dataclasses import dataclass
 from typing import Literal
 
@@ -19,7 +17,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from vcs import _core
-from vcs._progress import progress_bar, shows_progress
+from vcs._progress import counted_run
 from vcs._validation import check_choice
 from vcs.errors import DisconnectedGraphError
 
@@ -39,8 +37,6 @@ __all__ = [
 ]
 
 _CORE_DTYPES = (np.uint8, np.float32, np.float64)
-#: How often a geodesic search's progress bar is brought up to date.
-_PROGRESS_SECONDS = 0.25
 
 
 #: Joins the components of a graph: ``labels -> (i, j, distance)`` of the added edges.
@@ -146,20 +142,14 @@ class NeighbourhoodGraph:
         check_choice("paths", paths, ("edges", "triangles"))
         src = None if sources is None else np.ascontiguousarray(sources, dtype=np.int64)
         args = (self.indptr, self.indices, self.weights, src, paths == "triangles")
-        if not shows_progress(progress):
-            return _core.shortest_paths(*args)
-        # The kernel counts its rows without the GIL; this thread reads the count.
-        counter = _core.Counter()
-        total = self.n_nodes if src is None else len(src)
-        with (
-            progress_bar(total=total, desc="geodesics", unit="source", enabled=True) as bar,
-            ThreadPoolExecutor(max_workers=1) as pool,
-        ):
-            search = pool.submit(_core.shortest_paths, *args, counter=counter)
-            while not search.done():
-                futures_wait([search], timeout=_PROGRESS_SECONDS)
-                bar.update(counter.value - bar.n)
-            return search.result()
+        return counted_run(
+            _core.shortest_paths,
+            *args,
+            total=self.n_nodes if src is None else len(src),
+            desc="geodesics",
+            unit="source",
+            enabled=progress,
+        )
 
     def to_scipy(self) -> sp.csr_matrix:
         """The graph as a ``scipy.sparse.csr_matrix`` of edge weights."""

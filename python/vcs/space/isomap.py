@@ -17,6 +17,7 @@ from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import validate_data
 
 from vcs import _core
+from vcs._progress import stage_bar
 from vcs._validation import check_choice, flatten_samples
 from vcs.errors import DisconnectedGraphError, InputError, InputTypeError, NotFittedError
 from vcs.space.graph import (
@@ -34,6 +35,9 @@ __all__ = ["GraphEmbedding", "Isomap"]
 # Rows of new samples whose geodesics are assembled at once in ``transform``: bounds the
 # temporary (rows x k x n_fit) array to a few hundred MB.
 _TRANSFORM_CHUNK = 256
+
+#: What an embedding does after its graph, as its progress bar names it.
+_STAGES = ("geodesics", "double-centred eigendecomposition", "residual variance")
 
 
 class GraphEmbedding(TransformerMixin, BaseEstimator):
@@ -358,11 +362,16 @@ class Isomap(GraphEmbedding):
         m, n = int(self.n_components), graph.n_nodes
         if m > n:
             raise InputError(f"n_components = {m} exceeds n_samples = {n}")
-        geodesic = graph.shortest_paths(paths=self.geodesics, progress=progress)
-        emb, evals, evecs, col_means, grand_mean = _core.classical_mds(
-            geodesic, m, int(self.random_state)
-        )
-        self.residual_variance_ = _core.residual_variance(geodesic, emb)
+        # At N = 16000 the geodesics take most of a minute, and each later stage seconds.
+        with stage_bar(_STAGES, desc="Isomap", enabled=progress) as stage:
+            stage("geodesics")
+            geodesic = graph.shortest_paths(paths=self.geodesics, progress=progress)
+            stage("double-centred eigendecomposition")
+            emb, evals, evecs, col_means, grand_mean = _core.classical_mds(
+                geodesic, m, int(self.random_state)
+            )
+            stage("residual variance")
+            self.residual_variance_ = _core.residual_variance(geodesic, emb)
         self.embedding_ = emb
         self.eigenvalues_ = evals
         self.eigenvectors_ = evecs

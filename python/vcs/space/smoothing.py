@@ -46,6 +46,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.linalg import splu
 
+from vcs._progress import stage_bar
 from vcs._validation import check_number, flatten_samples
 from vcs.errors import InputError
 
@@ -192,6 +193,7 @@ def smooth_embedding(
     strength: float = 100.0,
     *,
     commands: ArrayLike | None = None,
+    progress: bool = False,
 ) -> NDArray[np.float64]:
     """Smooth an embedding along the samples' tangent planes (see the module docstring).
 
@@ -214,6 +216,8 @@ def smooth_embedding(
         The samples' motor commands, each joint scaled to a comparable range: the tangent
         planes are then the image change the commands explain
         (:func:`tangent_alignment_matrix`).
+    progress : bool, default=False
+        Name each stage on a bar (on a terminal only): at N = 16000 smoothing takes seconds.
 
     Returns
     -------
@@ -243,7 +247,10 @@ def smooth_embedding(
         raise InputError(f"X ({n_feat} samples) and embedding ({len(Y2)}) must have one row each")
     if s == 0:
         return Y.copy()
-    B = tangent_alignment_matrix(X, neighbours, Y2.shape[1], commands)
-    system = (sp.identity(len(Y2), format="csc") + s * B).tocsc()
-    out = splu(system).solve(np.ascontiguousarray(Y2))
+    with stage_bar(("tangent planes", "sparse solve"), desc="smoothing", enabled=progress) as stage:
+        stage("tangent planes")
+        B = tangent_alignment_matrix(X, neighbours, Y2.shape[1], commands)
+        stage("sparse solve")
+        system = (sp.identity(len(Y2), format="csc") + s * B).tocsc()
+        out = splu(system).solve(np.ascontiguousarray(Y2))
     return out[:, 0] if flat else out
