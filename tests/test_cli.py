@@ -340,6 +340,12 @@ def test_demo_runs_the_paper_end_to_end(tmp_path, capsys):
     )
     assert summary["roadmap"]["added_colliding"] == 0
     assert summary["figure6"]["ratio"] > 3
+    # Each joint's error of either learner, whose mean square is the learner's overall one.
+    for learner in ("image", "vcs"):
+        per_joint = np.asarray(summary["figure6"][f"{learner}_rmse_per_joint"])
+        assert per_joint.shape == (2,)
+        overall = summary["figure6"][f"{learner}_rmse"]
+        assert np.sqrt(np.mean(per_joint**2)) == pytest.approx(overall, rel=1e-6)
     html = (out / "index.html").read_text()
     for name in ("scree.png", "figure6.png", "vcs.png", "filmstrip.png", "execution.gif"):
         assert (out / name).is_file() and name in html

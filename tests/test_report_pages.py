@@ -79,6 +79,16 @@ def test_the_demo_page_says_what_each_stage_found(demo_run):
     for joint, record in summary["fidelity"].items():
         assert rows[joint][1] == ("yes" if record["resolved"] else "NO")
         assert f"{100 * record['query_share']:.2g}%" in rows[joint][2]
+    # Figure 6's table: each joint's error from either learner, as the summary has them.
+    (f6,) = s["figure6"].tables
+    assert [r[0] for r in f6[1:]] == list(summary["joints"])
+    for row, image, vcs in zip(
+        f6[1:],
+        summary["figure6"]["image_rmse_per_joint"],
+        summary["figure6"]["vcs_rmse_per_joint"],
+        strict=True,
+    ):
+        assert row[1:] == [f"{image:.3g}", f"{vcs:.3g}"]
     verdict = "Visually distinguishable" if summary["distinguishable"] else "NOT visually"
     assert s["distinguishability"].text.startswith(verdict)
     deleted = summary["roadmap"]["nodes"] - summary["roadmap"]["kept"]

@@ -272,6 +272,9 @@ def run_demo(
             "image_rmse": f6.image_rmse,
             "vcs_rmse": f6.vcs_rmse,
             "ratio": f6.ratio,
+            # Per joint, in the joint's units, beside the VCS's own per-joint fidelity.
+            "image_rmse_per_joint": [float(e) for e in f6.image_rmse_per_joint],
+            "vcs_rmse_per_joint": [float(e) for e in f6.vcs_rmse_per_joint],
             "epochs": figure6_epochs,
             "image_learning_rate": f6.image_learning_rate,
             "vcs_learning_rate": f6.vcs_learning_rate,

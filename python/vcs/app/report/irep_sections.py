@@ -5,6 +5,7 @@ report folder and says what they show."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -194,9 +195,27 @@ def distinguishability_section(folder: Path, irep: IRepresentation) -> Section:
     return Section("distinguishability", "Do distant poses look alike?", sentences, figures)
 
 
-def figure6_section(folder: Path, result: Figure6Result, figure: Path, epochs: int) -> Section:
-    """Figure 6: learning the commands from the images against learning them from the VCS."""
+def figure6_section(
+    folder: Path,
+    result: Figure6Result,
+    figure: Path,
+    epochs: int,
+    joint_names: Sequence[str] | None = None,
+) -> Section:
+    """Figure 6: learning the commands from the images against learning them from the VCS,
+    with each joint's error (in its own units) from either."""
     better = result.ratio >= 1
+    names = joint_names or [f"q{i}" for i in range(len(result.vcs_rmse_per_joint))]
+    per_joint = Table(
+        "Held-out RMS error per joint, in the joint's units",
+        ["joint", "from the pictures", "from the VCS"],
+        [
+            [name, f"{image:.3g}", f"{vcs:.3g}"]
+            for name, image, vcs in zip(
+                names, result.image_rmse_per_joint, result.vcs_rmse_per_joint, strict=True
+            )
+        ],
+    )
     return Section(
         "figure6",
         "Learning from the VCS against learning from the pictures (figure 6)",
@@ -214,4 +233,5 @@ def figure6_section(folder: Path, result: Figure6Result, figure: Path, epochs: i
             "The paper reports two orders of magnitude.",
         ],
         [Figure(figure, "Held-out error of both learners after each epoch.")],
+        tables=[per_joint],
     )

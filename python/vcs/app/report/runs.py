@@ -114,7 +114,7 @@ def write_demo_report(folder: str | Path, run: DemoRun) -> Path:
     sections = irep_stage_sections(folder, irep, n_cameras=run.n_cameras, true_dof=run.true_dof)
     if run.figure6 is not None:
         result, figure, epochs = run.figure6
-        sections.append(figure6_section(folder, result, figure, epochs))
+        sections.append(figure6_section(folder, result, figure, epochs, irep.joint_names))
     sections.append(obstacle_section(folder, run.roadmap))
     sections.append(
         roadmap_section(
