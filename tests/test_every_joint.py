@@ -42,11 +42,14 @@ def test_every_joint_of_the_3_link_arm_within_2_percent():
 @pytest.mark.slow
 def test_the_scara_joints_are_located_or_said_to_be_unresolved():
     """Seen from the ceiling, the SCARA's quill (a vertical slide) changes the picture only by
-    perspective: it is not located, and discover says so instead of trusting it."""
+    perspective: it is not located, and discover says so instead of trusting it. Shoulder,
+    elbow and wrist are (the wrist turns the small tool: 1.7-1.9% over three seeds of
+    sightings, 2.3% with a picture model half as wide)."""
     irep, located, truth, span = _discovered("scara")
     query = _shares(located.q, truth, span)
     inverse = irep.inverse_map.validation_rmse_ / span
-    assert np.all(query[:2] < TARGET) and np.all(inverse < TARGET), (query, inverse)
+    seen = [0, 1, 3]  # shoulder, elbow, wrist
+    assert np.all(query[seen] < TARGET) and np.all(inverse < TARGET), (query, inverse)
     report = irep.fidelity
     assert report is not None
     for joint, share in zip(report.joints, query, strict=True):

@@ -52,10 +52,11 @@ class PictureModel:
 
     Parameters
     ----------
-    hidden : sequence of int, default=(128, 128, 128)
-        Hidden layers: a picture is hundreds of features, far more than a VCS. On the 3-link
-        arm (3000 sightings) three of 128 locate the joints within 0.3, 0.7 and 1.1% of
-        their ranges, three of 256 within 0.2, 0.4 and 0.7% in three times the training.
+    hidden : sequence of int, default=(256, 256, 256)
+        Hidden layers: a picture is hundreds of features, far more than a VCS. From 3000
+        sightings, three of 256 locate the 3-link arm's joints within 0.23, 0.45 and 0.76% of
+        their ranges (three of 128: 0.33, 0.67, 1.08%), and the SCARA's wrist within 1.7-1.9%
+        over three seeds of sightings (2.3% with 128), in about twice the training.
     max_epochs, patience : int, default=200, 20
         Training budget and early-stopping patience (on a seeded validation split).
     learning_rate : float, default=3e-3
@@ -77,7 +78,7 @@ class PictureModel:
     def __init__(
         self,
         *,
-        hidden: Sequence[int] = (128, 128, 128),
+        hidden: Sequence[int] = (256, 256, 256),
         max_epochs: int = 200,
         patience: int = 20,
         learning_rate: float = 3e-3,
