@@ -14,6 +14,9 @@ each in a fresh process so that its peak memory is its own:
 Prints one table and writes ``bench-results/discover.json``. Run::
 
     PYTHONPATH=python python benches/discover.py --n 1000 4000 16000
+
+On a CUDA machine the maps train on the GPU, as they do by default; ``--device cpu`` gives
+the CPU's times on the same machine beside them.
 """
 
 from __future__ import annotations
@@ -48,7 +51,7 @@ def run_isomap(path: str) -> dict:
     return {"seconds": time.perf_counter() - t, "peak_mb": _peak_mb()}
 
 
-def run_discover(path: str) -> dict:
+def run_discover(path: str, device: str | None = None) -> dict:
     import vcs
 
     images, q = _load(path)
@@ -56,7 +59,7 @@ def run_discover(path: str) -> dict:
     discover = vcs.discover  # imports torch and the maps: once per process, not per call
     imported = time.perf_counter() - t
     t = time.perf_counter()
-    irep = discover(images, q, progress=False)
+    irep = discover(images, q, progress=False, device=device)
     seconds = time.perf_counter() - t
     return {
         "seconds": seconds,
@@ -65,6 +68,7 @@ def run_discover(path: str) -> dict:
         "dof": irep.dof,
         "inverse_rmse": irep.inverse_map.validation_rmse_.tolist(),
         "epochs": [irep.forward_map.n_epochs_, irep.inverse_map.n_epochs_],
+        "device": irep.forward_map.device_,
         "peak_mb": _peak_mb(),
     }
 
@@ -107,10 +111,10 @@ def run_sklearn(path: str) -> dict:
     }
 
 
-def _in_child(fn, path: str) -> dict:
+def _in_child(fn, *args) -> dict:
     spawn = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=1, mp_context=spawn) as pool:
-        return pool.submit(fn, path).result()
+        return pool.submit(fn, *args).result()
 
 
 def main() -> None:
@@ -119,6 +123,9 @@ def main() -> None:
     parser.add_argument("--robot", default="arm2")
     parser.add_argument("--sklearn-max", type=int, default=4000)
     parser.add_argument("--out", type=Path, default=Path("bench-results"))
+    parser.add_argument(
+        "--device", default=None, help="where discover trains its maps (default: CUDA if present)"
+    )
     args = parser.parse_args()
 
     from vcs.world import demo_scene, sample
@@ -135,7 +142,7 @@ def main() -> None:
             path = str(Path(tmp) / "sightings.npz")
             np.savez(path, images=s.images, q=s.q)
             iso = _in_child(run_isomap, path)
-            disc = _in_child(run_discover, path)
+            disc = _in_child(run_discover, path, args.device)
             skl = _in_child(run_sklearn, path) if n <= args.sklearn_max else None
         row = {"n": n, "robot": args.robot, "isomap": iso, "discover": disc, "sklearn": skl}
         row["ratio_discover_isomap"] = disc["seconds"] / iso["seconds"]
@@ -153,7 +160,7 @@ def main() -> None:
             flush=True,
         )
         steps = ", ".join(f"{k} {v:.2f}" for k, v in disc["steps"].items())
-        print(f"       discover steps (s): {steps}", flush=True)
+        print(f"       discover steps (s) on {disc['device']}: {steps}", flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "discover.json").write_text(json.dumps(results, indent=1))
     print(f"wrote {args.out / 'discover.json'}")
