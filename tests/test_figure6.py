@@ -125,6 +125,26 @@ def test_each_learner_keeps_the_step_and_batch_with_its_lowest_validation_error(
         assert chosen == min(validation, key=validation.__getitem__)
 
 
+def test_each_learner_given_its_chosen_step_alone_learns_exactly_what_it_did_in_the_grid(disk):
+    """The demo gives each learner only the step it chooses: the learners it keeps are the
+    very networks the whole grid kept (same seeds, trained apart), so figure 6 is unchanged."""
+    images, q = disk
+    grid = figure6(images, q, q, epochs=20, learning_rates=(3e-4, 3e-2), batch_sizes=(128,))
+    alone = figure6(
+        images,
+        q,
+        q,
+        epochs=20,
+        learning_rates={"image": (grid.image_learning_rate,), "vcs": (grid.vcs_learning_rate,)},
+        batch_sizes=(128,),
+    )
+    assert alone.image_rmse == grid.image_rmse
+    np.testing.assert_array_equal(alone.image_curve, grid.image_curve)
+    # The v learners of one batch size train stacked in one batched product, so the one
+    # alone rounds differently in the last bits.
+    np.testing.assert_allclose(alone.vcs_rmse_per_joint, grid.vcs_rmse_per_joint, rtol=1e-4)
+
+
 def test_bad_arguments_are_named(disk):
     images, q = disk
     with pytest.raises(InputError, match="one row each"):
@@ -137,6 +157,10 @@ def test_bad_arguments_are_named(disk):
         figure6(images, q, q, epochs=1, learning_rates=(-1.0,))
     with pytest.raises(InputError, match="learning_rates must be a finite number > 0"):
         figure6(images, q, q, epochs=1, learning_rates=(1e-3, np.nan))
+    with pytest.raises(InputError, match="'image' and 'vcs'"):
+        figure6(images, q, q, epochs=1, learning_rates={"image": (1e-3,)})
+    with pytest.raises(InputError, match=r"step size \(vcs\)"):
+        figure6(images, q, q, epochs=1, learning_rates={"image": (1e-3,), "vcs": ()})
     for bad in ((), (0,), (2.5,), (True,)):
         with pytest.raises(InputError, match="batch_sizes"):
             figure6(images, q, q, epochs=1, batch_sizes=bad)

@@ -82,8 +82,12 @@ N_TRIALS = 20
 #: Random pairs of pictures tried for the route the report shows.
 _SHOWN_PAIR_TRIES = 40
 
-#: Batch size of both figure-6 learners in the demo (each still chooses its step).
+#: Batch size of both figure-6 learners in the demo.
 DEMO_FIGURE6_BATCH_SIZES = (128,)
+#: Each figure-6 learner's step in the demo: the one it chose from figure 6's two in every
+#: case study (the pixels 3e-4, v 3e-2; ``vcs demo all``, 2026-12-18), so that the demo no
+#: longer trains the two it always dropped, a network on pixels among them.
+DEMO_FIGURE6_RATES = {"image": (3e-4,), "vcs": (3e-2,)}
 
 
 def _route_free(scene: BaseScene, route: NDArray[np.float64]) -> bool:
@@ -185,6 +189,7 @@ def run_demo(
         irep.v,
         epochs=figure6_epochs,
         batch_sizes=DEMO_FIGURE6_BATCH_SIZES,
+        learning_rates=DEMO_FIGURE6_RATES,
         random_state=seed,
     )
     f6_figure = plot_figure6({name: f6}, folder / "figure6.png")

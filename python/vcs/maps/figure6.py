@@ -102,7 +102,7 @@ def figure6(
     *,
     hidden: Sequence[int] = (64, 64),
     epochs: int = 200,
-    learning_rates: Sequence[float] = (3e-4, 3e-2),
+    learning_rates: Sequence[float] | Mapping[str, Sequence[float]] = (3e-4, 3e-2),
     batch_sizes: Sequence[int] = (32, 128),
     test_fraction: float = 0.2,
     random_state: int = 0,
@@ -134,7 +134,9 @@ def figure6(
         shared step size favours whichever input it suits. The default holds the steps the
         pixels and ``v`` chose on the disk robot and the 2-link arm from 1e-4 … 1e-1
         (``benches/figure6.py``); at the single step 3e-3 the learner on the disk's images
-        was 4.0x less accurate (0.0146 m against 0.0037).
+        was 4.0x less accurate (0.0146 m against 0.0037). A mapping ``{"image": ...,
+        "vcs": ...}`` gives each learner its own steps to try (``vcs demo`` gives each the
+        one it chose in every case study, which halves the training).
     batch_sizes : sequence of int, default=(32, 128)
         Batch sizes to try with each step size; each learner keeps the pair with the lowest
         validation error. Within the same epochs a smaller batch takes more steps: a 2-D
@@ -174,15 +176,13 @@ def figure6(
     if not 0 < test_fraction < 1:
         raise InputError(f"test_fraction must be in (0, 1), got {test_fraction}")
     check_choice("image_input_scale", image_input_scale, get_args(InputScale))
-    rates = [
-        check_number("learning_rates", r, minimum=0.0, inclusive=False) for r in learning_rates
-    ]
-    if not rates:
-        raise InputError("learning_rates must name at least one step size")
+    rates = _rates_per_learner(learning_rates)
     batches = [_check_batch_size(b) for b in batch_sizes]
     if not batches:
         raise InputError("batch_sizes must name at least one batch size")
-    settings = [(rate, batch) for rate in rates for batch in batches]
+    settings = {
+        name: [(rate, batch) for rate in rates[name] for batch in batches] for name in rates
+    }
     order = np.random.default_rng(random_state).permutation(n)
     n_test = max(1, int(round(test_fraction * n)))
     test, train = order[:n_test], order[n_test:]
@@ -202,12 +202,13 @@ def figure6(
     input_scales: dict[str, InputScale] = {"image": image_input_scale, "vcs": "per_input"}
 
     results = {}
-    bar = progress_bar(total=2 * len(settings) * int(epochs), desc="figure 6", enabled=progress)
+    n_learners = len(settings["image"]) + len(settings["vcs"])
+    bar = progress_bar(total=n_learners * int(epochs), desc="figure 6", enabled=progress)
     inputs: dict[str, NDArray[np.floating]] = {"image": X_img, "vcs": V}
     # The image learners one per job (a big first layer each); the v learners of one batch
     # size stacked in one job (their steps are too small to fill a core alone).
-    jobs = [("image", [setting]) for setting in settings] + [
-        ("vcs", [(rate, batch) for rate in rates]) for batch in batches
+    jobs = [("image", [setting]) for setting in settings["image"]] + [
+        ("vcs", [(rate, batch) for rate in rates["vcs"]]) for batch in batches
     ]
 
     def train_job(name: str, group: list[tuple[float, int]]) -> list[SensorimotorMap]:
@@ -228,7 +229,7 @@ def figure6(
             fitted_by[(name, *setting)] = m
     for name in ("image", "vcs"):
         X = inputs[name]
-        fitted = [fitted_by[(name, rate, batch)] for rate, batch in settings]
+        fitted = [fitted_by[(name, rate, batch)] for rate, batch in settings[name]]
         # Chosen on the learner's own validation split: the test sightings stay unseen.
         best = int(np.argmin([np.mean(m.validation_rmse_**2) for m in fitted]))
         m = fitted[best]
@@ -237,7 +238,7 @@ def figure6(
             np.asarray(m.history_["eval_rmse"]),
             float(np.sqrt(np.mean(err**2))),
             np.sqrt(np.mean(err**2, axis=0)),
-            settings[best],
+            settings[name][best],
         )
     bar.close()
     return Figure6Result(
@@ -260,6 +261,28 @@ def figure6(
         image_batch_size=results["image"][3][1],
         vcs_batch_size=results["vcs"][3][1],
     )
+
+
+def _rates_per_learner(
+    learning_rates: Sequence[float] | Mapping[str, Sequence[float]],
+) -> dict[str, list[float]]:
+    """The step sizes each learner tries: the same for both, or each its own."""
+    if isinstance(learning_rates, Mapping):
+        if set(learning_rates) != {"image", "vcs"}:
+            raise InputError(
+                f"learning_rates as a mapping needs the keys 'image' and 'vcs', got "
+                f"{sorted(learning_rates)}"
+            )
+        per = {name: learning_rates[name] for name in ("image", "vcs")}
+    else:
+        per = {"image": learning_rates, "vcs": learning_rates}
+    out = {}
+    for name, rates in per.items():
+        checked = [check_number("learning_rates", r, minimum=0.0, inclusive=False) for r in rates]
+        if not checked:
+            raise InputError(f"learning_rates must name at least one step size ({name})")
+        out[name] = checked
+    return out
 
 
 def _in_parallel(
