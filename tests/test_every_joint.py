@@ -4,10 +4,14 @@ them."""
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
+from vcs.errors import PlanningError, PlanReason
 from vcs.irep import discover
+from vcs.plan.pictures import PictureRoadmap
 from vcs.world import demo_scene, sample
 
 #: The project's fidelity target: RMS error per joint as a share of its sighted range.
@@ -18,6 +22,7 @@ def _shares(predicted: np.ndarray, truth: np.ndarray, span: np.ndarray) -> np.nd
     return np.sqrt(np.mean((predicted - truth) ** 2, axis=0)) / span
 
 
+@functools.lru_cache(maxsize=2)
 def _discovered(robot: str):
     scene = demo_scene(robot, obstacles=False)
     sightings = sample(scene, 3000, seed=0, progress=False)
@@ -57,3 +62,26 @@ def test_the_scara_joints_are_located_or_said_to_be_unresolved():
             assert joint.name in report.unresolved, (joint.name, share)
     quill = report.joints[2]
     assert quill.name in report.unresolved and quill.name in report.summary()
+
+
+@pytest.mark.slow
+def test_plans_start_where_the_pictured_arm_is_or_say_which_joint_they_cannot_place():
+    """Pictures of the 3-link arm beside its box: each is located within 2% of every joint,
+    or refused naming the joints. Among 200, one draws like another pose 93% of the last
+    joint's range away; the held-out error alone would have trusted it."""
+    irep, _, _, span = _discovered("arm3")
+    scene = demo_scene("arm3")
+    senses = PictureRoadmap.offline(irep, scene.render(None, "obstacles")).senses
+    poses = np.array(scene.free_poses(np.random.default_rng(5), 200))
+    kept, located = [], []
+    for pose in poses:
+        try:
+            q, _ = senses.locate(scene.render(pose, "both"))
+        except PlanningError as exc:
+            assert exc.reason == PlanReason.NOT_LOCATED
+            assert any(name in str(exc) for name in irep.joint_names), str(exc)
+            continue
+        kept.append(pose)
+        located.append(q)
+    assert len(kept) >= 190
+    assert np.all(_shares(np.array(located), np.array(kept), span) < TARGET)

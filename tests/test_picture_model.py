@@ -98,3 +98,35 @@ def test_a_search_that_misses_is_retried_from_the_alternatives(fitted):
     assert np.abs(found - truth).max() < 0.2  # every search found the right basin
     with pytest.raises(InputError, match="alternatives must have shape"):
         model.locate(pictures, wrong, alternatives=near)
+
+
+def _propeller(q: np.ndarray, side: int = 14) -> np.ndarray:
+    """Two equal dots on a bar turned about the centre by the one joint: turned by pi, the
+    bar draws the same picture, as a symmetric link does."""
+    grid = (np.arange(side) + 0.5) / side
+    gy, gx = np.meshgrid(grid, grid, indexing="ij")
+    out = np.zeros((len(q), side, side))
+    for sign in (1.0, -1.0):
+        centre = 0.5 + sign * 0.3 * np.stack([np.cos(q[:, 0]), np.sin(q[:, 0])], axis=1)
+        d2 = (gx[None] - centre[:, 0, None, None]) ** 2 + (gy[None] - centre[:, 1, None, None]) ** 2
+        out += np.exp(-d2 / (2 * 0.1**2))
+    return out.reshape(len(q), -1)
+
+
+def test_a_pose_its_look_alike_draws_as_well_is_as_uncertain_as_they_are_apart():
+    rng = np.random.default_rng(2)
+    q = rng.uniform(0.0, 2 * np.pi, (1200, 1))
+    model = PictureModel(random_state=0).fit(q, _propeller(q))
+    truth = rng.uniform(0.5, np.pi - 0.5, (20, 1))  # each has its look-alike at + pi inside
+    pictures = _propeller(truth)
+    located = model.locate(pictures, truth + 0.05)
+    assert np.all(np.abs(located - truth) < 0.05)
+    near = truth[:, None, :] + rng.uniform(-0.1, 0.1, (20, 4, 1))
+    # Starts that all come back to the pose: nothing else draws the picture.
+    assert np.all(model.ambiguity(pictures, located, near) < 0.05)
+    # A start by the look-alike ends there, fitting as well: the answer is pi uncertain.
+    with_twin = np.concatenate([near, truth[:, None, :] + np.pi], axis=1)
+    apart = model.ambiguity(pictures, located, with_twin)
+    np.testing.assert_allclose(apart, np.pi, atol=0.1)
+    with pytest.raises(InputError, match="alternatives"):
+        model.ambiguity(pictures, located, near[:, :, :0])

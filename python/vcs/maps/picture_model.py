@@ -222,6 +222,64 @@ class PictureModel:
             q[retry[better]] = tries[np.arange(len(retry)), best][better]
         return q
 
+    def ambiguity(
+        self,
+        features: ArrayLike,
+        located: ArrayLike,
+        alternatives: ArrayLike,
+        *,
+        iterations: int = _LOCATE_ITERATIONS,
+    ) -> NDArray[np.float64]:
+        """Per picture and joint, how far from ``located`` another command lies whose
+        expected picture fits the picture about as well: 0 where every search from
+        ``alternatives`` that fits comes back to ``located``.
+
+        A search from each alternative start (the query's neighbours' commands) counts as
+        fitting when it ends within :data:`_RETRY_FACTOR` times the model's held-out
+        distance, or within twice the located command's own. A picture two poses draw alike
+        (a folded arm and its mirror, to the camera) is fitted by both: the answer is then
+        as uncertain as they are apart, which no held-out average says (on the 3-link arm
+        beside its box, 1 picture in 200 located 93% of the last joint's range away, its
+        look-alike fitting as well).
+
+        Parameters
+        ----------
+        features : array-like of shape (n, n_features)
+        located : array-like of shape (n, n_joints)
+            The commands :meth:`locate` returned.
+        alternatives : array-like of shape (n, m, n_joints)
+            The other starts.
+
+        Returns
+        -------
+        ndarray of shape (n, n_joints), in the joints' units
+        """
+        self._check_fitted()
+        x = np.asarray(features, dtype=np.float64)
+        q = np.asarray(located, dtype=np.float64)
+        others = np.asarray(alternatives, dtype=np.float64)
+        m = self.map_
+        if x.ndim != 2 or q.shape != (len(x), m.n_features_in_):
+            raise InputError(
+                f"features ({x.shape}) and located ({q.shape}) must be one row per picture"
+            )
+        if others.ndim != 3 or others.shape[::2] != q.shape:
+            raise InputError(
+                f"alternatives must have shape ({len(x)}, m, {m.n_features_in_}), "
+                f"got {others.shape}"
+            )
+        n, k = others.shape[:2]
+        if n == 0 or k == 0:
+            return np.zeros_like(q)
+        steps = int(check_number("iterations", iterations, minimum=0))
+        own = np.sum((self.predict(q) - x) ** 2, axis=1)
+        ends, costs = self._search(np.repeat(x, k, axis=0), others.reshape(-1, q.shape[1]), steps)
+        ends, costs = ends.reshape(n, k, -1), costs.reshape(n, k)
+        typical = float(np.sum(m.validation_rmse_**2))
+        fits = costs <= np.maximum(_RETRY_FACTOR * typical, 2.0 * own)[:, None]
+        apart = np.abs(ends - q[:, None, :]) * fits[:, :, None]
+        return np.asarray(apart.max(axis=1), dtype=np.float64)
+
     def _search(
         self, x: NDArray[np.float64], q0: NDArray[np.float64], steps: int
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -307,7 +307,9 @@ class LocatedPose:
         Small where the picture pins the joint down, large for a joint the camera barely
         sees (on the 3-link arm the pictures it trusts at 2% are located within 1.2% RMS on
         every joint, those it refuses at 6%). With a picture model, the held-out error it
-        locates each joint with (:attr:`IRepresentation.fidelity`).
+        locates each joint with (:attr:`IRepresentation.fidelity`), or, larger, how far
+        another command lies whose expected picture fits this one as well
+        (:meth:`PictureModel.ambiguity <vcs.maps.picture_model.PictureModel.ambiguity>`).
     residual : float
         The query's normalised reconstruction residual.
     known : bool
@@ -403,8 +405,13 @@ class PictureSenses:
         found = irep.query(clean)
         if irep.picture_model is not None and irep.fidelity is not None:
             # Located between the sightings by the picture model: its uncertainty is the
-            # held-out error it was measured with, joint by joint.
-            spread = np.array([j.query_error for j in irep.fidelity.joints])
+            # held-out error it was measured with, joint by joint, or, where another pose
+            # draws this picture about as well, how far that pose lies.
+            held_out = np.array([j.query_error for j in irep.fidelity.joints])
+            other = irep.picture_model.ambiguity(
+                irep.querier.preprocess(clean[None]), found.q[None], irep.q[found.neighbours][None]
+            )[0]
+            spread = np.maximum(held_out, other)
             return LocatedPose(found.q, found.v, spread, found.residual, found.known)
         spread = _jackknife_spread(irep, irep.querier.preprocess(clean[None])[0], found.neighbours)
         # The neighbours' commands under the query weights, not f^-1(v): as accurate where
