@@ -196,21 +196,16 @@ class PictureModel:
                 f"start must have shape ({len(x)}, {m.n_features_in_}), got {q0.shape}"
             )
         others = None if alternatives is None else np.asarray(alternatives, dtype=np.float64)
-        if others is not None and (others.ndim != 3 or others.shape[::2] != q0.shape):
-            raise InputError(
-                f"alternatives must have shape ({len(x)}, m, {m.n_features_in_}), "
-                f"got {others.shape}"
-            )
+        if others is not None:
+            self._check_alternatives(others, q0)
         steps = int(check_number("iterations", iterations, minimum=0))
         if len(x) == 0:
             return q0.copy()
         q, cost = self._search(x, q0, steps)
         if others is None or others.shape[1] == 0:
             return q
-        # The squared distance a picture lies from its expected one at its own command,
-        # on the held-out sightings; a search ending well beyond it missed.
-        typical = float(np.sum(m.validation_rmse_**2))
-        retry = np.flatnonzero(cost > _RETRY_FACTOR * typical)
+        # A search ending well beyond the held-out distance missed.
+        retry = np.flatnonzero(cost > _RETRY_FACTOR * self._typical_distance())
         if retry.size:
             k = others.shape[1]
             tries, costs = self._search(
@@ -263,11 +258,7 @@ class PictureModel:
             raise InputError(
                 f"features ({x.shape}) and located ({q.shape}) must be one row per picture"
             )
-        if others.ndim != 3 or others.shape[::2] != q.shape:
-            raise InputError(
-                f"alternatives must have shape ({len(x)}, m, {m.n_features_in_}), "
-                f"got {others.shape}"
-            )
+        self._check_alternatives(others, q)
         n, k = others.shape[:2]
         if n == 0 or k == 0:
             return np.zeros_like(q)
@@ -275,10 +266,21 @@ class PictureModel:
         own = np.sum((self.predict(q) - x) ** 2, axis=1)
         ends, costs = self._search(np.repeat(x, k, axis=0), others.reshape(-1, q.shape[1]), steps)
         ends, costs = ends.reshape(n, k, -1), costs.reshape(n, k)
-        typical = float(np.sum(m.validation_rmse_**2))
-        fits = costs <= np.maximum(_RETRY_FACTOR * typical, 2.0 * own)[:, None]
+        fits = costs <= np.maximum(_RETRY_FACTOR * self._typical_distance(), 2.0 * own)[:, None]
         apart = np.abs(ends - q[:, None, :]) * fits[:, :, None]
         return np.asarray(apart.max(axis=1), dtype=np.float64)
+
+    def _typical_distance(self) -> float:
+        """The squared distance a picture lies from its expected one at its own command, on
+        the held-out sightings."""
+        return float(np.sum(self.map_.validation_rmse_**2))
+
+    def _check_alternatives(self, others: NDArray[np.float64], q: NDArray[np.float64]) -> None:
+        if others.ndim != 3 or others.shape[::2] != q.shape:
+            raise InputError(
+                f"alternatives must have shape ({len(q)}, m, {self.map_.n_features_in_}), "
+                f"got {others.shape}"
+            )
 
     def _search(
         self, x: NDArray[np.float64], q0: NDArray[np.float64], steps: int

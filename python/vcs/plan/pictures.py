@@ -402,18 +402,19 @@ class PictureSenses:
         obstacle = self.workspace.obstacle_mask(0)
         clean = paint_out(views[0], obstacle & ~robot[0], self.workspace.background(0))
         irep = self.workspace.irep
-        found = irep.query(clean)
+        features = irep.querier.preprocess(clean[None])  # once, for the query and its spread
+        found = irep.locate_features(features)[0]
         if irep.picture_model is not None and irep.fidelity is not None:
             # Located between the sightings by the picture model: its uncertainty is the
             # held-out error it was measured with, joint by joint, or, where another pose
             # draws this picture about as well, how far that pose lies.
             held_out = np.array([j.query_error for j in irep.fidelity.joints])
             other = irep.picture_model.ambiguity(
-                irep.querier.preprocess(clean[None]), found.q[None], irep.q[found.neighbours][None]
+                features, found.q[None], irep.q[found.neighbours][None]
             )[0]
             spread = np.maximum(held_out, other)
             return LocatedPose(found.q, found.v, spread, found.residual, found.known)
-        spread = _jackknife_spread(irep, irep.querier.preprocess(clean[None])[0], found.neighbours)
+        spread = _jackknife_spread(irep, features[0], found.neighbours)
         # The neighbours' commands under the query weights, not f^-1(v): as accurate where
         # the VCS is good, and still right where the embedding folds a joint away.
         return LocatedPose(found.q_local, found.v, spread, found.residual, found.known)
