@@ -1,8 +1,10 @@
 """Per joint, how precisely pictures locate the robot: the built-in robots and robots vcs was
 not tuned on, with the paper's VCS (image-distance graph, leading Isomap coordinates), the
 "image tangents" VCS (graph of command neighbours with image lengths, non-harmonic
-coordinates, smoothed along the pictures' own tangent planes) and today's (smoothed along the
-planes the commands explain, with the picture model where discover keeps one).
+coordinates, smoothed along the pictures' own tangent planes), both with every joint's
+commands taken as plain numbers, and today's (smoothed along the planes the commands explain,
+with the picture model where discover keeps one, and the joints that turn full circles found
+and compared on their circle).
 
 Usage: ``PYTHONPATH=python:tests python benches/fidelity.py [--n 3000] [--quick]``
 
@@ -27,14 +29,15 @@ import numpy as np
 import synthetic_robots as sr
 
 import vcs
+from vcs._joints import JointPeriods
 from vcs.irep.fidelity import joint_fidelity
 from vcs.plan.pictures import PictureRoadmap
 from vcs.space.dimension import estimate_dof
 from vcs.world import demo_scene, sample
 
-PAPER = dict(neighbourhoods="images", axes="leading")
+PAPER = dict(neighbourhoods="images", axes="leading", periods=None)
 #: The defaults before the commands' tangent planes and the picture model.
-IMAGE_TANGENTS = dict(tangents="images", smoothing=100.0, picture_model="never")
+IMAGE_TANGENTS = dict(tangents="images", smoothing=100.0, picture_model="never", periods=None)
 TODAY: dict = {}
 VCSES = (("paper", PAPER), ("image tangents", IMAGE_TANGENTS), ("today", TODAY))
 
@@ -44,7 +47,9 @@ def _uint8(images: np.ndarray) -> np.ndarray:
 
 
 def robots(n: int, quick: bool):
-    """``(name, train images, train q, test images, test q)`` for each robot."""
+    """``(name, train images, train q, test images, test q, turns)`` for each robot;
+    ``turns`` says which joints truly turn full circles (errors there are measured the
+    shorter way round, whatever the VCS assumed)."""
     n_test = 300
     for name in ("arm2", "arm3", "scara") if not quick else ("arm3",):
         scene = demo_scene(name, obstacles=False)
@@ -52,7 +57,7 @@ def robots(n: int, quick: bool):
             sample(scene, n, seed=0, progress=False),
             sample(scene, n_test, 1, progress=False),
         )
-        yield name, train.images, train.q, test.images, test.q
+        yield name, train.images, train.q, test.images, test.q, JointPeriods.none(train.q.shape[1])
     if quick:
         return
     variants = {
@@ -72,17 +77,22 @@ def robots(n: int, quick: bool):
         n_links, res = kw.pop("n_links"), kw.pop("res")
         imgs, q = sr.planar_arm(n + n_test, n_links, res, seed=11, **kw)
         imgs = _uint8(imgs)
-        yield name, imgs[:n], q[:n], imgs[n:], q[n:]
+        yield name, imgs[:n], q[:n], imgs[n:], q[n:], JointPeriods.none(n_links)
     imgs, q = sr.telescoping_arm(n + n_test, 64, seed=13)
     imgs = _uint8(imgs)
-    yield "telescoping 2-DOF 64px", imgs[:n], q[:n], imgs[n:], q[n:]
+    yield "telescoping 2-DOF 64px", imgs[:n], q[:n], imgs[n:], q[n:], JointPeriods.none(2)
     imgs, q = sr.rigid_body(n + n_test, 64, seed=12)
     imgs = _uint8(imgs)
-    yield "rigid body 3 DOF", imgs[:n], q[:n], imgs[n:], q[n:]
+    # It spins without stops: +-180 degrees is one pose.
+    turns = JointPeriods.of([0.0, 0.0, 2 * np.pi], q)
+    yield "rigid body 3 DOF, spinning", imgs[:n], q[:n], imgs[n:], q[n:], turns
 
 
-def rms_share(pred: np.ndarray, truth: np.ndarray, span: np.ndarray) -> np.ndarray:
-    return 100 * np.sqrt(np.mean((pred - truth) ** 2, axis=0)) / span
+def rms_share(pred: np.ndarray, truth: np.ndarray, span: np.ndarray, periods=None) -> np.ndarray:
+    """RMS error as % of each joint's range; a joint that turns full circles (``periods``,
+    :class:`vcs._joints.JointPeriods`) is compared the shorter way round."""
+    miss = pred - truth if periods is None else periods.difference(pred, truth)
+    return 100 * np.sqrt(np.mean(miss**2, axis=0)) / span
 
 
 def fidelity_table(n: int, quick: bool) -> None:
@@ -92,7 +102,7 @@ def fidelity_table(n: int, quick: bool) -> None:
         "| discover s |"
     )
     print("|---|---|---|---:|---:|---:|---|---:|")
-    for name, imgs, q, test_imgs, test_q in robots(n, quick):
+    for name, imgs, q, test_imgs, test_q, turns in robots(n, quick):
         span = q.max(0) - q.min(0)
         for label, overrides in VCSES:
             t = time.perf_counter()
@@ -100,8 +110,8 @@ def fidelity_table(n: int, quick: bool) -> None:
             took = time.perf_counter() - t
             batch = irep.query_many(test_imgs)
             report = irep.fidelity if irep.fidelity is not None else joint_fidelity(irep)
-            query = rms_share(batch.q, test_q, span)
-            local = rms_share(batch.q_local, test_q, span)
+            query = rms_share(batch.q, test_q, span, turns)
+            local = rms_share(batch.q_local, test_q, span, turns)
             inverse = 100 * irep.inverse_map.validation_rmse_ / span
             for j, jf in enumerate(report.joints):
                 verdict = "resolved" if jf.resolved else "NOT resolved"

@@ -456,8 +456,11 @@ def test_settings_are_checked_and_files_from_before_them_refit_as_built():
     # maps' old step; its stale keys (progress) are ignored.
     old = DiscoverSettings.from_dict({"n_neighbors": 8, "progress": True})
     assert old.smoothing == 0.0 and old.learning_rate == 3e-3 and old.n_neighbors == 8
+    assert old.picture_epochs == 200 and DiscoverSettings().picture_epochs == 300
     with pytest.raises(InputError, match="n_neighbors"):
         DiscoverSettings.from_dict({"n_neighbors": -1})
+    with pytest.raises(InputError, match="picture_epochs"):
+        DiscoverSettings(picture_epochs=0)
 
 
 @pytest.mark.parametrize("noise_std", [0.0, 2.0])

@@ -45,7 +45,13 @@ from vcs.errors import (
 )
 from vcs.io import Sightings
 from vcs.irep.settings import DiscoverSettings
-from vcs.maps import DistinguishabilityReport, QueryBatch, QueryResult, VisualQuery
+from vcs.maps import (
+    DistinguishabilityReport,
+    JointPeriods,
+    QueryBatch,
+    QueryResult,
+    VisualQuery,
+)
 from vcs.plan import PictureRoadmap, Reach, RoadmapPath, VisualRoadmap
 from vcs.sense import BackgroundSubtractor, pack_masks, segment, segment_obstacle
 from vcs.space import (
@@ -82,6 +88,7 @@ __all__ = [
     "QueryResult",
     "QueryBatch",
     "DistinguishabilityReport",
+    "JointPeriods",
     "figure6",
     "Figure6Result",
     # the Visual Roadmap

@@ -213,6 +213,24 @@ def _format_table(header: list[str], rows: list[list[str]]) -> str:
 # -- vcs discover ----------------------------------------------------------------------------
 
 
+def _periods_option(text: str) -> str | dict[str, float] | None:
+    """``--periods``: ``auto``, ``none``, or ``NAME=PERIOD`` pairs separated by commas."""
+    from vcs.errors import InputError
+
+    if text in ("auto", "none"):
+        return None if text == "none" else "auto"
+    periods = {}
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        try:
+            periods[name.strip()] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not name.strip():
+            raise InputError(f"--periods takes auto, none or NAME=PERIOD,..., got {text!r}")
+    return periods
+
+
 def _discover(args: argparse.Namespace) -> int:
     from vcs.app.plots import scree_plot
     from vcs.errors import InputError
@@ -256,9 +274,12 @@ def _discover(args: argparse.Namespace) -> int:
         settings,
         progress=not args.quiet,
         joint_names=sightings.joint_names,
+        periods=_periods_option(args.periods),
     )
     out = irep.save(args.out)
     print(f"{len(sightings)} sightings from {source}: DOF {irep.dof} ({irep.dof_evidence})")
+    if irep.periods.any:
+        print(irep.periods.describe(irep.joint_names))
     assert irep.fidelity is not None  # discover measures it
     print(irep.fidelity.summary())
     if args.dof is None:
@@ -635,6 +656,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=defaults.smoothing,
         help=f"strength of the VCS's tangent smoothing (default {defaults.smoothing:g}); 0 keeps "
         "Isomap's coordinates",
+    )
+    disc.add_argument(
+        "--periods",
+        default="auto",
+        metavar="auto|none|NAME=PERIOD,...",
+        help="the joints that turn full circles: found from the commands and pictures "
+        "(auto, the default), none, or each one's period, as wrist=6.2832",
     )
     disc.add_argument("--seed", type=int, default=defaults.random_state)
     disc.add_argument("--quiet", action="store_true")

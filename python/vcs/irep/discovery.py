@@ -9,14 +9,14 @@ dimension ``n`` is the first ``n`` axes of classical MDS at any larger dimension
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vcs import _core
-from vcs._joints import joint_span
+from vcs._joints import JointPeriods, joint_span
 from vcs._progress import progress_bar, stage_bar
 from vcs._validation import check_images, check_q
 from vcs.errors import InputError
@@ -28,6 +28,7 @@ from vcs.maps.joint_training import JointEpochCallback, fit_jointly
 from vcs.maps.picture_model import PictureModel
 from vcs.maps.query import VisualQuery
 from vcs.maps.sensorimotor import SensorimotorMap
+from vcs.maps.turns import joint_periods
 from vcs.sense.features import preprocess_images
 from vcs.sense.segmentation import BackgroundSubtractor
 from vcs.space.dimension import (
@@ -60,6 +61,7 @@ def discover(
     masks: ArrayLike | None = None,
     background: ArrayLike | None = None,
     joint_names: Sequence[str] | None = None,
+    periods: str | Mapping[str, float] | Sequence[float] | None = "auto",
     progress: bool = True,
     device: str | None = None,
     **overrides: Any,
@@ -86,6 +88,11 @@ def discover(
         Pictures of the empty workspace for the subtraction; default the sightings' median.
     joint_names : sequence of str, optional
         Names of the joints; default ``q0, q1, ...``.
+    periods : "auto", mapping of str to float, sequence of float or None, default="auto"
+        The joints that turn full circles (no stops), whose commands ``q`` and ``q + period``
+        are one pose. ``"auto"``: those whose commands cover a whole turn (2 pi, or 360)
+        and whose pictures close up across the seam (:func:`vcs.maps.turns.full_turns`);
+        ``None``: none; or ``{joint name: period}``, or one period per joint (0: no wrap).
     progress : bool, default=True
         Show a progress bar of the steps.
     device : str, optional
@@ -143,6 +150,7 @@ def discover(
         )
         stage("neighbourhood graph")
         image_neighbours = neighbours.first(k)
+        turns = joint_periods(periods, qa, names, image_neighbours.indices)
         graph_neighbours = (
             command_neighbours(features, qa / joint_span(qa), k)
             if s.neighbourhoods == "commands"
@@ -231,6 +239,7 @@ def discover(
             dof_evidence=evidence,
             n_fitted=n,
             settings=s,
+            periods=turns,
         )
         # What the camera sees of each joint, measured once here so that every user of the
         # representation (the file, the command line, the report) is told the same.
@@ -242,7 +251,7 @@ def discover(
         ):
             stage("picture model")
             without = irep.fidelity
-            irep.picture_model = _picture_model(qa, features, s, device, progress)
+            irep.picture_model = _picture_model(qa, turns, features, s, device, progress)
             irep.fidelity = joint_fidelity(irep)
             if s.picture_model == "auto" and _mean_share(irep.fidelity) >= _mean_share(without):
                 # Too few sightings for the model to place pictures better than their
@@ -285,6 +294,7 @@ def refit(irep: IRepresentation, *, progress: bool = True, **overrides: Any) -> 
         masks=irep.masks,
         background=irep.background,
         joint_names=irep.joint_names,
+        periods=list(irep.periods.periods),
         progress=progress,
         **overrides,
     )
@@ -316,12 +326,13 @@ def _epoch_progress(bar: Any, names: tuple[str, ...]) -> JointEpochCallback:
 
 def _picture_model(
     q: NDArray[np.float64],
+    turns: JointPeriods,
     features: NDArray[np.float32],
     s: DiscoverSettings,
     device: str | None,
     progress: bool,
 ) -> PictureModel:
-    model = PictureModel(random_state=s.random_state, device=device)
+    model = PictureModel(max_epochs=s.picture_epochs, random_state=s.random_state, device=device)
     bar = progress_bar(
         total=model.max_epochs, desc="picture model", unit="epoch", enabled=progress, position=1
     )
@@ -330,7 +341,7 @@ def _picture_model(
         bar.update()
         bar.set_postfix_str(f"val {val_rmse:.3g}")
 
-    model.fit(q, features, on_epoch=on_epoch)
+    model.fit(q, features, periods=turns, on_epoch=on_epoch)
     bar.close()
     return model
 

@@ -114,13 +114,9 @@ def joint_fidelity(
         v, _, idx, w = vq.locate_fitted(probes)  # the fit's own neighbour lists: no new search
     else:
         v, _, idx, w = vq.locate_features(vq.features_[probes], exclude=probes)
-    if irep.picture_model is None:
-        q_hat = irep.inverse_map.predict(v)
-    else:  # as IRepresentation.locate_features places a picture
-        q_local = np.einsum("nk,nkj->nj", w, irep.q[idx])
-        q_hat = irep.picture_model.locate(vq.features_[probes], q_local, alternatives=irep.q[idx])
+    q_hat, _, _ = irep.place(vq.features_[probes], v, idx, w)
     q_true = irep.q[probes]
-    query_rms = np.sqrt(np.mean((q_hat - q_true) ** 2, axis=0))
+    query_rms = np.sqrt(np.mean(irep.periods.difference(q_hat, q_true) ** 2, axis=0))
     span = joint_span(irep.q[:n])
     per_unit = _image_change(vq.features_[:n], irep.q[:n] / span, probes)
     spacing = float(np.median(vq.knn_distances_[:n, 0]))

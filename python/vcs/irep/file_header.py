@@ -14,6 +14,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from vcs.errors import FileFormatError, InputError
 from vcs.irep.settings import DiscoverSettings
 from vcs.maps.sensorimotor import SensorimotorMap
@@ -156,10 +159,37 @@ def _map_shapes(header: dict[str, Any], sizes: dict[str, tuple[int, int]]) -> di
     return shapes
 
 
+def stored_periods(header: dict[str, Any]) -> NDArray[np.float64]:
+    """The joints' periods a header stores, 0 for a joint that does not wrap around; none
+    wraps in files written before periods were stored.
+
+    Raises
+    ------
+    FileFormatError
+        Not one non-negative finite number per joint.
+    """
+    n_joints = len(_strings(header, "joint_names"))
+    given = header.get("joint_periods")
+    if given is None:
+        return np.zeros(n_joints)
+    if (
+        not isinstance(given, list)
+        or len(given) != n_joints
+        or not all(
+            isinstance(p, int | float) and not isinstance(p, bool) and math.isfinite(p) and p >= 0
+            for p in given
+        )
+    ):
+        raise _Bad(f"joint_periods is {given!r}, not one period (or 0) per joint")
+    return np.asarray(given, dtype=np.float64)
+
+
 def _picture_shapes(header: dict[str, Any], n_joints: int, n_features: int) -> dict[str, Any]:
     if header.get("picture_model") is None:
         return {}
-    config = _net_config(header, "picture_model", (n_joints, n_features), "picture model")
+    # The net reads a turning joint's cosine and sine.
+    n_inputs = n_joints + int(np.count_nonzero(stored_periods(header)))
+    config = _net_config(header, "picture_model", (n_inputs, n_features), "picture model")
     shapes = {f"{PICTURE_MODEL}.{k}": s for k, s in SensorimotorMap.array_shapes(config).items()}
     for key in ("joint_low", "joint_high"):
         shapes[f"{PICTURE_MODEL}.{key}"] = (n_joints,)
@@ -232,6 +262,7 @@ def check_header(
         if header.get("fidelity") is not None and not isinstance(header["fidelity"], dict):
             raise _Bad("fidelity is not a table")
         _querier(header)
+        stored_periods(header)
         declared = _declared(header)
         expected = _expected_shapes(header, declared)
     except _Bad as exc:

@@ -22,10 +22,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from vcs._joints import JointPeriods
 from vcs._validation import check_images, check_q
 from vcs.errors import FileFormatError, InputError
 from vcs.irep.fidelity_report import FidelityReport
 from vcs.irep.file_format import MAP_NAMES, PICTURE_MODEL, read_members, write_members
+from vcs.irep.file_header import stored_periods
 from vcs.irep.settings import DiscoverSettings
 from vcs.maps.distinguishability import DistinguishabilityReport, distinguishability, plot_pairs
 from vcs.maps.picture_model import PictureModel
@@ -78,6 +80,11 @@ class IRepresentation:
     picture_model : PictureModel or None
         The robot's picture of itself, which places queried pictures between the sightings
         (:mod:`vcs.maps.picture_model`); None when :func:`discover` did not need one.
+    periods : JointPeriods
+        The joints that turn full circles (:mod:`vcs.maps.turns`): located commands are
+        averaged and compared on their circle, and come back within the sighted turn. The
+        VCS is cut at each such joint's seam (its graph joins commands, not across the
+        seam), so ``f`` and ``f^-1`` read and give the commands as numbers.
     step_seconds : dict of str to float
         Wall-clock seconds of each step of the :func:`discover` run that made this
         representation, in order (``"silhouettes"``, ``"neighbourhood graph"``, ``"vcs"``,
@@ -105,6 +112,7 @@ class IRepresentation:
         settings: DiscoverSettings,
         fidelity: FidelityReport | None = None,
         picture_model: PictureModel | None = None,
+        periods: JointPeriods | None = None,
     ) -> None:
         self.dof = int(dof)
         self.images = images
@@ -122,6 +130,7 @@ class IRepresentation:
         self.settings = settings
         self.fidelity = fidelity
         self.picture_model = picture_model
+        self.periods = JointPeriods.none(q.shape[1]) if periods is None else periods
         self.step_seconds: dict[str, float] = {}
 
     # -- what it holds --------------------------------------------------------------------
@@ -198,14 +207,7 @@ class IRepresentation:
         per row) leaves a sighting out of its own row's neighbours."""
         feats = np.asarray(features)
         v, residual, idx, w = self.querier.locate_features(feats, exclude=exclude)
-        q_local = np.einsum("nk,nkj->nj", w, self.q[idx])
-        if self.picture_model is None:
-            q = self.inverse_map.predict(v)
-        else:
-            # Between the sightings: the command whose expected picture is nearest, found
-            # from the neighbours' commands, and its place in the VCS.
-            q = self.picture_model.locate(feats, q_local, alternatives=self.q[idx])
-            v = self.forward_map.predict(q)
+        q, v, q_local = self.place(feats, v, idx, w)
         return QueryBatch(
             v=v,
             q=q,
@@ -215,6 +217,31 @@ class IRepresentation:
             weights=w,
             q_local=q_local,
         )
+
+    def place(
+        self,
+        features: NDArray[Any],
+        v: NDArray[np.float64],
+        neighbours: NDArray[np.int64],
+        weights: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """The commands ``q`` and VCS coordinates ``v`` of pictures the querier has
+        reconstructed (their ``features``, ``v``, ``neighbours`` and ``weights``), and the
+        neighbours' commands under the weights, ``q_local``; see :meth:`query`."""
+        q_local = self.periods.mean(weights, self.q[neighbours])
+        if self.picture_model is not None:
+            # Between the sightings: the command whose expected picture is nearest, found
+            # from the neighbours' commands, and its place in the VCS.
+            q = self.picture_model.locate(features, q_local, alternatives=self.q[neighbours])
+            return q, self.forward_map.predict(q), q_local
+        q, v = self.inverse_map.predict(v), v.copy()
+        # Neighbours on both sides of a full turn's seam, where the VCS is cut: their v
+        # average to the middle of the turn, their commands on the circle do not.
+        seam = self.periods.straddles(self.q[neighbours])
+        if seam.any():
+            q[seam] = q_local[seam]
+            v[seam] = self.forward_map.predict(q_local[seam])
+        return q, v, q_local
 
     def query(self, image: ArrayLike) -> QueryResult:
         """Where is the robot in this picture? (paper, algorithm 1, step 5)
@@ -319,7 +346,7 @@ class IRepresentation:
             known=res_new <= self.querier.threshold_,
             neighbours=nbrs,
             weights=weights,
-            q_local=np.einsum("nk,nkj->nj", weights, self.q[nbrs]),
+            q_local=self.periods.mean(weights, self.q[nbrs]),
         )
 
     def subtractor(self, background: ArrayLike | None = None) -> BackgroundSubtractor:
@@ -353,7 +380,11 @@ class IRepresentation:
             Its :meth:`~DistinguishabilityReport.summary` says whether to trust plans.
         """
         report = distinguishability(
-            self.querier.knn_indices_, self.querier.knn_distances_, self.q, threshold=threshold
+            self.querier.knn_indices_,
+            self.querier.knn_distances_,
+            self.q,
+            threshold=threshold,
+            periods=self.periods,
         )
         if plot is not None:
             plot_pairs(report, self.images, plot, q=self.q, max_pairs=max_pairs)
@@ -392,6 +423,7 @@ class IRepresentation:
             "dof": self.dof,
             "n_fitted": self.n_fitted,
             "joint_names": list(self.joint_names),
+            "joint_periods": [float(p) for p in self.periods.periods],
             "dof_evidence": self.dof_evidence,
             "settings": self.settings.to_dict(),
             "fidelity": None if self.fidelity is None else self.fidelity.to_record(),
@@ -490,6 +522,7 @@ class IRepresentation:
             n_fitted=int(header["n_fitted"]),
             settings=DiscoverSettings.from_dict(header["settings"]),
         )
+        irep.periods = JointPeriods.of(stored_periods(header), irep.q)
         picture = header.get("picture_model")
         if picture is not None:
             prefix = PICTURE_MODEL + "."

@@ -111,6 +111,13 @@ class DiscoverSettings:
         visual query alone leaves a joint unresolved (:func:`vcs.irep.fidelity.joint_fidelity`;
         the 3-link arm's last joint: 5% of its range without, about 1% with), at the cost of
         training a net of a few hundred outputs; ``"always"`` and ``"never"`` decide anyway.
+    picture_epochs : int, default=300
+        The picture model's training budget (:class:`vcs.maps.PictureModel`). Its pictures
+        keep sharpening with more: on a 4-link arm vcs was not tuned on (64 px, last link
+        4 px long) 600 epochs locate the third joint within 1.47% of its range (RMS) against
+        1.99% at 300, and the fourth's median error falls from 3.0% to 1.9% (its RMS from
+        14.4% to 9.1%: it stays unresolved), in about twice the time (28 -> 53 s of
+        discover on the 2-core machine; ``benches/fidelity.py``'s robot).
     hidden : tuple of int, default=(64, 64)
         Hidden layers of both maps (step 4).
     max_epochs, patience : int, default=300, 60
@@ -140,6 +147,7 @@ class DiscoverSettings:
     smoothing: float = 30.0
     tangents: Tangents = "commands"
     picture_model: PictureModelUse = "auto"
+    picture_epochs: int = 300
     hidden: tuple[int, ...] = (64, 64)
     max_epochs: int = 300
     patience: int = 60
@@ -173,6 +181,7 @@ class DiscoverSettings:
             ) from None
         put("hidden", tuple(_check_count("hidden layer width", h, 1) for h in hidden))
         put("max_epochs", _check_count("max_epochs", self.max_epochs, 1))
+        put("picture_epochs", _check_count("picture_epochs", self.picture_epochs, 1))
         put("patience", _check_count("patience", self.patience, 1))
         put(
             "learning_rate",
@@ -216,6 +225,7 @@ class DiscoverSettings:
         values.setdefault("picture_model", "never")
         values.setdefault("schedule", "plateau")
         values.setdefault("max_epochs", 600)
+        values.setdefault("picture_epochs", 200)
         if isinstance(values.get("segmentation"), Mapping):
             seg = values["segmentation"]
             values["segmentation"] = Segmentation(

@@ -6,6 +6,7 @@
 * :mod:`~vcs.maps.picture_model` -- the robot's picture of itself, ``q -> features``, which
   places a picture between the sightings;
 * :mod:`~vcs.maps.distinguishability` -- poses the camera cannot tell apart (figure 3);
+* :mod:`~vcs.maps.turns` -- the joints that turn full circles, found from the sightings;
 * :mod:`~vcs.maps.figure6` -- the paper's figure 6: learning q from images or from ``v``.
 
 The sensorimotor maps and figure 6 need torch; they load on first use.
@@ -16,6 +17,7 @@ from typing import TYPE_CHECKING
 from vcs._lazy import lazy_names
 from vcs.maps.distinguishability import DistinguishabilityReport, distinguishability
 from vcs.maps.query import QueryBatch, QueryResult, VisualQuery
+from vcs.maps.turns import JointPeriods, full_turns
 
 if TYPE_CHECKING:
     from vcs.maps.figure6 import Figure6Result, figure6
@@ -25,6 +27,7 @@ if TYPE_CHECKING:
 __all__ = [
     "DistinguishabilityReport",
     "Figure6Result",
+    "JointPeriods",
     "PictureModel",
     "QueryBatch",
     "QueryResult",
@@ -32,6 +35,7 @@ __all__ = [
     "VisualQuery",
     "distinguishability",
     "figure6",
+    "full_turns",
 ]
 
 _TORCH_BACKED = {

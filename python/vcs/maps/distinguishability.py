@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from vcs._joints import joint_span
+from vcs._joints import JointPeriods, joint_span
 from vcs.errors import InputError
 
 __all__ = ["DistinguishabilityReport", "distinguishability", "plot_pairs"]
@@ -79,6 +79,7 @@ def distinguishability(
     *,
     threshold: float = 0.2,
     joint_range: ArrayLike | None = None,
+    periods: JointPeriods | None = None,
 ) -> DistinguishabilityReport:
     """Report image-space neighbours whose commands are far apart (paper, figure 3).
 
@@ -94,6 +95,9 @@ def distinguishability(
         percent; a symmetric robot's look-alikes by a large part of the range.
     joint_range : array-like of shape (n_joints,), optional
         Range of each joint; default the range spanned by ``q``.
+    periods : JointPeriods, optional
+        The joints that turn full circles, whose commands are compared the shorter way round
+        (the two sides of the seam draw one picture); default none.
 
     Returns
     -------
@@ -122,7 +126,8 @@ def distinguishability(
     a, b, d = a[first], b[first], dist.ravel()[first]
     keep = a != b
     a, b, d = a[keep], b[keep], d[keep]
-    qd = np.sqrt(np.mean(((Q[a] - Q[b]) / rng) ** 2, axis=1))
+    turns = JointPeriods.none(Q.shape[1]) if periods is None else periods
+    qd = np.sqrt(np.mean((turns.difference(Q[a], Q[b]) / rng) ** 2, axis=1))
     unit = float(np.median(dist[:, 0])) or 1.0
     far = np.flatnonzero(qd > float(threshold))
     order = far[np.argsort(-qd[far], kind="stable")]

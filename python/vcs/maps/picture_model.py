@@ -19,17 +19,18 @@ joint from 5% to about 1% of its range.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 import torch
 from numpy.typing import ArrayLike, NDArray
 
+from vcs._joints import JointPeriods
 from vcs._validation import check_number
 from vcs.errors import InputError, NotFittedError
 from vcs.maps.joint_training import fit_jointly
-from vcs.maps.sensorimotor import EpochCallback, SensorimotorMap
+from vcs.maps.sensorimotor import EpochCallback, Schedule, SensorimotorMap
 
 __all__ = ["PictureModel"]
 
@@ -56,11 +57,21 @@ class PictureModel:
         Hidden layers: a picture is hundreds of features, far more than a VCS. From 3000
         sightings, three of 256 locate the 3-link arm's joints within 0.23, 0.45 and 0.76% of
         their ranges (three of 128: 0.33, 0.67, 1.08%), and the SCARA's wrist within 1.7-1.9%
-        over three seeds of sightings (2.3% with 128), in about twice the training.
-    max_epochs, patience : int, default=200, 20
-        Training budget and early-stopping patience (on a seeded validation split).
-    learning_rate : float, default=3e-3
-        Adam step size.
+        over three seeds of sightings (2.3% with 128), in about twice the training (both
+        measured at 200 epochs of the plateau schedule).
+    max_epochs : int, default=300
+        Training budget: the net is fitted for this many epochs under a cosine schedule, and
+        its best held-out epoch kept (on a seeded validation split). The pictures keep
+        improving long after a stalling schedule stops: on a 3-link arm vcs was not tuned on
+        (80 px, last link 6 px long) the last joint was located within 2.86% of its range
+        after 200 epochs of the plateau schedule at 3e-3, 1.64% after 600, and 1.61% after
+        these 300 at 1e-2 (``benches/fidelity.py``).
+    patience : int, default=20
+        Early-stopping patience under ``schedule="plateau"``.
+    learning_rate : float, default=1e-2
+        Adam's first step size.
+    schedule : {"cosine", "plateau"}, default="cosine"
+        How the step size falls (:class:`~vcs.maps.sensorimotor.SensorimotorMap`).
     batch_size : int, default=256
     random_state : int, default=0
     device : str or torch.device, optional
@@ -73,15 +84,19 @@ class PictureModel:
         pictures' own squared distance).
     joint_low_, joint_high_ : ndarray of shape (n_joints,)
         The sighted range of each joint.
+    periods_ : JointPeriods
+        The joints that turn full circles: the net sees their cosine and sine, so that the
+        pictures it expects close up around the turn, and a search may cross the seam.
     """
 
     def __init__(
         self,
         *,
         hidden: Sequence[int] = (256, 256, 256),
-        max_epochs: int = 200,
+        max_epochs: int = 300,
         patience: int = 20,
-        learning_rate: float = 3e-3,
+        learning_rate: float = 1e-2,
+        schedule: Schedule = "cosine",
         batch_size: int = 256,
         random_state: int = 0,
         device: str | torch.device | None = None,
@@ -90,6 +105,7 @@ class PictureModel:
         self.max_epochs = max_epochs
         self.patience = patience
         self.learning_rate = learning_rate
+        self.schedule = schedule
         self.batch_size = batch_size
         self.random_state = random_state
         self.device = device
@@ -101,6 +117,7 @@ class PictureModel:
             max_epochs=self.max_epochs,
             patience=self.patience,
             learning_rate=self.learning_rate,
+            schedule=self.schedule,
             batch_size=self.batch_size,
             output_scale="shared",
             random_state=self.random_state,
@@ -108,9 +125,16 @@ class PictureModel:
         )
 
     def fit(
-        self, q: ArrayLike, features: ArrayLike, *, on_epoch: EpochCallback | None = None
+        self,
+        q: ArrayLike,
+        features: ArrayLike,
+        *,
+        periods: JointPeriods | None = None,
+        on_epoch: EpochCallback | None = None,
     ) -> PictureModel:
         """Learn the features of the sightings as a function of their commands.
+
+        ``periods`` names the joints that turn full circles (default: none does).
 
         Raises
         ------
@@ -120,15 +144,19 @@ class PictureModel:
         qa = np.asarray(q, dtype=np.float64)
         if qa.ndim != 2:
             raise InputError(f"q must have shape (n_samples, n_joints), got {qa.shape}")
+        turns = JointPeriods.none(qa.shape[1]) if periods is None else periods
+        if len(turns.periods) != qa.shape[1]:
+            raise InputError(f"periods are for {len(turns.periods)} joints, q has {qa.shape[1]}")
         # Through the stacked trainer, whose written-out gradients and flat Adam step take
         # about a third of autograd's time for a net this size (docs/benchmarks.md).
         (self.map_,) = fit_jointly(
             [self._new_map()],
-            [qa],
+            [turns.encode(qa)],
             [features],
             on_epoch=None if on_epoch is None else lambda _, *args: on_epoch(*args),
         )
         self.joint_low_, self.joint_high_ = qa.min(axis=0), qa.max(axis=0)
+        self.periods_ = turns
         return self
 
     def _check_fitted(self) -> None:
@@ -150,7 +178,7 @@ class PictureModel:
     def predict(self, q: ArrayLike) -> NDArray[np.float64]:
         """The features expected at commands ``q`` of shape (n, n_joints)."""
         self._check_fitted()
-        return self.map_.predict(q)
+        return self.map_.predict(self.periods_.encode(np.asarray(q, dtype=np.float64)))
 
     def locate(
         self,
@@ -191,10 +219,9 @@ class PictureModel:
         q0 = np.asarray(start, dtype=np.float64)
         if x.ndim != 2 or x.shape[1] != m.n_outputs_:
             raise InputError(f"features must have shape (n, {m.n_outputs_}), got {x.shape}")
-        if q0.shape != (len(x), m.n_features_in_):
-            raise InputError(
-                f"start must have shape ({len(x)}, {m.n_features_in_}), got {q0.shape}"
-            )
+        n_joints = len(self.joint_low_)
+        if q0.shape != (len(x), n_joints):
+            raise InputError(f"start must have shape ({len(x)}, {n_joints}), got {q0.shape}")
         others = None if alternatives is None else np.asarray(alternatives, dtype=np.float64)
         if others is not None:
             self._check_alternatives(others, q0)
@@ -253,8 +280,7 @@ class PictureModel:
         x = np.asarray(features, dtype=np.float64)
         q = np.asarray(located, dtype=np.float64)
         others = np.asarray(alternatives, dtype=np.float64)
-        m = self.map_
-        if x.ndim != 2 or q.shape != (len(x), m.n_features_in_):
+        if x.ndim != 2 or q.shape != (len(x), len(self.joint_low_)):
             raise InputError(
                 f"features ({x.shape}) and located ({q.shape}) must be one row per picture"
             )
@@ -267,7 +293,7 @@ class PictureModel:
         ends, costs = self._search(np.repeat(x, k, axis=0), others.reshape(-1, q.shape[1]), steps)
         ends, costs = ends.reshape(n, k, -1), costs.reshape(n, k)
         fits = costs <= np.maximum(_RETRY_FACTOR * self._typical_distance(), 2.0 * own)[:, None]
-        apart = np.abs(ends - q[:, None, :]) * fits[:, :, None]
+        apart = np.abs(self.periods_.difference(ends, q[:, None, :])) * fits[:, :, None]
         return np.asarray(apart.max(axis=1), dtype=np.float64)
 
     def _typical_distance(self) -> float:
@@ -278,7 +304,7 @@ class PictureModel:
     def _check_alternatives(self, others: NDArray[np.float64], q: NDArray[np.float64]) -> None:
         if others.ndim != 3 or others.shape[::2] != q.shape:
             raise InputError(
-                f"alternatives must have shape ({len(q)}, m, {self.map_.n_features_in_}), "
+                f"alternatives must have shape ({len(q)}, m, {len(self.joint_low_)}), "
                 f"got {others.shape}"
             )
 
@@ -288,21 +314,25 @@ class PictureModel:
         """Levenberg-Marquardt from ``q0``: the commands and their squared distances from
         ``x`` in feature units."""
         m = self.map_
+        centre, scale = self._search_units()
         span = self.joint_high_ - self.joint_low_
-        low = (self.joint_low_ - _OUTSIDE_SHARE * span - m.x_mean_) / m.x_scale_
-        high = (self.joint_high_ + _OUTSIDE_SHARE * span - m.x_mean_) / m.x_scale_
+        # A joint that turns full circles has no end to stop at.
+        turns = self.periods_.periodic
+        low = np.where(turns, -np.inf, (self.joint_low_ - _OUTSIDE_SHARE * span - centre) / scale)
+        high = np.where(turns, np.inf, (self.joint_high_ + _OUTSIDE_SHARE * span - centre) / scale)
         with torch.no_grad():
             dev = next(m.model_.parameters()).device
             as_t = _tensor_maker(dev)
+            net = self._net_of_units(as_t, centre, scale)
             target = as_t((x - m.y_mean_) / m.y_scale_)
             lo_t, hi_t = as_t(low), as_t(high)
-            z = torch.clamp(as_t((q0 - m.x_mean_) / m.x_scale_), lo_t, hi_t)
-            residual = m.model_(z) - target
+            z = torch.clamp(as_t((q0 - centre) / scale), lo_t, hi_t)
+            residual = net(z) - target
             cost = (residual**2).sum(dim=1)
             damping = torch.full_like(cost, 1e-3)
             eye = torch.eye(z.shape[1], dtype=z.dtype, device=dev)
             for _ in range(steps):
-                jac = _jacobians(m.model_, z)  # (n, n_features, n_joints)
+                jac = _jacobians(net, z)  # (n, n_features, n_joints)
                 normal = jac.transpose(1, 2) @ jac
                 grad = (jac.transpose(1, 2) @ residual[:, :, None])[:, :, 0]
                 diag = torch.diagonal(normal, dim1=1, dim2=2)
@@ -311,16 +341,55 @@ class PictureModel:
                 )
                 step = torch.linalg.solve(lhs, -grad[:, :, None])[:, :, 0]
                 trial = torch.clamp(z + step, lo_t, hi_t)
-                trial_residual = m.model_(trial) - target
+                trial_residual = net(trial) - target
                 trial_cost = (trial_residual**2).sum(dim=1)
                 better = trial_cost < cost
                 z = torch.where(better[:, None], trial, z)
                 residual = torch.where(better[:, None], trial_residual, residual)
                 cost = torch.where(better, trial_cost, cost)
                 damping = torch.where(better, damping / 3.0, damping * 4.0).clamp(1e-9, 1e9)
-        q = z.cpu().numpy().astype(np.float64) * m.x_scale_ + m.x_mean_
-        scale = float(np.mean(m.y_scale_)) ** 2  # one shared output scale
-        return q, cost.cpu().numpy().astype(np.float64) * scale
+        q = self.periods_.wrap(z.cpu().numpy().astype(np.float64) * scale + centre)
+        out_scale = float(np.mean(m.y_scale_)) ** 2  # one shared output scale
+        return q, cost.cpu().numpy().astype(np.float64) * out_scale
+
+    def _search_units(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The centre and scale of each joint in the search: the net's own input
+        standardisation where it reads the command itself, the sighted turn's middle and
+        the spread of a uniform turn where it reads a cosine and sine."""
+        m = self.map_
+        turns = self.periods_
+        if not turns.any:
+            return m.x_mean_, m.x_scale_
+        plain = ~turns.periodic
+        n_plain = int(np.count_nonzero(plain))
+        centre = (self.joint_low_ + self.joint_high_) / 2
+        scale = np.where(turns.periodic, turns.periods / np.sqrt(12.0), 1.0)
+        centre[plain], scale[plain] = m.x_mean_[:n_plain], m.x_scale_[:n_plain]
+        return centre, scale
+
+    def _net_of_units(
+        self, as_t: Any, centre: NDArray[np.float64], scale: NDArray[np.float64]
+    ) -> Callable[[torch.Tensor], torch.Tensor]:
+        """The net as a function of the search's units (standardised features out)."""
+        m = self.map_
+        turns = self.periods_
+        if not turns.any:
+            return m.model_  # the search's units are the net's own inputs
+        plain, periodic = ~turns.periodic, turns.periodic
+        c_t, s_t = as_t(centre), as_t(scale)
+        radius = as_t(turns.periods[periodic] / (2 * np.pi))
+        mean_t, in_scale_t = as_t(m.x_mean_), as_t(m.x_scale_)
+        plain_t, periodic_t = torch.as_tensor(plain), torch.as_tensor(periodic)
+
+        def net(z: torch.Tensor) -> torch.Tensor:
+            q = z * s_t + c_t
+            angle = q[:, periodic_t] / radius
+            encoded = torch.cat(
+                [q[:, plain_t], radius * torch.cos(angle), radius * torch.sin(angle)], dim=1
+            )
+            return m.model_((encoded - mean_t) / in_scale_t)
+
+        return net
 
     # -- plain-array state ----------------------------------------------------------------
 
@@ -328,6 +397,7 @@ class PictureModel:
         """The trained model as JSON-able settings and plain arrays (no pickle)."""
         self._check_fitted()
         config, arrays = self.map_.to_arrays()
+        config = {**config, "joint_periods": [float(p) for p in self.periods_.periods]}
         arrays = dict(arrays)
         arrays["joint_low"] = np.asarray(self.joint_low_, dtype=np.float64)
         arrays["joint_high"] = np.asarray(self.joint_high_, dtype=np.float64)
@@ -337,7 +407,7 @@ class PictureModel:
     def array_shapes(config: dict[str, Any]) -> dict[str, tuple[int, ...]]:
         """The shape of every array of :meth:`to_arrays` for ``config``."""
         shapes = SensorimotorMap.array_shapes(config)
-        n_joints = int(config["n_features_in"])
+        n_joints = len(picture_periods(config))
         return {**shapes, "joint_low": (n_joints,), "joint_high": (n_joints,)}
 
     @classmethod
@@ -363,11 +433,38 @@ class PictureModel:
         model.map_ = net
         model.joint_low_ = np.asarray(arrays["joint_low"], dtype=np.float64)
         model.joint_high_ = np.asarray(arrays["joint_high"], dtype=np.float64)
-        if model.joint_low_.shape != (net.n_features_in_,) or model.joint_high_.shape != (
-            net.n_features_in_,
-        ):
+        periods = picture_periods(config)
+        n_joints = len(periods)
+        if model.joint_low_.shape != (n_joints,) or model.joint_high_.shape != (n_joints,):
             raise InputError("picture model joint ranges do not match its inputs")
+        model.periods_ = JointPeriods(periods, np.where(periods > 0, model.joint_low_, 0.0))
+        if model.periods_.n_encoded != net.n_features_in_:
+            raise InputError(
+                f"the picture model's net reads {net.n_features_in_} inputs, its "
+                f"{n_joints} joints ({int(np.count_nonzero(periods))} turning) give "
+                f"{model.periods_.n_encoded}"
+            )
         return model
+
+
+def picture_periods(config: dict[str, Any]) -> NDArray[np.float64]:
+    """The joints' periods in a picture model's settings; none wraps in files written
+    before periods were stored (the net then reads each joint's command).
+
+    Raises
+    ------
+    InputError
+        Periods that are not non-negative finite numbers.
+    """
+    given = config.get("joint_periods")
+    if given is None:
+        return np.zeros(int(config["n_features_in"]))
+    if not isinstance(given, list) or not all(
+        isinstance(p, int | float) and not isinstance(p, bool) and np.isfinite(p) and p >= 0
+        for p in given
+    ):
+        raise InputError(f"picture model joint_periods is {given!r}, not periods")
+    return np.asarray(given, dtype=np.float64)
 
 
 def _tensor_maker(device: torch.device) -> Any:
@@ -377,7 +474,7 @@ def _tensor_maker(device: torch.device) -> Any:
     return as_t
 
 
-def _jacobians(model: torch.nn.Module, z: torch.Tensor) -> torch.Tensor:
+def _jacobians(model: Callable[[torch.Tensor], torch.Tensor], z: torch.Tensor) -> torch.Tensor:
     """``d model(z) / d z`` for every row, by central differences: one batched pass for all
     rows and inputs, for the few joints of a robot beside hundreds of features. Exact
     derivatives are not needed: a step is kept only if it lowers the true distance."""

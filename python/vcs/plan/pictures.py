@@ -808,6 +808,7 @@ def _jackknife_spread(
     for drop in range(k):
         rest = np.delete(neighbours, drop)
         w = reconstruction_weights(x, vq.features_[rest].astype(np.float64)[None], vq.reg)[0]
-        estimates[drop] = w @ irep.q[rest]
-    offsets = estimates - estimates.mean(axis=0)
+        estimates[drop] = irep.periods.mean(w[None], irep.q[rest][None])[0]
+    centre = irep.periods.mean(np.full((1, k), 1.0 / k), estimates[None])[0]
+    offsets = irep.periods.difference(estimates, centre)
     return np.sqrt((k - 1) / k * np.sum(offsets * offsets, axis=0))

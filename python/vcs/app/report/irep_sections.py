@@ -85,6 +85,8 @@ def dof_section(folder: Path, irep: IRepresentation, *, true_dof: int | None = N
         sentences.append(f"From the pictures alone the robot has {irep.dof} degrees of freedom.")
     if irep.fidelity is not None:
         sentences.append(irep.fidelity.dof_verdict)
+    if irep.periods.any:
+        sentences.append(irep.periods.describe(irep.joint_names))
     figures = []
     if np.isfinite(rv).any():
         sentences.append(
