@@ -91,16 +91,20 @@ def test_discover_passes_the_vcs_settings_on(robot_data):
     assert not out.with_name("raw-scree.png").exists()  # a given DOF has no curve
 
 
-def test_discover_takes_the_joints_periods_and_says_so(robot_data, capsys):
+def test_discover_takes_the_joints_periods_and_picture_epochs_and_says_so(robot_data, capsys):
     import vcs
 
     folder, images, q_csv = robot_data
     out = folder / "turning.vcs"
     args = ["discover", "--images", str(images), "--q", str(q_csv), "--out", str(out)]
     capsys.readouterr()
-    assert main([*args, "--dof", "2", "--quiet", "--periods", "y=1.5"]) == 0
+    assert (
+        main([*args, "--dof", "2", "--quiet", "--periods", "y=1.5", "--picture-epochs", "7"]) == 0
+    )
     assert "Turning full circles: y (period 1.5)" in capsys.readouterr().out
-    np.testing.assert_array_equal(vcs.IRepresentation.load(out).periods.periods, [0.0, 1.5])
+    irep = vcs.IRepresentation.load(out)
+    np.testing.assert_array_equal(irep.periods.periods, [0.0, 1.5])
+    assert irep.settings.picture_epochs == 7
     assert main([*args, "--dof", "2", "--quiet", "--periods", "y"]) == 2
     assert "--periods takes auto, none or NAME=PERIOD" in capsys.readouterr().err
 

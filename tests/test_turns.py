@@ -195,6 +195,25 @@ def test_the_picture_model_searches_across_the_seam(spinning, spinning_irep):
     assert not plain.periods_.any
 
 
+def test_commands_counting_whole_turns_are_kept_within_one_when_periods_are_given(spinning):
+    images, q = spinning
+    counted = q.copy()
+    turns = np.random.default_rng(3).integers(-3, 4, size=len(q))
+    counted[:, 2] += TURN * turns  # an encoder that counts turns: the same poses
+    irep = discover(
+        images[:2000], counted[:2000], progress=False, picture_model="never", periods=[0, 0, TURN]
+    )
+    assert np.ptp(irep.q[:, 2]) < TURN
+    np.testing.assert_allclose(irep.periods.difference(irep.q, counted[:2000]), 0.0, atol=1e-9)
+    found = irep.query_many(images[2000:])
+    err = irep.periods.difference(found.q, counted[2000:]) / np.ptp(irep.q, axis=0)
+    assert np.all(np.sqrt(np.mean(err**2, axis=0)) < 0.02)
+    # Left to find them, discover does not: the commands span seven turns, not one.
+    assert not discover(
+        images[:600], counted[:600], progress=False, dof=3, max_epochs=1, picture_model="never"
+    ).periods.any
+
+
 def test_periods_survive_the_file_and_old_files_wrap_nothing(spinning_irep, tmp_path):
     path = spinning_irep.save(tmp_path / "spin.vcs")
     back = IRepresentation.load(path)

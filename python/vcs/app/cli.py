@@ -266,6 +266,7 @@ def _discover(args: argparse.Namespace) -> int:
         axes=args.axes,
         disconnected=args.disconnected,
         smoothing=args.smoothing,
+        picture_epochs=args.picture_epochs,
         random_state=args.seed,
     )
     irep = discover(
@@ -656,6 +657,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=defaults.smoothing,
         help=f"strength of the VCS's tangent smoothing (default {defaults.smoothing:g}); 0 keeps "
         "Isomap's coordinates",
+    )
+    disc.add_argument(
+        "--picture-epochs",
+        type=int,
+        default=defaults.picture_epochs,
+        help="training budget of the picture model, where one is trained (default "
+        f"{defaults.picture_epochs}); more locates joints that change few pixels more precisely",
     )
     disc.add_argument(
         "--periods",

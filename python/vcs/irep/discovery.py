@@ -93,6 +93,8 @@ def discover(
         are one pose. ``"auto"``: those whose commands cover a whole turn (2 pi, or 360)
         and whose pictures close up across the seam (:func:`vcs.maps.turns.full_turns`);
         ``None``: none; or ``{joint name: period}``, or one period per joint (0: no wrap).
+        The sightings' commands of such a joint are kept within one turn, from their least
+        (``irep.q``): commands that count whole turns are found only when given here.
     progress : bool, default=True
         Show a progress bar of the steps.
     device : str, optional
@@ -151,6 +153,9 @@ def discover(
         stage("neighbourhood graph")
         image_neighbours = neighbours.first(k)
         turns = joint_periods(periods, qa, names, image_neighbours.indices)
+        # One turn of each: a joint's commands given unwrapped (an encoder counting turns)
+        # are the same poses as their values within the turn.
+        qa = turns.wrap(qa)
         graph_neighbours = (
             command_neighbours(features, qa / joint_span(qa), k)
             if s.neighbourhoods == "commands"
