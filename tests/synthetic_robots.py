@@ -104,16 +104,17 @@ def planar_arm(
     lengths: Sequence[float] | None = None,
     widths: Sequence[float] | float = 0.06,
     colours: Sequence[Sequence[float]] | None = None,
-    joint_range: float = 135.0,
+    joint_range: float | Sequence[float] = 135.0,
     base: Sequence[float] = (0.5, 0.5),
     seed: int = 0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """An n-link planar arm with a fixed base, joints uniform in +-joint_range degrees: n DOF."""
+    """An n-link planar arm with a fixed base, joints uniform in +-joint_range degrees (one
+    for all, or one per joint): n DOF."""
     rng = _rng(seed)
     lengths = list(lengths) if lengths is not None else [0.44 / n_links] * n_links
     widths = [widths] * n_links if np.isscalar(widths) else list(widths)
     colours = list(colours) if colours is not None else list(DEFAULT_COLOURS[:n_links])
-    lim = np.deg2rad(joint_range)
+    lim = np.deg2rad(np.broadcast_to(np.asarray(joint_range, dtype=float), (n_links,)))
     q = rng.uniform(-lim, lim, size=(n, n_links))
     out = np.empty((n, res, res, 3), np.float32)
     for i in range(n):

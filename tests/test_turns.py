@@ -84,11 +84,24 @@ def test_encode_decode_round_trip_and_wrap_into_the_sighted_turn():
     [
         (lambda: sr.rigid_body(1500, 48, seed=3), [0, 0, TURN]),
         (lambda: sr.planar_arm(1500, 2, 48, seed=3, joint_range=180), [TURN, TURN]),
+        (
+            lambda: sr.planar_arm(
+                1500,
+                2,
+                56,
+                seed=21,
+                lengths=[0.22, 0.16],
+                widths=[0.06, 0.035],
+                joint_range=[180, 120],
+                colours=[(0.2, 0.6, 0.2), (0.9, 0.4, 0.1)],
+            ),
+            [TURN, 0],
+        ),
         # stops at +-175 degrees: the babbling never fills the gap at the seam
         (lambda: sr.rigid_body(1500, 48, seed=3, rotation_range=175), [0, 0, 0]),
         (lambda: sr.planar_arm(1500, 3, 48, seed=3), [0, 0, 0]),
     ],
-    ids=["rigid body", "arm2 no stops", "rigid body +-175", "arm3 +-135"],
+    ids=["rigid body", "arm2 no stops", "arm2 base without stops", "rigid body +-175", "arm3"],
 )
 def test_full_turns_are_found_where_the_commands_and_pictures_close(robot, want):
     images, q = robot()
