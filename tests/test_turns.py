@@ -10,7 +10,7 @@ import synthetic_robots as sr
 from vcs._joints import JointPeriods
 from vcs.app.cli import _periods_option
 from vcs.errors import FileFormatError, InputError
-from vcs.irep import discover
+from vcs.irep import discover, refit
 from vcs.irep.representation import IRepresentation
 from vcs.maps.distinguishability import distinguishability
 from vcs.maps.picture_model import PictureModel
@@ -244,6 +244,10 @@ def test_periods_change_nothing_where_no_joint_turns():
     assert not auto.periods.any
     np.testing.assert_array_equal(auto.v, none.v)
     np.testing.assert_array_equal(auto.query_many(images[:30]).q, none.query_many(images[:30]).q)
+    # refit keeps a representation's periods unless told otherwise
+    told = refit(auto, progress=False, periods={"q1": TURN})
+    assert list(told.periods.periods) == [0.0, TURN]
+    assert list(refit(told, progress=False).periods.periods) == [0.0, TURN]
 
 
 def test_a_file_with_bad_periods_is_refused(spinning_irep, tmp_path):

@@ -288,10 +288,19 @@ _STEPS = (
 _HARMONIC_CANDIDATES = 4
 
 
-def refit(irep: IRepresentation, *, progress: bool = True, **overrides: Any) -> IRepresentation:
+def refit(
+    irep: IRepresentation,
+    *,
+    progress: bool = True,
+    periods: str | Mapping[str, float] | Sequence[float] | None = "kept",
+    **overrides: Any,
+) -> IRepresentation:
     """Run :func:`discover` again on all of an i-representation's sightings (fitted and added
-    with :meth:`~IRepresentation.add_sightings`), with its settings unless overridden; returns
-    the new representation (``irep`` is unchanged)."""
+    with :meth:`~IRepresentation.add_sightings`), with its settings unless overridden, and its
+    joints' periods unless ``periods`` is given (as :func:`discover` takes it); returns the
+    new representation (``irep`` is unchanged)."""
+    if isinstance(periods, str) and periods == "kept":
+        periods = list(irep.periods.periods)
     return discover(
         irep.images,
         irep.q,
@@ -299,7 +308,7 @@ def refit(irep: IRepresentation, *, progress: bool = True, **overrides: Any) -> 
         masks=irep.masks,
         background=irep.background,
         joint_names=irep.joint_names,
-        periods=list(irep.periods.periods),
+        periods=periods,
         progress=progress,
         **overrides,
     )
