@@ -111,6 +111,14 @@ def test_full_turns_are_found_where_the_commands_and_pictures_close(robot, want)
     np.testing.assert_allclose(full_turns(np.rad2deg(q), nbrs), in_degrees)
 
 
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+def test_full_turns_from_800_sightings(seed):
+    """Fewer sightings: each end's neighbours are fewer, and the count is noisier."""
+    for stops, want in ((180, TURN), (175, 0.0), (170, 0.0)):
+        images, q = sr.rigid_body(800, 48, seed=seed, rotation_range=stops)
+        assert full_turns(q, _image_neighbours(images))[2] == want, stops
+
+
 def test_a_prismatic_joint_whose_range_measures_a_turn_is_not_one():
     images, q = sr.telescoping_arm(1500, 48, seed=4)
     q = q.copy()

@@ -22,8 +22,13 @@ from vcs.errors import InputError
 
 __all__ = ["JointPeriods", "full_turns", "joint_periods"]
 
-#: The share of a turn at each end of a joint's sighted range whose sightings are tested.
-_END = 0.04
+#: The share of a turn at each end of a joint's sighted range whose sightings are tested, and
+#: how far their neighbours are counted. Over 5 seeds each of 200, 400, 800 and 2000
+#: sightings of a spinning body, the body with stops at +-175 and +-170 degrees and 2-link
+#: arms with one or both joints free, 8% was wrong 4 times in 100 (3 of them the +-175 body
+#: taken to turn, at 200-400 sightings: its ends, 10 degrees apart, look alike), 4% 9 times
+#: (7 of them full turns missed, one at 800 sightings).
+_END = 0.08
 #: A seam gap up to this many times the widest gap between the sighted commands elsewhere
 #: still counts as babbling across it.
 _GAP_FACTOR = 3.0
