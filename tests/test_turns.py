@@ -256,6 +256,10 @@ def test_periods_change_nothing_where_no_joint_turns():
     told = refit(auto, progress=False, periods={"q1": TURN})
     assert list(told.periods.periods) == [0.0, TURN]
     assert list(refit(told, progress=False).periods.periods) == [0.0, TURN]
+    # sightings added later are kept within the turn too
+    told.add_sightings(images[:5], q[:5] + [0.0, 3 * TURN], allow_unknown=True)
+    np.testing.assert_allclose(told.q[-5:], told.periods.wrap(q[:5]))
+    assert np.ptp(told.q[:, 1]) < TURN
 
 
 def test_a_file_with_bad_periods_is_refused(spinning_irep, tmp_path):

@@ -311,7 +311,8 @@ class IRepresentation:
             (then nothing is added).
         """
         imgs = self._query_images(images, "images")
-        qa = check_q(q, len(imgs), len(self.joint_names))
+        # Within one turn of each joint that turns full circles, as discover keeps them.
+        qa = self.periods.wrap(check_q(q, len(imgs), len(self.joint_names)))
         feats = self.querier.preprocess(imgs)
         # Check before changing anything: a refusal must leave the representation as it was.
         _, residual, _, _ = self.querier.locate_features(feats)

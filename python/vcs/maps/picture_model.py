@@ -364,6 +364,7 @@ class PictureModel:
         n_plain = int(np.count_nonzero(plain))
         centre = (self.joint_low_ + self.joint_high_) / 2
         scale = np.where(turns.periodic, turns.periods / np.sqrt(12.0), 1.0)
+        # JointPeriods.encode puts the plain joints' commands first.
         centre[plain], scale[plain] = m.x_mean_[:n_plain], m.x_scale_[:n_plain]
         return centre, scale
 
@@ -384,6 +385,7 @@ class PictureModel:
         def net(z: torch.Tensor) -> torch.Tensor:
             q = z * s_t + c_t
             angle = q[:, periodic_t] / radius
+            # JointPeriods.encode's columns, in torch: plain commands, cosines, sines.
             encoded = torch.cat(
                 [q[:, plain_t], radius * torch.cos(angle), radius * torch.sin(angle)], dim=1
             )
