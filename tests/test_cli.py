@@ -6,6 +6,7 @@ import json
 import re
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import cv2
@@ -13,10 +14,10 @@ import numpy as np
 import pytest
 from report_pages import read_page
 
-from vcs.app.cli import EXIT_BAD_INPUT, EXIT_NO_PATH, main
+from vcs.app.cli import EXIT_BAD_INPUT, EXIT_NO_PATH, _show_vcs_warning, main
 from vcs.app.report.words import REFUSAL_SENTENCES
 from vcs.app.truth import VERDICTS
-from vcs.errors import PlanReason
+from vcs.errors import DofWarning, ObstaclePictureWarning, PlanReason
 from vcs.world import demo_scene, obstacle_pictures, sample
 
 #: The sections of algorithm 1 on every plan page, and those of one plan.
@@ -460,3 +461,15 @@ def test_discover_checks_its_output_before_the_work(robot_data, tmp_path, capsys
     assert f"--out {out}: the folder {out.parent} does not exist" in err and ".tmp" not in err
     assert main(["discover", "--images", str(images), "--q", str(q_csv), "--out", str(tmp_path)])
     assert "is a folder; give a file name" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("category", [DofWarning, ObstaclePictureWarning])
+def test_vcs_warnings_print_as_one_line_a_person_reads(category, capsys):
+    """vcs's own warnings reach the terminal as ``vcs: warning: ...``, not as Python's
+    file-and-line form."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        warnings.showwarning = _show_vcs_warning
+        warnings.warn("the images read DOF 4", category, stacklevel=1)
+    err = capsys.readouterr().err
+    assert err == "vcs: warning: the images read DOF 4\n"

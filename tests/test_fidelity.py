@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vcs.errors import InputError
+from vcs.errors import DofWarning, InputError
 from vcs.irep import discover, joint_fidelity
+from vcs.irep.fidelity_report import FidelityReport
 from vcs.sense.features import preprocess_images
 from vcs.space.dimension import estimate_dof
 from vcs.world import demo_scene, sample
@@ -113,6 +114,38 @@ def test_joints_that_move_together_are_told_apart_from_unseen_ones():
     assert "the images show all of them" in report.dof_verdict
 
 
+def test_a_moving_part_nobody_commands_raises_a_warning_and_the_commands_bound_the_dof(disk):
+    """The disk's two coordinates drawn, but only the first given as a command: the images
+    read 2, a rigid robot moved by one command cannot show more than 1, and discover says
+    so (a warning, the verdict) instead of building a VCS the commands cannot span."""
+    _, irep = disk
+    with pytest.warns(DofWarning, match="images read DOF 2.*move in 1 independent"):
+        one = discover(irep.images, irep.q[:, :1], progress=False, max_epochs=30)
+    assert one.dof == 1 and one.v.shape == (len(irep.q), 1)
+    report = one.fidelity
+    assert report is not None and (report.image_dof, report.command_dof) == (2, 1)
+    assert "the images alone read 2" in report.dof_verdict
+    assert "the images alone read 2" in report.summary()
+    # Where the images and the commands agree, nothing is said and nothing is bounded.
+    assert irep.fidelity is not None and irep.fidelity.image_dof == 2
+    assert irep.fidelity.dof_verdict == "DOF 2: one per commanded joint."
+
+
+def test_what_the_images_read_survives_the_report_record(disk):
+    _, irep = disk
+    report = joint_fidelity(irep, n_probes=100, image_dof=3)
+    record = report.to_record()
+    again = FidelityReport.from_record(record, report.distinguishability)
+    assert again == report and again.image_dof == 3
+    # Files from before the field read None, and say nothing about the images' own count.
+    del record["image_dof"]
+    old = FidelityReport.from_record(record, report.distinguishability)
+    assert old.image_dof is None and old.dof_verdict == "DOF 2: one per commanded joint."
+    for bad in (0, 2.5, True, "3"):
+        with pytest.raises(TypeError, match="image_dof"):
+            FidelityReport.from_record({**record, "image_dof": bad}, report.distinguishability)
+
+
 @pytest.mark.slow
 def test_aliased_pictures_do_not_raise_the_dof_above_the_commands():
     """Point-sampled renders of the 3-link arm read 4 dimensions from the images alone; the
@@ -120,7 +153,10 @@ def test_aliased_pictures_do_not_raise_the_dof_above_the_commands():
     scene = demo_scene("arm3", obstacles=False, supersample=1)
     s = sample(scene, 2000, seed=0, progress=False)
     assert estimate_dof(s.images).dof == 4  # the images alone read one too many
-    irep = discover(s.images, s.q, progress=False, max_epochs=20, picture_model="never")
+    with pytest.warns(DofWarning, match="images read DOF 4"):
+        irep = discover(s.images, s.q, progress=False, max_epochs=20, picture_model="never")
     assert irep.dof == 3 and irep.v.shape == (2000, 3)
     assert "the images read 4" in irep.dof_evidence and "Aliased" in irep.dof_evidence
     assert irep.fidelity is not None and irep.fidelity.command_dof == 3
+    assert irep.fidelity.image_dof == 4
+    assert "the images alone read 4" in irep.fidelity.summary()

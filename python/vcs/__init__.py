@@ -32,6 +32,7 @@ from vcs._core import __version__
 from vcs._lazy import lazy_names
 from vcs.errors import (
     DisconnectedGraphError,
+    DofWarning,
     FileFormatError,
     InputError,
     InputTypeError,
@@ -121,6 +122,7 @@ __all__ = [
     "PlanningError",
     "PlanReason",
     "ObstaclePictureWarning",
+    "DofWarning",
 ]
 
 if TYPE_CHECKING:  # what __getattr__ below provides, for type checkers and IDEs

@@ -23,6 +23,7 @@ __all__ = [
     "KernelError",
     "MissingDependencyError",
     "ObstaclePictureWarning",
+    "DofWarning",
 ]
 
 
@@ -123,3 +124,10 @@ class ObstaclePictureWarning(UserWarning):
     """An obstacle picture's segmented obstacle covers pixels the robot covers in most
     sightings: the robot's fixed base is in it (the robot cannot leave the scene), or the
     picture lacks something every sighting shows. Every pose would then overlap it."""
+
+
+class DofWarning(UserWarning):
+    """The images read more degrees of freedom than the commands move in: impossible for a
+    rigid robot under a fixed camera, so :func:`vcs.discover` takes the commands' count. The
+    pictures change for some other reason too (point-sampled rendering, a moving background
+    or camera, changing light, a second moving body)."""

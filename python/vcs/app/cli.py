@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, BinaryIO, Literal, get_args
 
 import numpy as np
 
-from vcs.errors import ObstaclePictureWarning, PlanningError, VcsError
+from vcs.errors import DofWarning, ObstaclePictureWarning, PlanningError, VcsError
 from vcs.irep.settings import Axes, Disconnected, DiscoverSettings, NeighbourhoodSource
 from vcs.space.graph import Geodesics
 
@@ -728,7 +728,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _show_vcs_warning(message, category, filename, lineno, file=None, line=None):  # type: ignore[no-untyped-def]
     """vcs's own warnings as one line a person reads; others as Python shows them."""
-    if issubclass(category, ObstaclePictureWarning):
+    if issubclass(category, (ObstaclePictureWarning, DofWarning)):
         print(f"vcs: warning: {message}", file=sys.stderr)
     else:
         _python_showwarning(message, category, filename, lineno, file, line)

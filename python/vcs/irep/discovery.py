@@ -9,6 +9,7 @@ dimension ``n`` is the first ``n`` axes of classical MDS at any larger dimension
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -19,7 +20,7 @@ from vcs import _core
 from vcs._joints import JointPeriods, joint_span
 from vcs._progress import progress_bar, stage_bar
 from vcs._validation import check_images, check_q
-from vcs.errors import InputError
+from vcs.errors import DofWarning, InputError
 from vcs.irep.fidelity import command_dimension, joint_fidelity
 from vcs.irep.fidelity_report import FidelityReport
 from vcs.irep.representation import IRepresentation
@@ -176,9 +177,21 @@ def discover(
         rv = np.asarray(iso.residual_variance_[: s.max_dim], dtype=np.float64)
         lap("vcs")
         stage("DOF")
+        image_dof = None
         if s.dof is None:
             estimate = _estimate(features, rv, noise, neighbours, knn, s, progress)
+            image_dof = estimate.dof
             n_dof, evidence = _at_most_the_commands(estimate.dof, estimate.evidence, qa, s)
+            if n_dof < image_dof:
+                warnings.warn(
+                    f"the images read DOF {image_dof}, but the commands move in {n_dof} "
+                    f"independent directions and a rigid robot under a fixed camera cannot "
+                    f"show more: the VCS takes {n_dof}. Point-sampled (aliased) pictures, a "
+                    "moving background or camera, changing light or a second moving body make "
+                    "the images read high",
+                    DofWarning,
+                    stacklevel=2,
+                )
         else:
             n_dof, evidence = s.dof, f"dof = {s.dof} given"
         lap("dof")
@@ -249,7 +262,7 @@ def discover(
         # What the camera sees of each joint, measured once here so that every user of the
         # representation (the file, the command line, the report) is told the same.
         stage("joint fidelity")
-        irep.fidelity = joint_fidelity(irep)
+        irep.fidelity = joint_fidelity(irep, image_dof=image_dof)
         lap("fidelity")
         if s.picture_model == "always" or (
             s.picture_model == "auto" and not all(j.resolved for j in irep.fidelity.joints)
@@ -257,7 +270,7 @@ def discover(
             stage("picture model")
             without = irep.fidelity
             irep.picture_model = _picture_model(qa, turns, features, s, device, progress)
-            irep.fidelity = joint_fidelity(irep)
+            irep.fidelity = joint_fidelity(irep, image_dof=image_dof)
             if s.picture_model == "auto" and _mean_share(irep.fidelity) >= _mean_share(without):
                 # Too few sightings for the model to place pictures better than their
                 # neighbours do (a 3-link arm from 1500): the query stays as it was.

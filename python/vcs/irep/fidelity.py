@@ -77,6 +77,7 @@ def joint_fidelity(
     n_probes: int = 500,
     tolerance: float = DEFAULT_TOLERANCE,
     random_state: int = 0,
+    image_dof: int | None = None,
 ) -> FidelityReport:
     """Measure, per joint, how precisely the i-representation locates it from pictures.
 
@@ -88,6 +89,9 @@ def joint_fidelity(
     tolerance : float, default=0.02
         The share of a joint's range within which it counts as resolved.
     random_state : int, default=0
+    image_dof : int, optional
+        What the images alone read, before the commands bounded it (:func:`vcs.discover`
+        passes it); the report's verdict says so when it is more than ``irep.dof``.
 
     Returns
     -------
@@ -139,4 +143,5 @@ def joint_fidelity(
         len(probes),
         dof=irep.dof,
         command_dof=command_dimension(irep.q[:n] / span, probes),
+        image_dof=image_dof,
     )

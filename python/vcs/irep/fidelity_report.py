@@ -86,6 +86,10 @@ class FidelityReport:
         The VCS's dimension: the degrees of freedom the images show.
     command_dof : int
         The independent directions the commands take (:func:`joint_fidelity`, Notes).
+    image_dof : int or None
+        What the images alone read, when :func:`vcs.discover` estimated the DOF; it can
+        exceed ``dof``, which the commands bound. None when the DOF was given, and in files
+        written before this field.
     """
 
     joints: tuple[JointFidelity, ...]
@@ -94,6 +98,7 @@ class FidelityReport:
     n_probes: int
     dof: int
     command_dof: int
+    image_dof: int | None = None
 
     @property
     def dof_verdict(self) -> str:
@@ -104,6 +109,14 @@ class FidelityReport:
             if self.command_dof < n_joints
             else f"the {n_joints} commanded joints move independently"
         )
+        if self.image_dof is not None and self.image_dof > self.dof:
+            return (
+                f"DOF {self.dof}, bounded by the commands: the images alone read "
+                f"{self.image_dof}, but {moved}, and a rigid robot under a fixed camera cannot "
+                f"show more than {self.command_dof}. Point-sampled (aliased) pictures, a moving "
+                "background or camera, changing light, a second moving body or strong noise "
+                "make the images read high; check the sightings."
+            )
         if self.dof > self.command_dof:
             return (
                 f"DOF {self.dof} from the images, but {moved}: impossible for a rigid robot "
@@ -135,6 +148,7 @@ class FidelityReport:
             "n_probes": self.n_probes,
             "dof": self.dof,
             "command_dof": self.command_dof,
+            "image_dof": self.image_dof,
         }
 
     @classmethod
@@ -153,6 +167,7 @@ class FidelityReport:
             n_probes=int(record["n_probes"]),
             dof=int(record["dof"]),
             command_dof=int(record["command_dof"]),
+            image_dof=_optional_count(record.get("image_dof")),
         )
 
     @property
@@ -180,6 +195,14 @@ class FidelityReport:
         lines.append(self.dof_verdict)
         lines.append(self.distinguishability.summary())
         return "\n".join(lines)
+
+
+def _optional_count(value: object) -> int | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise TypeError(f"image_dof must be a positive integer or null, got {value!r}")
+    return value
 
 
 def _flag(value: object) -> bool:

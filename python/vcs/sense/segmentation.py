@@ -73,7 +73,8 @@ def _drop_speckle(masks: NDArray[np.bool_], min_area: int) -> NDArray[np.bool_]:
         )
         keep = stats[:, cv2.CC_STAT_AREA] >= min_area
         keep[0] = False  # label 0 is the background
-        out[start : start + len(part)] = keep[labels].reshape(len(part), h + 1, w)[:, :h]
+        kept = keep[np.asarray(labels, dtype=np.intp)]
+        out[start : start + len(part)] = kept.reshape(len(part), h + 1, w)[:, :h]
     return out
 
 

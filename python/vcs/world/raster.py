@@ -57,7 +57,7 @@ class Projected:
 def _hull(points: NDArray[np.float64]) -> NDArray[np.float64]:
     # cv2.convexHull works on float32; asking for indices keeps the float64 vertices exact.
     idx = cv2.convexHull(points.astype(np.float32), returnPoints=False)
-    return points[idx.ravel()]
+    return points[np.asarray(idx, dtype=np.intp).ravel()]
 
 
 def project_parts(parts: list[Part], camera: Camera) -> list[Projected]:
