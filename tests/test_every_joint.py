@@ -62,6 +62,11 @@ def test_the_scara_joints_are_located_or_said_to_be_unresolved():
             assert joint.name in report.unresolved, (joint.name, share)
     quill = report.joints[2]
     assert quill.name in report.unresolved and quill.name in report.summary()
+    # Image-space neighbours far apart in q differ mostly in the quill: the verdict blames
+    # the camera, which cannot tell its values apart, not a symmetry.
+    looks = report.distinguishability
+    assert int(np.argmax(looks.joint_shares)) == 2 and looks.joint_shares[2] > 0.5
+    assert f"{quill.name} is not resolved (the joint report)" in report.summary()
 
 
 @pytest.mark.slow

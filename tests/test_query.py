@@ -221,9 +221,12 @@ def test_arm2_held_out_images_give_q():
 # Visual distinguishability (figure 3).
 
 
-def _bar_images(theta: np.ndarray, res: int = 32) -> np.ndarray:
-    """A uniformly coloured bar through the image centre: theta and theta + pi look alike."""
+def _bar_images(theta: np.ndarray, res: int = 32, shift: np.ndarray | None = None) -> np.ndarray:
+    """A uniformly coloured bar through the image centre: theta and theta + pi look alike.
+    ``shift`` moves the bar's centre sideways, by up to a tenth of the image either way."""
     yy, xx = (np.mgrid[0:res, 0:res] + 0.5) / res - 0.5
+    if shift is not None:
+        xx = xx[None] - 0.1 * shift[:, None, None]
     d = np.abs(-np.sin(theta)[:, None, None] * xx + np.cos(theta)[:, None, None] * yy)
     along = np.abs(np.cos(theta)[:, None, None] * xx + np.sin(theta)[:, None, None] * yy)
     bar = np.clip(1.5 - d * res / 1.5, 0, 1) * (along < 0.4)
@@ -248,8 +251,43 @@ def test_symmetric_robot_is_reported(tmp_path):
     np.testing.assert_allclose(dq, np.pi, atol=0.15)
     assert np.all(report.q_distance > 0.2) and np.all(np.diff(report.q_distance) <= 0)
     assert "NOT visually distinguishable" in report.summary()
+    np.testing.assert_allclose(report.joint_shares, [1.0])
+    assert "most in q0 (100%)" in report.summary()
+    assert "visual symmetry in bar" in report.summary(["bar"])
     png = plot_pairs(report, images, tmp_path / "pairs.png", q=theta[:, None])
     assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_look_alikes_name_the_joint_they_differ_in():
+    """The symmetric bar slid sideways too: the slide shows, the half-turn does not, so the
+    look-alikes differ in the angle alone, and the verdict names it. Said of a joint the
+    joint report could not resolve, the verdict blames the camera, not a symmetry."""
+    rng = np.random.default_rng(1)
+    theta, slide = rng.uniform(0, 1.5 * np.pi, 900), rng.uniform(-1.0, 1.0, 900)
+    images = _bar_images(theta, shift=slide)
+    q = np.column_stack([slide, theta])
+    vq = VisualQuery(n_neighbors=8).fit(
+        VisualQuery(blur=0.05).preprocess(images), np.zeros((900, 1))
+    )
+    report = distinguishability(vq.knn_indices_, vq.knn_distances_, q)
+    assert len(report) > 50
+    # Ground truth: the look-alikes are half a turn apart in the angle. (A few are not: a
+    # horizontal bar slid along itself moves only its ends.)
+    pairs = report.pairs
+    half_turn = np.abs(np.abs(theta[pairs[:, 0]] - theta[pairs[:, 1]]) - np.pi) < 0.2
+    assert half_turn.mean() > 0.98
+    span = q.max(0) - q.min(0)
+    squared = (((q[pairs[:, 0]] - q[pairs[:, 1]]) / span) ** 2).sum(axis=0)
+    np.testing.assert_allclose(report.joint_shares, squared / squared.sum(), rtol=1e-9)
+    assert report.joint_shares[1] > 0.95
+    names = ["slide", "angle"]
+    text = report.summary(names)
+    assert "most in angle (" in text and "slide (" not in text
+    assert "visual symmetry in angle" in text
+    barely = report.summary(names, unresolved=["angle"])
+    assert "angle is not resolved" in barely and "symmetry" not in barely
+    with pytest.raises(InputError, match="3 joint names for 2 joints"):
+        report.summary(["a", "b", "c"])
 
 
 def test_disk_is_distinguishable(disk, tmp_path):

@@ -193,7 +193,8 @@ class FidelityReport:
         else:
             lines.append(f"Every joint is located within {100 * self.tolerance:g}% of its range.")
         lines.append(self.dof_verdict)
-        lines.append(self.distinguishability.summary())
+        names = [j.name for j in self.joints]
+        lines.append(self.distinguishability.summary(names, self.unresolved))
         return "\n".join(lines)
 
 

@@ -8,6 +8,7 @@ neighbours, and :func:`plot_pairs` draws the worst of them side by side.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,6 +39,11 @@ class DistinguishabilityReport:
         The ``q_distance`` above which an image-space neighbour pair is reported.
     n_checked : int
         Neighbour pairs examined.
+    joint_shares : ndarray of shape (n_joints,)
+        Each joint's share of the reported pairs' squared command differences (each as a
+        fraction of its range), summing to 1; zeros when no pair is reported. One joint
+        carrying most of it is either a symmetry about that joint or a joint the camera
+        barely tells apart (:meth:`summary`).
     """
 
     pairs: NDArray[np.int64]
@@ -45,6 +51,7 @@ class DistinguishabilityReport:
     q_distance: NDArray[np.float64]
     threshold: float
     n_checked: int
+    joint_shares: NDArray[np.float64]
 
     def __len__(self) -> int:
         return len(self.pairs)
@@ -54,21 +61,44 @@ class DistinguishabilityReport:
         """True when no pair was found: the sightings support the assumption of note 1."""
         return len(self.pairs) == 0
 
-    def summary(self) -> str:
-        """One paragraph for a person."""
+    def summary(
+        self, joint_names: Sequence[str] | None = None, unresolved: Sequence[str] = ()
+    ) -> str:
+        """One paragraph for a person. ``joint_names`` name the joints the look-alikes
+        differ in; those in ``unresolved`` (the joint report's, :class:`vcs.FidelityReport`)
+        are said to be barely seen rather than symmetric."""
         if self.distinguishable:
             return (
                 f"visually distinguishable: none of {self.n_checked} image-space neighbour "
                 f"pairs differ by more than {self.threshold:.0%} of the joint ranges in q"
             )
         worst = self.pairs[0]
+        names = (
+            list(joint_names)
+            if joint_names is not None
+            else [f"q{j}" for j in range(len(self.joint_shares))]
+        )
+        if len(names) != len(self.joint_shares):
+            raise InputError(f"{len(names)} joint names for {len(self.joint_shares)} joints")
+        # the main joint always, then the others that carry a tenth or more
+        ranked = np.argsort(-self.joint_shares, kind="stable")
+        order = [ranked[0]] + [j for j in ranked[1:3] if self.joint_shares[j] >= 0.1]
+        along = ", ".join(f"{names[j]} ({self.joint_shares[j]:.0%})" for j in order)
+        main = names[order[0]]
+        why = (
+            f"{main} is not resolved (the joint report): the camera barely tells its values "
+            "apart, and"
+            if main in unresolved
+            else f"The robot probably has a visual symmetry in {main}, or {main} changes the "
+            "picture little next to the other joints:"
+        )
         return (
             f"NOT visually distinguishable: {len(self)} of {self.n_checked} image-space "
             f"neighbour pairs differ by more than {self.threshold:.0%} of the joint ranges in q "
             f"(worst: sightings {worst[0]} and {worst[1]}, q distance "
             f"{self.q_distance[0]:.2f} at image distance {self.image_distance[0]:.2f} x the "
-            "typical neighbour distance). The robot probably has a visual symmetry: poses "
-            "planned through these sightings may be confused (paper, figure 3)."
+            f"typical neighbour distance), most in {along} of the squared difference. "
+            f"{why} poses planned through these sightings may be confused (paper, figure 3)."
         )
 
 
@@ -131,12 +161,15 @@ def distinguishability(
     unit = float(np.median(dist[:, 0])) or 1.0
     far = np.flatnonzero(qd > float(threshold))
     order = far[np.argsort(-qd[far], kind="stable")]
+    squared = np.sum((turns.difference(Q[a[far]], Q[b[far]]) / rng) ** 2, axis=0)
+    total = float(squared.sum())
     return DistinguishabilityReport(
         pairs=np.column_stack([a[order], b[order]]).astype(np.int64).reshape(-1, 2),
         image_distance=d[order] / unit,
         q_distance=qd[order],
         threshold=float(threshold),
         n_checked=int(len(a)),
+        joint_shares=squared / total if total > 0 else np.zeros(Q.shape[1]),
     )
 
 

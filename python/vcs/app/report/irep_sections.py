@@ -170,7 +170,8 @@ def distinguishability_section(folder: Path, irep: IRepresentation) -> Section:
         if irep.fidelity is not None
         else irep.check_distinguishability()
     )
-    verdict = report.summary()
+    unresolved = irep.fidelity.unresolved if irep.fidelity is not None else ()
+    verdict = report.summary(irep.joint_names, unresolved)
     sentences = [verdict[0].upper() + verdict[1:] + ("" if verdict.endswith(".") else ".")]
     if report.distinguishable:
         # Every neighbour pair, most different commands first: the closest calls.
