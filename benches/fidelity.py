@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import time
+import warnings
 
 import numpy as np
 import synthetic_robots as sr
@@ -123,11 +124,14 @@ def fidelity_table(n: int, quick: bool) -> None:
 
 
 def _dofs(sightings) -> tuple[int, int]:
-    """The DOF from the images alone and discover's (which the commands bound)."""
+    """The DOF from the images alone and discover's (which the commands bound; the table
+    shows both, so discover's warning when they differ is not printed as well)."""
     alone = estimate_dof(sightings.images).dof
-    irep = vcs.discover(
-        sightings.images, sightings.q, progress=False, max_epochs=1, picture_model="never"
-    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", vcs.DofWarning)
+        irep = vcs.discover(
+            sightings.images, sightings.q, progress=False, max_epochs=1, picture_model="never"
+        )
     return alone, irep.dof
 
 
