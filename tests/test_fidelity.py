@@ -119,7 +119,7 @@ def test_a_moving_part_nobody_commands_raises_a_warning_and_the_commands_bound_t
     read 2, a rigid robot moved by one command cannot show more than 1, and discover says
     so (a warning, the verdict) instead of building a VCS the commands cannot span."""
     _, irep = disk
-    with pytest.warns(DofWarning, match="images read DOF 2.*move in 1 independent"):
+    with pytest.warns(DofWarning, match="images read 2.*move in 1 independent"):
         one = discover(irep.images, irep.q[:, :1], progress=False, max_epochs=30)
     assert one.dof == 1 and one.v.shape == (len(irep.q), 1)
     report = one.fidelity
@@ -153,7 +153,7 @@ def test_aliased_pictures_do_not_raise_the_dof_above_the_commands():
     scene = demo_scene("arm3", obstacles=False, supersample=1)
     s = sample(scene, 2000, seed=0, progress=False)
     assert estimate_dof(s.images).dof == 4  # the images alone read one too many
-    with pytest.warns(DofWarning, match="images read DOF 4"):
+    with pytest.warns(DofWarning, match="images read 4"):
         irep = discover(s.images, s.q, progress=False, max_epochs=20, picture_model="never")
     assert irep.dof == 3 and irep.v.shape == (2000, 3)
     assert "the images read 4" in irep.dof_evidence and "Aliased" in irep.dof_evidence

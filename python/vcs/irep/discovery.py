@@ -22,7 +22,7 @@ from vcs._progress import progress_bar, stage_bar
 from vcs._validation import check_images, check_q
 from vcs.errors import DofWarning, InputError
 from vcs.irep.fidelity import command_dimension, joint_fidelity
-from vcs.irep.fidelity_report import FidelityReport
+from vcs.irep.fidelity_report import READING_HIGH, FidelityReport
 from vcs.irep.representation import IRepresentation
 from vcs.irep.settings import DiscoverSettings
 from vcs.maps.joint_training import JointEpochCallback, fit_jointly
@@ -182,16 +182,6 @@ def discover(
             estimate = _estimate(features, rv, noise, neighbours, knn, s, progress)
             image_dof = estimate.dof
             n_dof, evidence = _at_most_the_commands(estimate.dof, estimate.evidence, qa, s)
-            if n_dof < image_dof:
-                warnings.warn(
-                    f"the images read DOF {image_dof}, but the commands move in {n_dof} "
-                    f"independent directions and a rigid robot under a fixed camera cannot "
-                    f"show more: the VCS takes {n_dof}. Point-sampled (aliased) pictures, a "
-                    "moving background or camera, changing light or a second moving body make "
-                    "the images read high",
-                    DofWarning,
-                    stacklevel=2,
-                )
         else:
             n_dof, evidence = s.dof, f"dof = {s.dof} given"
         lap("dof")
@@ -379,18 +369,19 @@ def _at_most_the_commands(
     """The images' DOF, but never more than the directions the commands move in: a rigid
     robot under a fixed camera cannot show more. Point-sampled (aliased) renders step as
     edges cross pixels and read one dimension high (the 3-link arm: 4 at 64, 96 and 128 px),
-    as do a moving background or lighting; the evidence says so."""
+    as do a moving background or lighting; the evidence says so, and a
+    :class:`~vcs.errors.DofWarning` to the caller of :func:`discover`."""
     rng = np.random.default_rng(s.random_state)
     probes = np.sort(rng.choice(len(q), size=min(500, len(q)), replace=False))
     moved = command_dimension(q / joint_span(q), probes.astype(np.int64))
     if dof <= moved:
         return dof, evidence
-    return moved, (
-        f"{evidence}; the images read {dof}, but the commands move in {moved} independent "
-        f"directions and a rigid robot under a fixed camera cannot show more: DOF {moved}. "
-        "Aliased (point-sampled) pictures, a moving background or camera, changing light or "
-        "a second moving body make the images read high"
+    bounded = (
+        f"the images read {dof}, but the commands move in {moved} independent directions "
+        f"and a rigid robot under a fixed camera cannot show more: DOF {moved}. {READING_HIGH}"
     )
+    warnings.warn(bounded, DofWarning, stacklevel=3)
+    return moved, f"{evidence}; {bounded}"
 
 
 def _mean_share(report: FidelityReport) -> float:

@@ -12,6 +12,12 @@ from vcs.maps.distinguishability import DistinguishabilityReport
 
 __all__ = ["FidelityReport", "JointFidelity"]
 
+#: Why the images can read more DOF than a rigid robot's commands allow.
+READING_HIGH = (
+    "Aliased (point-sampled) pictures, a moving background or camera, changing light, a "
+    "second moving body or strong noise make the images read high"
+)
+
 
 @dataclass(frozen=True)
 class JointFidelity:
@@ -113,9 +119,7 @@ class FidelityReport:
             return (
                 f"DOF {self.dof}, bounded by the commands: the images alone read "
                 f"{self.image_dof}, but {moved}, and a rigid robot under a fixed camera cannot "
-                f"show more than {self.command_dof}. Point-sampled (aliased) pictures, a moving "
-                "background or camera, changing light, a second moving body or strong noise "
-                "make the images read high; check the sightings."
+                f"show more than {self.command_dof}. {READING_HIGH}; check the sightings."
             )
         if self.dof > self.command_dof:
             return (
