@@ -157,11 +157,12 @@ def distinguishability(
     keep = a != b
     a, b, d = a[keep], b[keep], d[keep]
     turns = JointPeriods.none(Q.shape[1]) if periods is None else periods
-    qd = np.sqrt(np.mean((turns.difference(Q[a], Q[b]) / rng) ** 2, axis=1))
+    apart = (turns.difference(Q[a], Q[b]) / rng) ** 2  # per pair and joint, in range units
+    qd = np.sqrt(np.mean(apart, axis=1))
     unit = float(np.median(dist[:, 0])) or 1.0
     far = np.flatnonzero(qd > float(threshold))
     order = far[np.argsort(-qd[far], kind="stable")]
-    squared = np.sum((turns.difference(Q[a[far]], Q[b[far]]) / rng) ** 2, axis=0)
+    squared = apart[far].sum(axis=0)
     total = float(squared.sum())
     return DistinguishabilityReport(
         pairs=np.column_stack([a[order], b[order]]).astype(np.int64).reshape(-1, 2),
