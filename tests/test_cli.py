@@ -199,7 +199,11 @@ def test_a_refused_plan_still_writes_a_page_that_says_why(irep_file, tmp_path, c
     assert page.order == PLAN_SECTIONS  # nothing to execute
     why = f"No route was planned: {REFUSAL_SENTENCES[PlanReason.START_BLOCKED]}."
     assert why in page.sections["roadmap"].text and why in page.lead
-    assert "The planner said" not in page.sections["roadmap"].text  # it would say it twice
+    # The planner's own words say more: what the pictures showed, and what stood in for the
+    # pose offline.
+    said = page.sections["roadmap"].text
+    assert "The planner said" in said and "px shared with obstacle 0" in said
+    assert "judged by its nearest sighting" in said
     assert page.sections["roadmap"].images == ["vcs.png"]
     assert "the start (green) and the goal (star)" in page.sections["roadmap"].captions[0]
     assert page.sections["obstacle"].images == ["obstacle.png"]
@@ -323,7 +327,9 @@ def test_failures_exit_non_zero_with_a_message(irep_file, tmp_path, capsys):
     on_table = ["--start-q", "0.5", "0.55", "--goal-q", "0.2", "0.2"]
     assert main(base + on_table) == EXIT_NO_PATH
     err = capsys.readouterr().err
-    assert "(start_blocked)" in err and "start: the pose overlaps an obstacle" in err
+    assert "(start_blocked)" in err and "start: the pose's pictures overlap an obstacle" in err
+    # Offline, it says what stood in for the pose: its nearest sighting, how far it is.
+    assert "judged by its nearest sighting" in err and "px shared with obstacle 0" in err
     # A goal far outside the sighted room is refused, not planned to.
     far = ["--start-q", "0.2", "0.2", "--goal-q", "5", "5"]
     assert main(base + far) == EXIT_NO_PATH

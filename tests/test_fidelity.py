@@ -160,3 +160,30 @@ def test_aliased_pictures_do_not_raise_the_dof_above_the_commands():
     assert irep.fidelity is not None and irep.fidelity.command_dof == 3
     assert irep.fidelity.image_dof == 4
     assert "the images alone read 4" in irep.fidelity.summary()
+
+
+def test_a_query_says_which_joints_it_cannot_locate(disk):
+    """A third commanded joint that moves nothing in view: the query of a held-out picture
+    says, per joint, how uncertain it is (the jackknife spread over its neighbours), flags
+    the unseen joint as unresolved and is not ``known``; the seen joints stay resolved, as
+    the same pictures located by the two-joint i-representation are."""
+    scene, irep = disk
+    rng = np.random.default_rng(0)
+    q3 = np.column_stack([irep.q, rng.uniform(0.0, 1.0, len(irep.q))])
+    unseen = discover(irep.images, q3, progress=False, max_epochs=60, dof=2)
+    held = sample(scene, 100, seed=3, progress=False)
+    batch = unseen.query_many(held.images)
+    span = np.ptp(q3, axis=0)
+    assert batch.spread.shape == (100, 3) and batch.resolved.shape == (100, 3)
+    assert batch.resolved[:, :2].mean() > 0.95 and not batch.resolved[:, 2].any()
+    assert not batch.known.any()
+    # The unseen joint's spread is a guess's: many percent of its range.
+    assert np.median(batch.spread[:, 2] / span[2]) > 0.05
+    # The spread of a seen joint is of the size of its error against the truth.
+    error = np.abs(batch.q[:, :2] - held.q)
+    ratio = np.sqrt(np.mean(error**2, axis=0)) / np.sqrt(np.mean(batch.spread[:, :2] ** 2, axis=0))
+    assert np.all((ratio > 0.2) & (ratio < 5)), ratio
+    plain = irep.query_many(held.images)
+    assert plain.known.mean() > 0.95 and plain.resolved.all(axis=1).mean() > 0.95
+    one = unseen.query(held.images[0])
+    assert not one.known and list(one.resolved) == [True, True, False]

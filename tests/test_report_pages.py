@@ -118,8 +118,10 @@ def test_every_plan_reason_has_a_sentence():
     assert set(REFUSAL_SENTENCES) == set(PlanReason)
     lines = failure_sentences({"start_blocked": 3, "disconnected": 1, "goal_blocked": 0})
     assert lines == [
-        "3 plans refused: the start pose overlaps an obstacle (or is hidden by one) in every view.",
-        "1 plan refused: the start and the goal lie in free regions that no free motion joins.",
+        "3 plans refused: the start pose's pictures overlap an obstacle (or are hidden by one) "
+        "in every view.",
+        "1 plan refused: at this resolution and margin, no motion the planner checked joins the "
+        "start's free region to the goal's.",
     ]
     assert failure_sentences({"bad_input": 2}) == [
         "2 pairs not planned: the row could not be read."

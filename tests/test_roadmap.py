@@ -190,7 +190,7 @@ def test_bad_input_is_refused_and_the_roadmap_stays_usable():
     block = np.zeros((4, 8), bool)
     block[0, 0:2] = True
     roadmap.add_obstacle(block)
-    with pytest.raises(vcs.PlanningError, match="start: the pose overlaps") as err:
+    with pytest.raises(vcs.PlanningError, match="start: the pose's pictures overlap") as err:
         roadmap.plan([0.0], [3.0])
     assert (err.value.reason, err.value.side) == (vcs.PlanReason.START_BLOCKED, "start")
     assert roadmap.plan([1.0], [3.0]).length == pytest.approx(2.0)
@@ -220,7 +220,7 @@ def test_an_empty_roadmap_is_reported_and_recovers():
     roadmap = _toy(1)
     oid = roadmap.add_obstacle(np.ones((4, 8), bool))
     assert not roadmap.node_free.any()
-    with pytest.raises(vcs.PlanningError, match="overlaps an obstacle"):
+    with pytest.raises(vcs.PlanningError, match="overlap an obstacle"):
         roadmap.plan([0.0], [3.0])
     # Start and goal seen free (a pixel the obstacle leaves), the way between them blocked,
     # and no free node to go round by.
@@ -405,7 +405,7 @@ def test_a_custom_senses_object_is_what_the_planner_consults():
     everywhere.silhouettes = lambda q: np.ones((1, _G, _G), bool)
     roadmap.senses = everywhere
     assert not roadmap.pose_free(pairs[0][0])
-    with pytest.raises(vcs.PlanningError, match="start: the pose overlaps"):
+    with pytest.raises(vcs.PlanningError, match="start: the pose's pictures overlap"):
         roadmap.plan(*pairs[0])
 
 

@@ -41,7 +41,7 @@ def test_plans_from_pictures_are_collision_free(disk, roadmap):
             path = roadmap.plan(scene.observe(a, "both"), scene.observe(b, "both"))
         except vcs.PlanningError as e:
             # Only a pose within the one-pixel safety margin of the table may be refused.
-            assert "overlaps an obstacle" in str(e)
+            assert "overlap an obstacle" in str(e)
             continue
         planned += 1
         # Visual querying put the ends where the robot was (2% of the room's free span).
@@ -62,9 +62,9 @@ def test_a_pose_on_the_table_is_refused_and_the_roadmap_stays_usable(disk, roadm
     assert scene.collides(on_table)
     a, b = scene.free_poses(np.random.default_rng(2), 2)
     # The table hides most of the disk under it; what shows overlaps it.
-    with pytest.raises(vcs.PlanningError, match="overlaps an obstacle"):
+    with pytest.raises(vcs.PlanningError, match="overlap an obstacle"):
         roadmap.plan(scene.observe(on_table, "both"), b)
-    with pytest.raises(vcs.PlanningError, match="overlaps an obstacle"):
+    with pytest.raises(vcs.PlanningError, match="overlap an obstacle"):
         roadmap.plan(a, on_table)
     # Something the sightings never showed, clear of the table: a big square, not the disk.
     stranger = scene.observe(None, "obstacles")

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["FULL_TURNS", "JointPeriods", "joint_span"]
+__all__ = ["FULL_TURNS", "JointPeriods", "joint_span", "still_joints"]
 
 #: The periods a joint that turns full circles may have: radians, or degrees.
 FULL_TURNS = (2 * np.pi, 360.0)
@@ -30,6 +30,17 @@ def joint_span(q: ArrayLike) -> NDArray[np.float64]:
     arr = np.asarray(q, dtype=np.float64)
     span = arr.max(axis=0) - arr.min(axis=0)
     return np.where(span > 0, span, 1.0)
+
+
+def still_joints(q: ArrayLike) -> NDArray[np.intp]:
+    """The joints whose commands ``(n, n_joints)`` never move: one value in every row (to a
+    part in 10^9 of its size, a float's rounding). The pictures can tell nothing of them."""
+    arr = np.asarray(q, dtype=np.float64)
+    if arr.size == 0:
+        return np.zeros(0, dtype=np.intp)
+    span = arr.max(axis=0) - arr.min(axis=0)
+    size = np.maximum(np.abs(arr).max(axis=0), 1.0)
+    return np.flatnonzero(span <= 1e-9 * size)
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@ against scikit-learn's conventions (``except ValueError``) keeps working.
 from __future__ import annotations
 
 from enum import StrEnum
+from typing import Any
 
 from sklearn.exceptions import NotFittedError as SklearnNotFittedError
 
@@ -97,16 +98,27 @@ class PlanningError(VcsError):
         Why, for a program to read.
     side : {"start", "goal"} or None
         Which end the reason concerns, when it concerns one.
+    silhouettes : ndarray of bool, shape (n_cameras, H, W), or None
+        For a start or goal refused as blocked, the robot's silhouettes the refusal was
+        judged by (what the report shows beside the obstacles).
     """
 
-    def __init__(self, message: str, reason: PlanReason, side: str | None = None) -> None:
+    def __init__(
+        self,
+        message: str,
+        reason: PlanReason,
+        side: str | None = None,
+        silhouettes: Any = None,
+    ) -> None:
         super().__init__(message)
         self.reason = PlanReason(reason)
         self.side = side
+        self.silhouettes = silhouettes
 
     def __reduce__(self):  # type: ignore[no-untyped-def]
-        # Exceptions pickle their args only; keep the reason and side across processes.
-        return (type(self), (str(self), self.reason, self.side))
+        # Exceptions pickle their args only; keep the reason, side and evidence across
+        # processes.
+        return (type(self), (str(self), self.reason, self.side, self.silhouettes))
 
 
 class KernelError(VcsError, RuntimeError):

@@ -258,6 +258,13 @@ def _discover(args: argparse.Namespace) -> int:
             sightings = Sightings.from_folder(source, args.q)
         else:
             sightings = Sightings.from_video(source, args.q)
+    sightings, still = sightings.moving_joints()
+    if still:
+        print(
+            f"vcs: left out {len(still)} joint(s) that never move in the commands: "
+            f"{', '.join(still)}; the i-representation holds {', '.join(sightings.joint_names or ())}",
+            file=sys.stderr,
+        )
     settings = DiscoverSettings(
         n_neighbors=args.n_neighbors,
         dof=args.dof,
@@ -371,6 +378,7 @@ def _end(image: str | None, q: list[float] | None, side: Literal["start", "goal"
 
 def _plan(args: argparse.Namespace) -> int:
     from vcs.app.report.plan_runs import write_plan_report
+    from vcs.app.report.words import clearance_words
     from vcs.errors import InputError
     from vcs.io.via_points import via_points_csv, write_via_points
     from vcs.irep.representation import IRepresentation
@@ -411,7 +419,7 @@ def _plan(args: argparse.Namespace) -> int:
         print(f"report: {page}", file=sys.stderr)
     print(
         f"planned: {len(path.nodes)} roadmap nodes, {len(path.q)} via-points, length "
-        f"{path.length:.4g} in q",
+        f"{path.length:.4g} in q; the robot keeps {clearance_words(path.clearance)}",
         file=sys.stderr,
     )
     return 0

@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from vcs._joints import still_joints
 from vcs.errors import FileFormatError, InputError
 from vcs.io.atomic import atomic_write
 from vcs.io.bags import BagFrames, read_bag_frames
@@ -128,6 +129,30 @@ class Sightings:
             if rows.size == 0:
                 rows = rows.astype(np.intp)  # [] is a float array to numpy
         return Sightings(self.images[rows], self.q[rows], self.camera_names, self.joint_names)
+
+    def moving_joints(self) -> tuple[Sightings, tuple[str, ...]]:
+        """These sightings without the joints whose commands never move (a ROS bag's joint
+        states list every joint of the robot, the held ones too), and the names left out.
+
+        Raises
+        ------
+        InputError
+            No joint moves at all.
+        """
+        still = still_joints(self.q)
+        if still.size == 0:
+            return self, ()
+        names = self.joint_names or ()
+        if still.size == self.q.shape[1]:
+            raise InputError(
+                f"no joint moves in the commands ({', '.join(names)} each hold one value): "
+                "there is nothing to discover"
+            )
+        keep = np.setdiff1d(np.arange(self.q.shape[1]), still)
+        moving = Sightings(
+            self.images, self.q[:, keep], self.camera_names, tuple(names[j] for j in keep)
+        )
+        return moving, tuple(names[j] for j in still)
 
     # -- files ----------------------------------------------------------------------------
 

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vcs import _core
-from vcs._joints import JointPeriods, joint_span
+from vcs._joints import JointPeriods, joint_span, still_joints
 from vcs._progress import progress_bar, stage_bar
 from vcs._validation import check_images, check_q
 from vcs.errors import DofWarning, InputError
@@ -126,6 +126,16 @@ def discover(
     )
     if len(names) != qa.shape[1]:
         raise InputError(f"{len(names)} joint_names for {qa.shape[1]} joints")
+    still = still_joints(qa)
+    if still.size:
+        held = ", ".join(f"{names[j]} (always {qa[0, j]:.6g})" for j in still)
+        raise InputError(
+            f"{still.size} of the {qa.shape[1]} joints never move in the commands: {held}. "
+            "The pictures can tell nothing of a joint that never moved, and a joint report "
+            "would call it resolved: leave it out of q (Sightings.moving_joints() does; "
+            "vcs discover drops such joints, saying so; from a ROS bag, --joints names the "
+            "ones to keep)"
+        )
     k = s.n_neighbors
     if n < k + 2:
         raise InputError(f"{n} sightings; discover needs at least n_neighbors + 2 = {k + 2}")

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from vcs._joints import JointPeriods
+from vcs._joints import JointPeriods, joint_span
 from vcs._validation import check_images, check_q
 from vcs.errors import FileFormatError, InputError
 from vcs.irep.fidelity_report import FidelityReport
@@ -31,13 +31,24 @@ from vcs.irep.file_header import stored_periods
 from vcs.irep.settings import DiscoverSettings
 from vcs.maps.distinguishability import DistinguishabilityReport, distinguishability, plot_pairs
 from vcs.maps.picture_model import PictureModel
-from vcs.maps.query import QueryBatch, QueryResult, VisualQuery
+from vcs.maps.query import (
+    LOCATE_TOLERANCE,
+    QueryBatch,
+    QueryResult,
+    VisualQuery,
+    reconstruction_weights,
+)
 from vcs.maps.sensorimotor import SensorimotorMap
 from vcs.sense.masks import pack_masks, unpack_masks
 from vcs.sense.segmentation import BackgroundSubtractor
 from vcs.space.graph import NeighbourhoodGraph
 
 __all__ = ["IRepresentation"]
+
+
+#: Pictures whose jackknife spread is computed at once: bounds the (rows, k, n_features)
+#: float64 block to tens of MB.
+_SPREAD_CHUNK = 256
 
 
 class IRepresentation:
@@ -194,13 +205,17 @@ class IRepresentation:
     def _query_images(self, images: ArrayLike, name: str) -> NDArray[np.uint8]:
         return check_images(images, name, shape=self.image_shape, single=True)
 
-    def query_many(self, images: ArrayLike) -> QueryBatch:
+    def query_many(self, images: ArrayLike, *, tolerance: float = LOCATE_TOLERANCE) -> QueryBatch:
         """Visual querying of a stack of images ``(n, H, W, 3)``; see :meth:`query`."""
         imgs = self._query_images(images, "images")
-        return self.locate_features(self.querier.preprocess(imgs))
+        return self.locate_features(self.querier.preprocess(imgs), tolerance=tolerance)
 
     def locate_features(
-        self, features: ArrayLike, *, exclude: ArrayLike | None = None
+        self,
+        features: ArrayLike,
+        *,
+        exclude: ArrayLike | None = None,
+        tolerance: float = LOCATE_TOLERANCE,
     ) -> QueryBatch:
         """Visual querying of pictures already turned into features
         (``self.querier.preprocess``); see :meth:`query`. ``exclude`` (one sighting index
@@ -208,15 +223,95 @@ class IRepresentation:
         feats = np.asarray(features)
         v, residual, idx, w = self.querier.locate_features(feats, exclude=exclude)
         q, v, q_local = self.place(feats, v, idx, w)
+        spread = self.locate_spread(feats, q, idx)
+        return self._batch(v, q, residual, idx, w, q_local, spread, tolerance)
+
+    def _batch(
+        self,
+        v: NDArray[np.float64],
+        q: NDArray[np.float64],
+        residual: NDArray[np.float64],
+        neighbours: NDArray[np.int64],
+        weights: NDArray[np.float64],
+        q_local: NDArray[np.float64],
+        spread: NDArray[np.float64],
+        tolerance: float,
+    ) -> QueryBatch:
+        resolved = spread <= tolerance * joint_span(self.q)
         return QueryBatch(
             v=v,
             q=q,
             residual=residual,
-            known=residual <= self.querier.threshold_,
-            neighbours=idx,
-            weights=w,
+            known=(residual <= self.querier.threshold_) & resolved.all(axis=1),
+            neighbours=neighbours,
+            weights=weights,
             q_local=q_local,
+            spread=spread,
+            resolved=resolved,
         )
+
+    def locate_spread(
+        self, features: ArrayLike, q: ArrayLike, neighbours: ArrayLike
+    ) -> NDArray[np.float64]:
+        """How uncertain located commands are, per joint (:attr:`QueryResult.spread`).
+
+        Parameters
+        ----------
+        features : array-like of shape (n, n_features)
+            The pictures' features (``self.querier.preprocess``).
+        q : array-like of shape (n, n_joints)
+            Where they were located.
+        neighbours : array-like of int, shape (n, k)
+            The sightings they were reconstructed from.
+
+        Returns
+        -------
+        ndarray of shape (n, n_joints), in the joints' units
+            With a picture model and its held-out errors (:attr:`fidelity`), the larger of
+            those errors and how far another command lies whose expected picture fits as
+            well (:meth:`PictureModel.ambiguity`); else the larger of the inverse map's
+            held-out error (``q = f^-1(v)``) and :meth:`jackknife_spread`. Small where the
+            picture pins the joint down, large for a joint the camera barely sees.
+        """
+        feats = np.asarray(features)
+        idx = np.asarray(neighbours, dtype=np.int64)
+        if self.picture_model is not None and self.fidelity is not None:
+            held_out = np.array([j.query_error for j in self.fidelity.joints])
+            other = self.picture_model.ambiguity(feats, np.asarray(q), self.q[idx])
+            return np.maximum(held_out[None], other)
+        inverse = np.asarray(self.inverse_map.validation_rmse_, dtype=np.float64)
+        return np.maximum(inverse[None], self.jackknife_spread(feats, idx))
+
+    def jackknife_spread(self, features: ArrayLike, neighbours: ArrayLike) -> NDArray[np.float64]:
+        """The jackknife standard error of the neighbours' commands under the reconstruction
+        weights (``q_local``), per picture and joint: each of its ``k`` neighbours left out
+        in turn, the picture reconstructed from the rest, ``sqrt((k - 1) / k * sum (q_i -
+        mean)^2)`` (on the circle for a full-turn joint).
+
+        Parameters
+        ----------
+        features : array-like of shape (n, n_features)
+        neighbours : array-like of int, shape (n, k)
+
+        Returns
+        -------
+        ndarray of shape (n, n_joints), in the joints' units
+        """
+        neighbours = np.asarray(neighbours, dtype=np.int64)
+        n, k = neighbours.shape
+        x = np.asarray(features).astype(np.float64)
+        estimates = np.empty((n, k, self.q.shape[1]))
+        for drop in range(k):
+            rest = np.delete(neighbours, drop, axis=1)
+            # A chunk of rows at a time: the (rows, k - 1, n_features) block stays small.
+            for s in range(0, n, _SPREAD_CHUNK):
+                block = rest[s : s + _SPREAD_CHUNK]
+                near = self.querier.features_[block].astype(np.float64)
+                w = reconstruction_weights(x[s : s + _SPREAD_CHUNK], near, self.querier.reg)
+                estimates[s : s + _SPREAD_CHUNK, drop] = self.periods.mean(w, self.q[block])
+        centre = self.periods.mean(np.full((n, k), 1.0 / k), estimates)
+        offsets = self.periods.difference(estimates, centre[:, None])
+        return np.sqrt((k - 1) / k * np.sum(offsets * offsets, axis=1))
 
     def place(
         self,
@@ -340,15 +435,10 @@ class IRepresentation:
         self.images = np.concatenate([self.images, imgs])
         self.masks = np.concatenate([self.masks, sub.transform(imgs)])
         self.q = np.concatenate([self.q, qa])
-        return QueryBatch(
-            v=v_new,
-            q=self.inverse_map.predict(v_new),
-            residual=res_new,
-            known=res_new <= self.querier.threshold_,
-            neighbours=nbrs,
-            weights=weights,
-            q_local=self.periods.mean(weights, self.q[nbrs]),
-        )
+        q_new = self.inverse_map.predict(v_new)
+        spread = self.locate_spread(feats, q_new, nbrs)
+        q_local = self.periods.mean(weights, self.q[nbrs])
+        return self._batch(v_new, q_new, res_new, nbrs, weights, q_local, spread, LOCATE_TOLERANCE)
 
     def subtractor(self, background: ArrayLike | None = None) -> BackgroundSubtractor:
         """A background subtractor with the settings the silhouettes were made with, fitted

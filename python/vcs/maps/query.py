@@ -31,6 +31,7 @@ from vcs.space.graph import Neighbours, exact_neighbours, rerank
 
 __all__ = [
     "DEFAULT_REG",
+    "LOCATE_TOLERANCE",
     "QueryBatch",
     "QueryResult",
     "VisualQuery",
@@ -38,6 +39,9 @@ __all__ = [
 ]
 
 DEFAULT_REG = 1e-3
+#: A located pose is trusted when its command is stable within this share of each joint's
+#: sighted range (:attr:`QueryResult.spread`): the project's fidelity target.
+LOCATE_TOLERANCE = 0.02
 # Queries whose neighbour differences are held in memory at once: bounds the (rows, k, D)
 # float64 temporary to ~100 MB even for raw 64x64x3 features.
 _CHUNK = 128
@@ -139,8 +143,9 @@ class QueryResult:
         Reconstruction residual in units of the sightings' typical leave-one-out residual
         (see :class:`VisualQuery`): about 1 for an image like the sightings.
     known : bool
-        ``residual <= threshold``; False means the image is unlike any sighting and ``v``
-        and ``q`` should not be trusted.
+        ``residual <= threshold`` and every joint ``resolved``: False means the image is
+        unlike any sighting, or locates a joint no better than ``tolerance`` of its range,
+        and ``q`` should not be trusted (``resolved`` says which joints).
     neighbours : ndarray of shape (k,)
         Indices of the sightings used, nearest first.
     weights : ndarray of shape (k,)
@@ -150,6 +155,14 @@ class QueryResult:
         neither the VCS nor ``f^-1``, so it stays right where the embedding folds a joint
         away (the 3-link arm's last joint, measured in ``docs/paper-reproduction.md``); the
         planner starts from it.
+    spread : ndarray of shape (n_joints,)
+        How uncertain ``q`` is, per joint, in the joints' units: the jackknife standard
+        error of the neighbours' commands (how much ``q_local`` moves when one neighbour is
+        left out); with a picture model, the larger of its held-out error and how far
+        another command lies whose expected picture fits as well.
+    resolved : ndarray of bool, shape (n_joints,)
+        ``spread`` within the query's tolerance (:data:`LOCATE_TOLERANCE` of each joint's
+        sighted range, unless the query was given another).
     """
 
     v: NDArray[np.float64]
@@ -159,6 +172,8 @@ class QueryResult:
     neighbours: NDArray[np.int64]
     weights: NDArray[np.float64]
     q_local: NDArray[np.float64]
+    spread: NDArray[np.float64]
+    resolved: NDArray[np.bool_]
 
 
 @dataclass(frozen=True)
@@ -172,6 +187,8 @@ class QueryBatch:
     neighbours: NDArray[np.int64]
     weights: NDArray[np.float64]
     q_local: NDArray[np.float64]
+    spread: NDArray[np.float64]
+    resolved: NDArray[np.bool_]
 
     def __len__(self) -> int:
         return len(self.v)
@@ -185,6 +202,8 @@ class QueryBatch:
             neighbours=self.neighbours[i],
             weights=self.weights[i],
             q_local=self.q_local[i],
+            spread=self.spread[i],
+            resolved=self.resolved[i],
         )
 
 

@@ -42,7 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 from vcs._joints import joint_span
 from vcs._validation import check_choice, check_images, check_number
 from vcs.errors import InputError, ObstaclePictureWarning, PlanningError, PlanReason
-from vcs.maps.query import reconstruction_weights
+from vcs.maps.query import LOCATE_TOLERANCE
 from vcs.plan.roadmap import _NODE_PICTURES, MaskRoadmap, Reach, RoadmapPath
 from vcs.plan.senses import CameraSenses, NearestSightingSenses, Observe, Senses
 from vcs.sense.segmentation import (
@@ -284,10 +284,6 @@ class Workspace:
 #: an obstacle there blocks every pose.
 _ROBOT_SHARE = 0.5
 
-#: A pictured start or goal is trusted when its located command is stable within this share
-#: of each joint's range (:attr:`LocatedPose.spread`): the project's fidelity target.
-LOCATE_TOLERANCE = 0.02
-
 
 @dataclass(frozen=True)
 class LocatedPose:
@@ -375,6 +371,13 @@ class PictureSenses:
         """The look's silhouettes of the robot at ``q``, ``(n_cameras, H, W)``."""
         return self.look.silhouettes(q)
 
+    def stand_in(self, q: NDArray[np.float64]) -> str | None:
+        """What stood in for the robot at ``q`` when the look is offline
+        (:meth:`NearestSightingSenses.stand_in <vcs.plan.senses.NearestSightingSenses.stand_in>`);
+        None with the robot at hand."""
+        stand_in = getattr(self.look, "stand_in", None)
+        return None if stand_in is None else stand_in(q)
+
     def _views(self, image: NDArray[np.uint8]) -> NDArray[np.uint8]:
         shape = self.workspace.image_shape
         if image.shape == shape:
@@ -402,22 +405,16 @@ class PictureSenses:
         obstacle = self.workspace.obstacle_mask(0)
         clean = paint_out(views[0], obstacle & ~robot[0], self.workspace.background(0))
         irep = self.workspace.irep
-        features = irep.querier.preprocess(clean[None])  # once, for the query and its spread
+        features = irep.querier.preprocess(clean[None])
         found = irep.locate_features(features)[0]
-        if irep.picture_model is not None and irep.fidelity is not None:
-            # Located between the sightings by the picture model: its uncertainty is the
-            # held-out error it was measured with, joint by joint, or, where another pose
-            # draws this picture about as well, how far that pose lies.
-            held_out = np.array([j.query_error for j in irep.fidelity.joints])
-            other = irep.picture_model.ambiguity(
-                features, found.q[None], irep.q[found.neighbours][None]
-            )[0]
-            spread = np.maximum(held_out, other)
-            return LocatedPose(found.q, found.v, spread, found.residual, found.known)
-        spread = _jackknife_spread(irep, features[0], found.neighbours)
-        # The neighbours' commands under the query weights, not f^-1(v): as accurate where
-        # the VCS is good, and still right where the embedding folds a joint away.
-        return LocatedPose(found.q_local, found.v, spread, found.residual, found.known)
+        familiar = found.residual <= irep.querier.threshold_
+        if irep.picture_model is not None:
+            return LocatedPose(found.q, found.v, found.spread, found.residual, familiar)
+        # Without a picture model, the neighbours' commands under the query weights rather
+        # than f^-1(v): as accurate where the VCS is good, and still right where the
+        # embedding folds a joint away; their own spread, not the inverse map's error.
+        spread = irep.jackknife_spread(features, found.neighbours[None])[0]
+        return LocatedPose(found.q_local, found.v, spread, found.residual, familiar)
 
     def locate(self, image: NDArray[np.uint8]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """A picture of the robot to ``(q, v)``, when :meth:`locate_pose` can be trusted.
@@ -793,22 +790,3 @@ def _nearest_outside(
         better = d < best  # strictly: an earlier chunk keeps its ties
         best[better], nearest[better] = d[better], s + j[better]
     return nearest
-
-
-def _jackknife_spread(
-    irep: IRepresentation, features: NDArray[np.float32], neighbours: NDArray[np.int64]
-) -> NDArray[np.float64]:
-    """The jackknife standard error of a located command: the picture's features
-    reconstructed from its ``k`` sightings less one, for each one, and the spread of the
-    commands those weights give (``sqrt((k - 1) / k * sum (q_i - mean)^2)``)."""
-    vq = irep.querier
-    k = len(neighbours)
-    x = features.astype(np.float64)[None]
-    estimates = np.empty((k, irep.q.shape[1]))
-    for drop in range(k):
-        rest = np.delete(neighbours, drop)
-        w = reconstruction_weights(x, vq.features_[rest].astype(np.float64)[None], vq.reg)[0]
-        estimates[drop] = irep.periods.mean(w[None], irep.q[rest][None])[0]
-    centre = irep.periods.mean(np.full((1, k), 1.0 / k), estimates[None])[0]
-    offsets = irep.periods.difference(estimates, centre)
-    return np.sqrt((k - 1) / k * np.sum(offsets * offsets, axis=0))

@@ -27,7 +27,7 @@ closed along the way.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
@@ -53,9 +53,8 @@ _SHORTCUT_WINDOW = 12
 #: How far (pixels, beyond the margin) the robot's silhouette may move from its own start or
 #: goal while a motion leaves the margin. Inside the margin a picture cannot tell a pose that
 #: clears the obstacle by a sliver from one that grazes it, so only the poses next to one the
-#: robot truly stands in are trusted: the two-arm carrier slid its box along the hole's edge
-#: for ten steps at constant margin depth, free as pictured and colliding in truth, before
-#: the escape was bounded.
+#: robot truly stands in are trusted (a box carried along a hole's edge at constant margin
+#: depth is free as pictured and collides).
 _ESCAPE_PIXELS = 1.5
 #: And at most this many poses, for a joint that moves the robot without moving its picture.
 _ESCAPE_STEPS = 16
@@ -109,6 +108,13 @@ class RoadmapPath:
         i-representation's always does).
     new_nodes : int
         Nodes this plan added to the roadmap (their pictures count in ``observations``).
+    clearance : mapping of int to float
+        Per obstacle id, the fewest pixels the pictures showed between the robot and the
+        obstacle at any pose the local planner checked along the path, start and goal
+        included, in the view that frees each pose (chessboard pixels between the two
+        silhouettes: 0 where they touch, negative where they share pixels, ``-n`` for a
+        pose ``n`` pixels deep). Every pose but the start and goal keeps at least the
+        roadmap's ``margin``; a start or goal within it is left without coming closer.
     """
 
     nodes: NDArray[np.int64]
@@ -117,6 +123,12 @@ class RoadmapPath:
     observations: int
     v: NDArray[np.float64] | None = None
     new_nodes: int = 0
+    clearance: Mapping[int, float] = field(default_factory=dict)
+
+    @property
+    def min_clearance(self) -> float:
+        """The smallest of :attr:`clearance` (pixels), ``inf`` with no obstacles."""
+        return min(self.clearance.values(), default=float("inf"))
 
 
 @dataclass(frozen=True)
@@ -159,6 +171,27 @@ class _Obstacle:
     core: NDArray[np.bool_]  # (n_cameras, H, W): as given less its one-pixel edge
     near_core: NDArray[np.bool_]  # (n_cameras, H, W): the core grown by a pixel
     grown: NDArray[np.bool_]  # (n_cameras, H, W): as given and its margin
+    gap: NDArray[np.int32]  # (n_cameras, H, W): _gap_field of the silhouette as given
+
+
+def _gap_field(masks: NDArray[np.bool_]) -> NDArray[np.int32]:
+    """Per ``(H, W)`` obstacle silhouette, the clearance a robot pixel at each place has:
+    outside, the pixels between it and the nearest obstacle pixel (chessboard distance less
+    one: 0 beside it); inside, minus its depth (-1 on the obstacle's edge). A silhouette
+    clears the obstacle with a margin of ``m`` pixels (the dilation by a square of side
+    ``2 m + 1`` that node tests use) exactly where its pixels' least value is ``m`` or more.
+    A view without the obstacle reads a large clearance everywhere."""
+    out = np.empty(masks.shape, dtype=np.int32)
+    far = int(sum(masks.shape[1:]))
+    for c, m in enumerate(masks):
+        if not m.any():
+            out[c] = far
+            continue
+        outside = cv2.distanceTransform((~m).astype(np.uint8), cv2.DIST_C, 3)
+        # An obstacle over the whole view has no outside to measure depth to.
+        inside = np.minimum(cv2.distanceTransform(m.astype(np.uint8), cv2.DIST_C, 3), far)
+        out[c] = np.where(m, -inside, outside - 1).astype(np.int32)
+    return out
 
 
 def _eroded(masks: NDArray[np.bool_]) -> NDArray[np.bool_]:
@@ -174,10 +207,47 @@ def _dilated(masks: NDArray[np.bool_], pixels: int = 1) -> NDArray[np.bool_]:
     return np.stack([cv2.dilate(m.astype(np.uint8), kernel) > 0 for m in masks])
 
 
+#: Per obstacle id, the least clearance (pixels) of the poses a check looked at.
+Gaps = dict[int, float]
+
+
+def _least(a: Gaps, b: Gaps) -> Gaps:
+    return {o: min(a.get(o, np.inf), b.get(o, np.inf)) for o in a.keys() | b.keys()}
+
+
+def _motion_key(a: _End, b: _End) -> tuple[bytes, bytes]:
+    """A motion's ends, in either direction."""
+    x, y = a.q.tobytes(), b.q.tobytes()
+    return (x, y) if x <= y else (y, x)
+
+
+def _leaves(before: NDArray[np.bool_], now: NDArray[np.bool_], zone: NDArray[np.bool_]) -> bool:
+    """Whether a silhouette, one step on from ``before``, shows the robot leaving the
+    obstacles' ``zone`` (their pixels and margin): no pixel in the zone that was not in it
+    before, and either fewer there, or as many with no pixel of the robot lost anywhere. A
+    robot that slides behind an obstacle keeps the same pixels at its edge and loses them
+    where it comes from; one that draws back from it loses them at the edge first."""
+    was, near = before & zone, now & zone
+    if np.any(near & ~was):
+        return False
+    return bool(np.count_nonzero(near) < np.count_nonzero(was) or not np.any(before & ~now))
+
+
 @dataclass
 class _Counters:
     observations: int = 0
     new_nodes: int = 0
+    # The clearances of the motions this plan found free, by their ends' commands.
+    motions: dict[tuple[bytes, bytes], Gaps] = field(default_factory=dict)
+    # The blocked pose this plan pictured clearest of the obstacles: (pixels, obstacle id).
+    near_miss: tuple[float, int] | None = None
+
+    def blocked(self, gaps: Gaps) -> None:
+        """Keep a blocked pose's clearance if it is the nearest miss yet."""
+        if gaps:
+            oid = min(gaps, key=lambda o: gaps[o])
+            if self.near_miss is None or gaps[oid] > self.near_miss[0]:
+                self.near_miss = (gaps[oid], oid)
 
 
 @dataclass
@@ -300,6 +370,7 @@ class MaskRoadmap:
         if int(node_budget) < 0:
             raise InputError(f"node_budget must be at least 0, got {node_budget}")
         self.node_budget = int(node_budget)
+        self.resolution = float(resolution)
         self._n_sightings = len(self.q)
         # Draws the commands of added nodes: seeded, so that a plan is repeatable.
         self._rng = np.random.default_rng(0)
@@ -319,6 +390,8 @@ class MaskRoadmap:
         self._obstacles: dict[int, _Obstacle] = {}
         self._next_id = 0
         self._edges_free: dict[tuple[int, int], bool] = {}
+        # The clearances of the edges found free (per obstacle, pixels), for the paths.
+        self._edge_gaps: dict[tuple[int, int], Gaps] = {}
         # Edges the planner added between parts the k-NN graph left apart (bridges), and
         # those of the nodes it added.
         self._bridges: set[tuple[int, int]] = set()
@@ -372,6 +445,7 @@ class MaskRoadmap:
     def senses(self, senses: Senses) -> None:
         self._senses = self._check_senses(senses)
         self._edges_free = {}
+        self._edge_gaps = {}
 
     def _check_senses(self, senses: Senses) -> Senses:
         seen = (int(senses.n_cameras), tuple(int(s) for s in senses.mask_shape))
@@ -433,9 +507,12 @@ class MaskRoadmap:
         given = np.asarray(masks, dtype=bool).reshape(self.n_cameras, *self.mask_shape)
         grown = unpack_masks(bits, self.mask_shape) if self.margin > 0 else given
         core = _eroded(given)
-        self._obstacles[oid] = _Obstacle(bits, hits, exact, given, core, _dilated(core), grown)
+        self._obstacles[oid] = _Obstacle(
+            bits, hits, exact, given, core, _dilated(core), grown, _gap_field(given)
+        )
         # Edges found free may now be blocked; edges found blocked stay blocked.
         self._edges_free = {e: ok for e, ok in self._edges_free.items() if not ok}
+        self._edge_gaps = {}
         return oid
 
     def remove_obstacle(self, oid: int) -> None:
@@ -445,6 +522,8 @@ class MaskRoadmap:
         self._forget_added()
         del self._obstacles[oid]
         self._edges_free = {e: ok for e, ok in self._edges_free.items() if ok}
+        for gaps in self._edge_gaps.values():
+            gaps.pop(oid, None)
 
     def move_obstacle(self, oid: int, masks: ArrayLike) -> int:
         """Replace an obstacle's silhouettes (it moved); returns the new id."""
@@ -462,6 +541,7 @@ class MaskRoadmap:
         for o in self._obstacles.values():
             o.node_hits = o.node_hits[:n]
         self._edges_free = {e: ok for e, ok in self._edges_free.items() if e[1] < n}
+        self._edge_gaps = {e: g for e, g in self._edge_gaps.items() if e[1] < n}
         self._bridges = {e for e in self._bridges if e[1] < n}
 
     @property
@@ -609,75 +689,166 @@ class MaskRoadmap:
         return np.clip(along, self._q_lo, self._q_hi)
 
     def _motion_free(self, a: _End, b: _End, counters: _Counters | None) -> bool:
+        """Whether the motion a -> b is free; its clearance is kept in ``counters``."""
+        gaps = self._motion_gaps(a, b, counters)
+        if gaps is not None and counters is not None:
+            counters.motions[_motion_key(a, b)] = gaps
+        return gaps is not None
+
+    def _motion_gaps(self, a: _End, b: _End, counters: _Counters | None) -> Gaps | None:
+        """The local planner on a -> b: the least clearance per obstacle of the poses it
+        checked, or None when one is not free."""
         t = self._subdivision(a.q, b.q)
+        gaps: Gaps = {}
         if not (a.own or b.own):
-            return all(self.pose_free(p, counters) for p in self._between(a, b, t))
+            for p in self._between(a, b, t):
+                found = self._free_gaps(p, counters)
+                if found is None:
+                    return None
+                gaps = _least(gaps, found)
+            return gaps
         # The robot's own start or goal may stand within the margin of an obstacle: the
-        # motion leaves it through poses free as pictured, and from the first pose clear of
-        # the margin on it keeps the margin (MoveIt's FixStartStateCollision adapter).
+        # motion leaves it through poses that come no closer (:meth:`_escape`), and from the
+        # first pose clear of the margin on it keeps the margin (MoveIt's
+        # FixStartStateCollision adapter).
         t = np.sort(t)
         points = self._between(a, b, t)
-        first, last = 0, len(t)  # points[first:last] must keep the margin
+        looked: dict[int, NDArray[np.bool_]] = {}
+        n = len(t)
+        first, last = 0, n  # points[first:last] must keep the margin
         if a.own:
-            i = self._escape(a, points, counters)
+            i, gaps = self._escape(a, points, range(n), looked, counters)
             if i < 0:
-                return False
+                return None
             first = i + 1
-        if b.own and first < len(t):
-            j = self._escape(b, points[first:][::-1], counters)
+        if b.own:
+            # Back from the goal to the pose the start's walk cleared, or over every pose
+            # when none did: a motion that stays within the margin must leave both ends.
+            down = range(n - 1, first - 1 if first <= n else -1, -1)
+            j, from_b = self._escape(b, points, down, looked, counters)
             if j < 0:
-                return False
-            last = len(t) - 1 - j
-        middle = points[first : max(first, last)]
+                return None
+            gaps, last = _least(gaps, from_b), n - 1 - j
         # Nearest the middle first, as the subdivision order: a blocked pose is found soon.
-        order = np.argsort(np.abs(t[first : max(first, last)] - 0.5), kind="stable")
-        return all(self.pose_free(middle[i], counters) for i in order)
+        middle = range(first, max(first, last))
+        for i in sorted(middle, key=lambda k: abs(t[k] - 0.5)):
+            found = self._free_gaps(points[i], counters)
+            if found is None:
+                return None
+            gaps = _least(gaps, found)
+        return gaps
 
-    def _escape(self, own: _End, points: NDArray[np.float64], counters: _Counters | None) -> int:
-        """Walk ``points`` away from the robot's own pose ``own``: the index of the first
-        clear of the margin, every earlier one free as the robot's own poses are (in
-        contact at most, :meth:`silhouettes_free`), no deeper in the margin than the one
-        before (the robot's own pose is free; a pose no nearer the obstacle than it is too,
-        where one merely free as pictured may touch it by less than a pixel) and pictured
-        within ``margin +`` :data:`_ESCAPE_PIXELS` of the own pose's silhouette. -1 when one
-        is not; ``len(points)`` when none clears the margin."""
+    def _free_gaps(self, q: NDArray[np.float64], counters: _Counters | None) -> Gaps | None:
+        """Look at the robot at ``q``: its clearance when free with the margin, else None."""
+        masks = self._look(q)
+        if counters is None:
+            return self.clearance(masks) if self.silhouettes_free(masks) else None
+        counters.observations += 1
+        if self.silhouettes_free(masks):
+            return self.clearance(masks)
+        counters.blocked(self.clearance(masks))
+        return None
+
+    def _escape(
+        self,
+        own: _End,
+        points: NDArray[np.float64],
+        order: range,
+        looked: dict[int, NDArray[np.bool_]],
+        counters: _Counters | None,
+    ) -> tuple[int, Gaps]:
+        """Walk ``points`` in ``order`` away from the robot's own pose ``own``, which may
+        stand within the margin. Returns the position in ``order`` of the first pose clear of
+        the margin (``len(order)`` when none is), or -1 when a pose before it might come
+        closer to an obstacle than ``own``; and the clearance of the poses walked.
+
+        Inside the margin a picture cannot tell grazing an obstacle from clearing it, nor a
+        part that slides behind it (hidden, its silhouette ends at the obstacle's edge and
+        shares no more pixels) from one that stops there. So a pose is let through only
+        while some view that shows ``own`` free as the robot's own poses are (in contact at
+        most, :meth:`silhouettes_free`) shows the robot leaving: its silhouette there the
+        pose before's, or grown away from the obstacles only, or its pixels on or beside the
+        obstacles (within the margin) fewer and none new (:func:`_leaves`). Its clearance
+        (:meth:`clearance`) then never falls below ``own``'s. At most :data:`_ESCAPE_STEPS`
+        poses, pictured within ``margin +`` :data:`_ESCAPE_PIXELS` of ``own``'s silhouette.
+        Poses looked at are kept in ``looked`` (by index in ``points``) for a second walk.
+        """
         own_masks = own.masks
         if own_masks is None:
             own_masks = self._look(own.q)
             if counters is not None:
                 counters.observations += 1
-        allowed = self._margin_pixels(own_masks)
-        # Distance of every pixel to the own pose's silhouette, per view that sees it.
-        away = [
-            cv2.distanceTransform((~m).astype(np.uint8), cv2.DIST_L2, 3) if m.any() else None
-            for m in own_masks
-        ]
+        zone = self._zone()
+        trail = {
+            c: own_masks[c]
+            for c in range(self.n_cameras)
+            if own_masks[c].any() and self._in_contact(own_masks[c], c)
+        }
+        # Distance of every pixel to the own pose's silhouette, per view followed.
+        away = {
+            c: cv2.distanceTransform((~m).astype(np.uint8), cv2.DIST_L2, 3)
+            for c, m in trail.items()
+        }
         reach = self.margin + _ESCAPE_PIXELS
-        for i, p in enumerate(points):
-            if i == _ESCAPE_STEPS:
-                return -1
-            masks = self._look(p)
-            if counters is not None:
-                counters.observations += 1
+        gaps: Gaps = {}
+        for k, i in enumerate(order):
+            if k == _ESCAPE_STEPS or not trail:
+                return -1, gaps
+            masks = looked.get(i)
+            if masks is None:
+                masks = looked[i] = self._look(points[i])
+                if counters is not None:
+                    counters.observations += 1
+            gaps = _least(gaps, self.clearance(masks))
             if self.silhouettes_free(masks):
-                return i
-            depth = self._margin_pixels(masks)
-            moved = max(
-                (
-                    float(d[m].max())
-                    for d, m in zip(away, masks, strict=True)
-                    if d is not None and m.any()
-                ),
-                default=0.0,
-            )
-            if depth > allowed or moved > reach or not self.silhouettes_free(masks, contact=True):
-                return -1
-            allowed = depth
-        return len(points)
+                return k, gaps
+            trail = {
+                c: masks[c]
+                for c, before in trail.items()
+                if masks[c].any()
+                and _leaves(before, masks[c], zone[c])
+                and float(away[c][masks[c]].max()) <= reach
+                and self._in_contact(masks[c], c)
+            }
+            if not trail:
+                return -1, gaps
+        return len(order), gaps
 
-    def _margin_pixels(self, masks: NDArray[np.bool_]) -> int:
-        """Pixels of the silhouettes on the obstacles or inside their margins."""
-        return int(sum(np.count_nonzero(masks & o.grown) for o in self._obstacles.values()))
+    def _zone(self) -> NDArray[np.bool_]:
+        """Per camera, the obstacles' pixels and those within the margin, ``(n_cameras, H,
+        W)``."""
+        return np.logical_or.reduce([o.grown for o in self._obstacles.values()])
+
+    def clearance(self, masks: ArrayLike) -> Gaps:
+        """How far silhouettes are from each obstacle, in pixels, in the view that shows them
+        clearest (the Visual Collision Theorem frees a pose by its best view).
+
+        Parameters
+        ----------
+        masks : array-like of bool, shape (n_views, H, W), or (H, W) for one view
+
+        Returns
+        -------
+        dict of int to float
+            Per obstacle id, the pixels between the silhouette and the obstacle's as given
+            (chessboard distance: 0 where they touch, ``-n`` where the robot reaches ``n``
+            pixels into it), in the view whose nearest obstacle is farthest; ``-inf`` for
+            each when no view sees the robot. With ``margin = m`` a pose is free exactly when
+            each value is ``m`` or more (:meth:`silhouettes_free`).
+        """
+        m = np.asarray(masks, dtype=bool)
+        if m.ndim == 2:
+            m = m[None]
+        if not self._obstacles:
+            return {}
+        ids = list(self._obstacles)
+        per_view = np.full((len(m), len(ids)), -np.inf)
+        for c, view in enumerate(m):
+            if view.any():
+                for k, o in enumerate(self._obstacles.values()):
+                    per_view[c, k] = o.gap[c][view].min()
+        best = int(np.argmax(per_view.min(axis=1)))
+        return {oid: float(g) for oid, g in zip(ids, per_view[best], strict=True)}
 
     def segment_free(self, qa: ArrayLike, qb: ArrayLike, counters: _Counters | None = None) -> bool:
         """Local planner: whether the motion qa -> qb is free, testing interpolated poses by
@@ -691,7 +862,10 @@ class MaskRoadmap:
     def _edge_free(self, i: int, j: int, counters: _Counters) -> bool:
         key = (min(i, j), max(i, j))
         if key not in self._edges_free:
-            self._edges_free[key] = self._motion_free(self._node(i), self._node(j), counters)
+            gaps = self._motion_gaps(self._node(i), self._node(j), counters)
+            self._edges_free[key] = gaps is not None
+            if gaps is not None:
+                self._edge_gaps[key] = gaps
         return self._edges_free[key]
 
     def check_edges(self) -> int:
@@ -766,8 +940,10 @@ class MaskRoadmap:
         side.cost = side.cost[keep]
         if not side.nodes:
             raise PlanningError(
-                f"{side.name}: the pose is cut off: none of its {side.taken} nearest free "
-                "nodes can be reached without overlapping an obstacle",
+                f"{side.name}: the pose is cut off {self._scale_words()}: none of its "
+                f"{side.taken} nearest free nodes is reached by a motion whose pictures keep "
+                f"the margin (and, off the {side.name} itself, come no closer to an obstacle "
+                f"than it)" + self._near_miss_words(counters),
                 PlanReason.START_CUT_OFF if side.name == "start" else PlanReason.GOAL_CUT_OFF,
                 side.name,
             )
@@ -802,7 +978,9 @@ class MaskRoadmap:
                 if self._grow(graph, start.nodes, goal.nodes, pictures, counters):
                     continue
                 raise PlanningError(
-                    self._cut_off_reason(graph, start.nodes, goal.nodes), PlanReason.DISCONNECTED
+                    self._cut_off_reason(graph, start.nodes, goal.nodes)
+                    + self._near_miss_words(counters),
+                    PlanReason.DISCONNECTED,
                 )
             end = goal.nodes[int(np.argmin(total))]
             nodes = [end]
@@ -909,12 +1087,14 @@ class MaskRoadmap:
             counters.observations += 1
             if not self.silhouettes_free(masks):
                 continue
-            if not self._motion_free(self._node(near), new, counters):
+            joined = self._motion_gaps(self._node(near), new, counters)
+            if joined is None:
                 continue
             i = self._add_node(new, masks)
             counters.new_nodes += 1
             room -= 1
             self._edges_free[(near, i)] = True
+            self._edge_gaps[(near, i)] = _least(joined, self.clearance(masks))
             self._bridges.add((near, i))
             mine.append(i)
             x = self._gap_units()[0]
@@ -978,12 +1158,70 @@ class MaskRoadmap:
         masks = self._look(end.q) if end.masks is None else end.masks
         counters.observations += end.masks is None
         if not self.silhouettes_free(masks, contact=True):
+            seen = self._stand_in(end.q)
             raise PlanningError(
-                f"{side}: the pose overlaps an obstacle (or is hidden by one) in every view",
+                f"{side}: the pose's pictures overlap an obstacle (or are hidden by one) in "
+                f"every view, beyond a touch: {self.overlap_words(masks)}"
+                + (f". {seen}" if seen else ""),
                 PlanReason.START_BLOCKED if side == "start" else PlanReason.GOAL_BLOCKED,
                 side,
+                silhouettes=masks,
             )
         return replace(end, masks=masks)
+
+    def _stand_in(self, q: NDArray[np.float64]) -> str | None:
+        """What stood in for the robot at ``q``, when the senses did not look at it."""
+        stand_in = getattr(self._senses, "stand_in", None)
+        return None if stand_in is None else stand_in(q)
+
+    def overlap_words(self, masks: ArrayLike) -> str:
+        """What silhouettes show of the obstacles, per view, for a person: ``"camera 0: 12 px
+        shared with obstacle 0, 2 px deep"``, ``"camera 1: touches obstacle 0"``, ``"camera 2:
+        the robot is not seen"``, ``"camera 0: clear"``. Obstacles beyond the margin are not
+        named."""
+        m = np.asarray(masks, dtype=bool)
+        if m.ndim == 2:
+            m = m[None]
+        views = []
+        for c, view in enumerate(m):
+            if not view.any():
+                views.append(f"camera {c}: the robot is not seen (hidden, or out of view)")
+                continue
+            seen = []
+            for oid, o in self._obstacles.items():
+                gap = int(o.gap[c][view].min())
+                shared = int(np.count_nonzero(view & o.given[c]))
+                if shared:
+                    seen.append(f"{shared} px shared with obstacle {oid}, {-gap} px deep")
+                elif gap == 0:
+                    seen.append(f"touches obstacle {oid}")
+                elif gap < self.margin:
+                    seen.append(f"{gap} px from obstacle {oid}, within the margin")
+            views.append(f"camera {c}: " + (", ".join(seen) if seen else "clear"))
+        return "; ".join(views)
+
+    def _scale_words(self) -> str:
+        """The resolution and margin every refusal holds at."""
+        return (
+            f"at this resolution (steps of {100 * self.resolution:g}% of each joint's range) "
+            f"and margin ({self.margin} px)"
+        )
+
+    def _near_miss_words(self, counters: _Counters) -> str:
+        """The narrowest gap a blocked pose of this plan showed, when it is in the margin."""
+        if counters.near_miss is None or counters.near_miss[0] < 0:
+            return ""
+        gap, oid = counters.near_miss
+        if gap == 0:
+            return (
+                f". The nearest miss the planner pictured touches obstacle {oid}: a passage "
+                "there, if there is one, is narrower than a pixel (a finer camera may show it)"
+            )
+        return (
+            f". The nearest miss the planner pictured is {gap:.0f} px from obstacle {oid}, "
+            f"inside the {self.margin} px margin: a narrower margin, or a finer camera, may "
+            "pass there"
+        )
 
     def _check_mode(self, mode: str) -> bool:
         if mode not in ("lazy", "eager"):
@@ -1081,7 +1319,7 @@ class MaskRoadmap:
         start_side = self._side(s, "start", n_connect, cost=False)
         nodes = self._shortest(start_side, self._targets(targets), lazy, counters)
         end = nodes[-1]
-        path = self._path(nodes[:-1], s, self._node(end), counters, shortcut)
+        path = self._path(nodes[:-1], s, self._node(end), counters, shortcut, goal_node=end)
         return Reach(targets, end, path)
 
     def _cut_off_reason(self, graph: sp.csr_matrix, starts: list[int], goals: list[int]) -> str:
@@ -1090,9 +1328,10 @@ class MaskRoadmap:
         _, labels = connected_components(graph, directed=False)
         size = np.bincount(labels)
         return (
-            "no path: the start's free region has "
+            f"no path {self._scale_words()}: the start's free region has "
             f"{int(size[labels[starts[0]]])} nodes and the goal's "
-            f"{int(size[labels[goals[0]]])}, and no free edge joins them"
+            f"{int(size[labels[goals[0]]])}, and no motion between them that the local "
+            "planner checked keeps the margin in its pictures"
         )
 
     def _end(self, x: ArrayLike, name: str, *, own: bool = True) -> _End:
@@ -1114,10 +1353,11 @@ class MaskRoadmap:
                 )
             if not self.silhouettes_free(robot, contact=True):
                 raise PlanningError(
-                    f"{name}: the pictured pose overlaps an obstacle in every view it was "
-                    "pictured in",
+                    f"{name}: the pictured pose's silhouettes overlap an obstacle in every view "
+                    f"it was pictured in, beyond a touch: {self.overlap_words(robot)}",
                     PlanReason.START_BLOCKED if name == "start" else PlanReason.GOAL_BLOCKED,
                     name,
+                    silhouettes=robot,
                 )
             try:
                 q, v = self._senses.locate(arr)
@@ -1182,7 +1422,13 @@ class MaskRoadmap:
         return kept
 
     def _path(
-        self, nodes: Sequence[int], s: _End, g: _End, c: _Counters, shortcut: bool = False
+        self,
+        nodes: Sequence[int],
+        s: _End,
+        g: _End,
+        c: _Counters,
+        shortcut: bool = False,
+        goal_node: int | None = None,
     ) -> RoadmapPath:
         ends = [s, *(self._node(i) for i in nodes), g]
         ids = list(nodes)
@@ -1198,8 +1444,31 @@ class MaskRoadmap:
         q = np.asarray(points)
         length = float(np.sum(np.linalg.norm(np.diff(q, axis=0), axis=1)))
         return RoadmapPath(
-            np.asarray(ids, dtype=np.int64), q, length, c.observations, new_nodes=c.new_nodes
+            np.asarray(ids, dtype=np.int64),
+            q,
+            length,
+            c.observations,
+            new_nodes=c.new_nodes,
+            clearance=self._path_clearance(ends, [None, *ids, goal_node], c),
         )
+
+    def _path_clearance(self, ends: list[_End], ids: list[int | None], c: _Counters) -> Gaps:
+        """The least clearance of the poses checked along a route: its own ends' and every
+        motion's, each found free by this plan or, between nodes, by an earlier one."""
+        gaps: Gaps = {}
+        for end in (ends[0], ends[-1]):
+            if end.masks is not None:
+                gaps = _least(gaps, self.clearance(end.masks))
+        for (a, b), (i, j) in zip(
+            zip(ends, ends[1:], strict=False), zip(ids, ids[1:], strict=False), strict=True
+        ):
+            motion = c.motions.get(_motion_key(a, b))
+            if motion is None and i is not None and j is not None:
+                motion = self._edge_gaps.get((min(i, j), max(i, j)))
+            if motion is None:
+                raise AssertionError(f"the route's motion {i} -> {j} was never checked")
+            gaps = _least(gaps, motion)
+        return gaps
 
 
 #: The mask roadmap under its earlier name, kept for existing code.

@@ -229,6 +229,19 @@ class NearestSightingSenses:
         qq = np.asarray(q, dtype=np.float64)
         return int(np.argmin(np.sum(((self.q - qq) * self._scale) ** 2, axis=1)))
 
+    def stand_in(self, q: ArrayLike) -> str:
+        """What the roadmap judged ``q`` by, for a refusal's words: the nearest sighting and
+        how far its commands are from ``q``."""
+        qq = np.asarray(q, dtype=np.float64)
+        i = self.nearest(qq)
+        differ = float(np.max(np.abs(self.q[i] - qq)))
+        return (
+            f"No robot was at hand: the pose was judged by its nearest sighting ({i}, whose "
+            f"commands differ from it by up to {differ:.3g}), its silhouette grown by "
+            f"{self.grow} px; the pose itself may be free. Plan with the robot at hand, or "
+            "film sightings nearer it"
+        )
+
     def silhouettes(self, q: NDArray[np.float64]) -> NDArray[np.bool_]:
         """The nearest sighting's silhouettes, grown: ``(n_cameras, H, W)`` bool."""
         near = self.masks[self.nearest(q)]

@@ -27,6 +27,7 @@ from vcs.app.report.vcs_figure import vcs_path_figure
 from vcs.app.report.words import (
     BAD_INPUT,
     REFUSAL_SENTENCES,
+    clearance_words,
     count,
     failure_sentences,
     joined,
@@ -147,6 +148,7 @@ def write_plan_report(
             "via_points": len(path.q),
             "length": path.length,
             "observations": path.observations,
+            "clearance_px": {str(k): v for k, v in path.clearance.items()},
             "start_q": path.q[0],
             "goal_q": path.q[-1],
         }
@@ -210,7 +212,8 @@ def _outcome_words(p: PairOutcome) -> str:
     if p.path is not None:
         return (
             f"planned: {count(len(p.path.q), 'via-point')}, {p.path.length:.3g} long in q, "
-            f"from ({q_text(p.path.q[0])}) to ({q_text(p.path.q[-1])})"
+            f"from ({q_text(p.path.q[0])}) to ({q_text(p.path.q[-1])}); the robot keeps "
+            f"{clearance_words(p.path.clearance)}"
         )
     if p.reason == BAD_INPUT:
         return f"not planned, the row could not be read: {p.message}"
@@ -336,6 +339,9 @@ def write_pairs_report(
                 "message": p.message or None,
                 "length": p.path.length if p.path is not None else None,
                 "via_points": len(p.path.q) if p.path is not None else None,
+                "clearance_px": (
+                    {str(k): v for k, v in p.path.clearance.items()} if p.path is not None else None
+                ),
                 "start_q": p.path.q[0] if p.path is not None else None,
                 "goal_q": p.path.q[-1] if p.path is not None else None,
             }

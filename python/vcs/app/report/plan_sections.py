@@ -19,7 +19,13 @@ from vcs.app.report.pictures import obstacle_figure, outcomes_figure
 from vcs.app.report.plan_ends import within_sightings
 from vcs.app.report.story import Figure, Section
 from vcs.app.report.vcs_figure import roadmap_figure, vcs_path_figure
-from vcs.app.report.words import REFUSAL_SENTENCES, count, failure_sentences, q_text
+from vcs.app.report.words import (
+    REFUSAL_SENTENCES,
+    clearance_words,
+    count,
+    failure_sentences,
+    q_text,
+)
 from vcs.plan.senses import NearestSightingSenses
 
 if TYPE_CHECKING:
@@ -124,7 +130,9 @@ def roadmap_section(
             f"The route from the start to the goal passes {count(len(path.nodes), 'node')} "
             f"in {count(len(path.q), 'via-point')}, {path.length:.3g} long in q"
             + (f", {detour:.2f} times the straight line" if detour is not None else "")
-            + f"; the local planner looked at {count(path.observations, 'pose')} to check it."
+            + f"; the local planner looked at {count(path.observations, 'pose')} to check it. "
+            f"Along it the robot keeps {clearance_words(path.clearance)} in the pictures "
+            f"(the roadmap's margin is {count(roadmap.mask_roadmap.margin, 'pixel')})."
         )
         figure = roadmap_figure(irep, roadmap.mask_roadmap, path.q, folder / "vcs.png")
         caption = (

@@ -18,6 +18,7 @@ from vcs.irep.fidelity_report import FidelityReport
 __all__ = [
     "BAD_INPUT",
     "REFUSAL_SENTENCES",
+    "clearance_words",
     "count",
     "failure_sentences",
     "fidelity_rows",
@@ -29,15 +30,16 @@ __all__ = [
 
 #: Why a plan was refused, as the end of "N plans refused: ...".
 REFUSAL_SENTENCES: Mapping[PlanReason, str] = {
-    PlanReason.START_BLOCKED: "the start pose overlaps an obstacle (or is hidden by one) "
-    "in every view",
-    PlanReason.GOAL_BLOCKED: "the goal pose overlaps an obstacle (or is hidden by one) "
-    "in every view",
-    PlanReason.START_CUT_OFF: "no free motion leads from the start to any of its nearest "
-    "free roadmap nodes",
-    PlanReason.GOAL_CUT_OFF: "no free motion leads from any of the goal's nearest free "
-    "roadmap nodes to the goal",
-    PlanReason.DISCONNECTED: "the start and the goal lie in free regions that no free motion joins",
+    PlanReason.START_BLOCKED: "the start pose's pictures overlap an obstacle (or are hidden "
+    "by one) in every view",
+    PlanReason.GOAL_BLOCKED: "the goal pose's pictures overlap an obstacle (or are hidden "
+    "by one) in every view",
+    PlanReason.START_CUT_OFF: "no motion whose pictures keep the margin leads from the start "
+    "to any of its nearest free roadmap nodes",
+    PlanReason.GOAL_CUT_OFF: "no motion whose pictures keep the margin leads from any of the "
+    "goal's nearest free roadmap nodes to the goal",
+    PlanReason.DISCONNECTED: "at this resolution and margin, no motion the planner checked "
+    "joins the start's free region to the goal's",
     PlanReason.OUTSIDE_SIGHTED_SPACE: "the start or the goal lies farther from every "
     "sighting than the roadmap's edges reach",
     PlanReason.NOT_LOCATED: "a picture of the start or the goal is unlike the sightings, or "
@@ -51,6 +53,29 @@ REFUSAL_SENTENCES: Mapping[PlanReason, str] = {
 #: Rows that failed before planning (``vcs plan --pairs``: a missing picture, a word for a
 #: number) carry this reason, which is not a :class:`PlanReason`.
 BAD_INPUT = "bad_input"
+
+
+def clearance_words(clearance: Mapping[int, float]) -> str:
+    """A path's clearance (:attr:`RoadmapPath.clearance <vcs.plan.roadmap.RoadmapPath.clearance>`)
+    said for a person, nearest obstacle first: ``"at least 2 px from obstacle 0, 5 px from
+    obstacle 1"``; a start that touches reads ``"touches obstacle 0"``, one a pixel into it
+    ``"1 px into obstacle 0 (at its start or goal, as pictured)"``."""
+    if not clearance:
+        return "no obstacles"
+    parts = []
+    for oid, gap in sorted(clearance.items(), key=lambda kv: (kv[1], kv[0])):
+        if not np.isfinite(gap):
+            parts.append(f"not seen beside obstacle {oid}")
+        elif gap > 0:
+            parts.append(f"{gap:.0f} px from obstacle {oid}")
+        elif gap == 0:
+            parts.append(f"touches obstacle {oid}")
+        else:
+            parts.append(f"{-gap:.0f} px into obstacle {oid}")
+    closest = min(clearance.values())
+    head = "at least " if closest > 0 else ""
+    tail = " (at its start or goal, as pictured)" if closest <= 0 else ""
+    return head + ", ".join(parts) + tail
 
 
 def count(n: int, one: str, many: str | None = None) -> str:
