@@ -283,6 +283,42 @@ def test_discover_reads_a_bag(tmp_path, capsys, monkeypatch):
     np.testing.assert_array_equal(irep.q, s.q)
 
 
+def test_discover_leaves_out_the_joints_a_bag_holds_still(tmp_path, capsys, monkeypatch):
+    """A JointState that lists seven joints of which two move: without --joints, vcs discover
+    leaves out the five held ones, naming them in one line, and the joint report speaks of
+    the two it kept only; discover itself refuses still joints, naming them."""
+    short = functools.partial(cli.DiscoverSettings, max_epochs=30)
+    monkeypatch.setattr(cli, "DiscoverSettings", short)
+    s = sample(demo_scene("disk", obstacles=False), 150, seed=0, progress=False)
+    names = ["j1", "x", "j3", "y", "j5", "j6", "j7"]
+    held = {"j1": 0.0, "j3": 1.5707963, "j5": -0.25, "j6": 0.0, "j7": 0.04}
+    bag = RosBag(tmp_path, "sqlite3")
+    for i, (picture, q) in enumerate(zip(s.images, s.q, strict=True)):
+        bag.image(T0 + i * 100 * MS, picture)
+        values = [held.get(n, 0.0) for n in names]
+        values[1], values[3] = q
+        bag.joint_state(T0 + i * 100 * MS + 3 * MS, names, values)
+    out = tmp_path / "bag.vcs"
+    args = ["discover", "--bag", str(bag.close()), "--image-topic", IMAGE_TOPIC]
+    args += ["--joint-topic", JOINT_TOPIC, "--out", str(out), "--dof", "2", "--quiet"]
+    assert main(args) == 0
+    printed = capsys.readouterr()
+    said = "left out 5 joint(s) that never move in the commands: j1, j3, j5, j6, j7"
+    assert said in printed.err
+    assert "the i-representation holds x, y" in printed.err
+    assert not any(n in printed.out for n in held)  # the joint report names x and y only
+    irep = vcs.IRepresentation.load(out)
+    assert irep.joint_names == ("x", "y")
+    np.testing.assert_array_equal(irep.q, s.q)
+    with pytest.raises(vcs.InputError, match=r"2 of the 3 joints never move.*j3 \(always 1\.5"):
+        vcs.discover(
+            s.images,
+            np.column_stack([s.q[:, 0], np.zeros(150), np.full(150, 1.5)]),
+            joint_names=["x", "j2", "j3"],
+            progress=False,
+        )
+
+
 def test_discover_bag_options_are_checked(tmp_path, capsys):
     path = RosBag(tmp_path, "ros1")
     path.image(T0, np.zeros((8, 8, 3), np.uint8))

@@ -158,6 +158,31 @@ def test_plan_prints_collision_free_via_points(irep_file, tmp_path, capsys):
     assert widths[0] > 1.8 * widths[1]  # two pictures for the start, one for the goal
 
 
+def test_plan_takes_a_joint_of_a_pictured_goal_as_a_command(irep_file, tmp_path, capsys):
+    """``--goal IMG --goal-q-joint y=0.83``: the picture places x, the command gives y; the
+    route ends there, and says the clearance it keeps."""
+    scene = demo_scene("disk")
+    obstacle = _write_png(tmp_path / "table.png", scene.observe(None, "obstacles"))
+    goal = np.array([0.75, 0.85])
+    picture = _write_png(tmp_path / "goal.png", scene.observe(goal, "both"))
+    base = ["plan", str(irep_file), "--obstacle", obstacle, "--start-q", "0.2", "0.2"]
+    capsys.readouterr()
+    assert main([*base, "--goal", picture, "--goal-q-joint", "y=0.83"]) == 0
+    printed = capsys.readouterr()
+    route = np.array([[float(v) for v in r.split(",")] for r in printed.out.split()[1:]])
+    assert route[-1, 1] == 0.83 and abs(route[-1, 0] - goal[0]) < 0.02
+    assert not any(scene.collides(q) for q in route)
+    assert re.search(r"the robot keeps at least \d+ px from obstacle 0", printed.err)
+    for bad, said in [
+        (["--goal", picture, "--goal-q-joint", "wrist=0.1"], "not joints of this"),
+        (["--goal", picture, "--goal-q-joint", "y"], "takes NAME=VALUE"),
+        (["--goal", picture, "--goal-q-joint", "y=nan"], "takes NAME=VALUE"),
+        (["--goal-q", "0.7", "0.8", "--goal-q-joint", "y=0.8"], "goes with --goal IMAGE"),
+    ]:
+        assert main([*base, *bad]) == EXIT_BAD_INPUT
+        assert said in capsys.readouterr().err
+
+
 def test_plan_report_is_a_page_of_the_scene_with_the_obstacle(irep_file, tmp_path):
     """vcs plan --report: one section per stage, every picture loads, and the pictures of the
     plan show the workspace with the table, as the obstacle picture does."""

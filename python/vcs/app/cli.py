@@ -262,7 +262,8 @@ def _discover(args: argparse.Namespace) -> int:
     if still:
         print(
             f"vcs: left out {len(still)} joint(s) that never move in the commands: "
-            f"{', '.join(still)}; the i-representation holds {', '.join(sightings.joint_names or ())}",
+            f"{', '.join(still)}; the i-representation holds "
+            f"{', '.join(sightings.joint_names or ())}",
             file=sys.stderr,
         )
     settings = DiscoverSettings(
@@ -365,15 +366,42 @@ def _obstacle_pictures(spec: str) -> np.ndarray:
     return np.stack(pictures) if len(pictures) > 1 else pictures[0]
 
 
-def _end(image: str | None, q: list[float] | None, side: Literal["start", "goal"]) -> PlanEnd:
+def _end(
+    image: str | None,
+    q: list[float] | None,
+    side: Literal["start", "goal"],
+    joints: list[str] | None = None,
+) -> PlanEnd:
     from vcs.app.report.plan_ends import PlanEnd
     from vcs.errors import InputError
 
     if (image is None) == (q is None):
         raise InputError(f"give the {side} either as --{side} IMAGE or as --{side}-q VALUES")
+    given = _joint_values(joints or [], f"--{side}-q-joint")
     if image is not None:
-        return PlanEnd(side, _read_image(image), image)
+        return PlanEnd(side, _read_image(image), image, given)
+    if given:
+        raise InputError(f"--{side}-q-joint goes with --{side} IMAGE: --{side}-q gives every joint")
     return PlanEnd(side, np.asarray(q, dtype=np.float64))
+
+
+def _joint_values(items: list[str], flag: str) -> dict[str, float]:
+    """``NAME=VALUE`` items of a repeated option, as a mapping."""
+    from vcs.errors import InputError
+
+    out: dict[str, float] = {}
+    for item in items:
+        name, sep, value = item.rpartition("=")
+        try:
+            number = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not name or not np.isfinite(number):
+            raise InputError(f"{flag} takes NAME=VALUE with a finite number, got {item!r}")
+        if name in out:
+            raise InputError(f"{flag} gives {name!r} twice")
+        out[name] = number
+    return out
 
 
 def _plan(args: argparse.Namespace) -> int:
@@ -399,9 +427,18 @@ def _plan(args: argparse.Namespace) -> int:
         roadmap.add_obstacle_picture(_obstacle_pictures(spec))
     if args.pairs is not None:
         return _plan_pairs(args, irep, roadmap)
-    ends = (_end(args.start, args.start_q, "start"), _end(args.goal, args.goal_q, "goal"))
+    ends = (
+        _end(args.start, args.start_q, "start", args.start_q_joint),
+        _end(args.goal, args.goal_q, "goal", args.goal_q_joint),
+    )
     try:
-        path = roadmap.plan(ends[0].value, ends[1].value, mode=args.mode)
+        path = roadmap.plan(
+            ends[0].value,
+            ends[1].value,
+            mode=args.mode,
+            start_q=ends[0].given or None,
+            goal_q=ends[1].given or None,
+        )
     except PlanningError as exc:
         if args.report:
             # A refused plan is worth a page too: the scene and the roadmap say why.
@@ -698,6 +735,14 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--start-q", type=float, nargs="+", help="start joint values")
     plan.add_argument("--goal", help="picture of the robot at the goal")
     plan.add_argument("--goal-q", type=float, nargs="+", help="goal joint values")
+    for side in ("start", "goal"):
+        plan.add_argument(
+            f"--{side}-q-joint",
+            action="append",
+            metavar="NAME=VALUE",
+            help=f"with --{side} IMAGE: this joint's value as a command, for a joint the "
+            "picture cannot place (repeat for more)",
+        )
     plan.add_argument("--mode", choices=["lazy", "eager"], default="lazy")
     plan.add_argument("--interpolate", choices=["q", "v"], default="q")
     plan.add_argument("--csv", help="write the via-points here instead of stdout")

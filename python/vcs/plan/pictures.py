@@ -280,6 +280,16 @@ class Workspace:
         return np.stack([s.transform(i) for s, i in zip(self._scene, images, strict=False)])
 
 
+#: Levenberg-Marquardt iterations :meth:`PictureSenses.look_closer` takes at most.
+_LOOK_ITERATIONS = 12
+
+
+def _smooth(views: NDArray[np.uint8]) -> NDArray[np.float32]:
+    """Pictures as :meth:`PictureSenses.look_closer` compares them: float, blurred by a
+    pixel, so that a sub-pixel move of an edge changes them smoothly."""
+    return np.stack([cv2.GaussianBlur(v.astype(np.float32), (0, 0), 1.0) for v in views])
+
+
 #: A pixel the robot covers in at least this share of the sightings is the robot's (its base):
 #: an obstacle there blocks every pose.
 _ROBOT_SHARE = 0.5
@@ -416,15 +426,22 @@ class PictureSenses:
         spread = irep.jackknife_spread(features, found.neighbours[None])[0]
         return LocatedPose(found.q_local, found.v, spread, found.residual, familiar)
 
-    def locate(self, image: NDArray[np.uint8]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """A picture of the robot to ``(q, v)``, when :meth:`locate_pose` can be trusted.
+    def locate(
+        self, image: NDArray[np.uint8], given: Mapping[int, float] | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """A picture of the robot to ``(q, v)``, when it can be trusted.
+
+        The joints in ``given`` (index to command) are taken as given; the picture places
+        the others (:meth:`locate_pose`). A joint it leaves uncertain beyond
+        ``locate_tolerance`` of its range is, with the robot at hand, found by looking
+        (:meth:`look_closer`); offline it is refused.
 
         Raises
         ------
         PlanningError
             The picture is unlike any sighting (its query residual is above the threshold),
-            or the sightings it is located by disagree on a joint by more than
-            ``locate_tolerance`` of its range: the message names the joints.
+            or a joint not given stays uncertain beyond ``locate_tolerance`` of its range:
+            the message names the joints.
         """
         pose = self.locate_pose(image)
         irep = self.workspace.irep
@@ -434,20 +451,114 @@ class PictureSenses:
                 f"{pose.residual:.2f}, above the threshold {irep.querier.threshold_:.2f}",
                 PlanReason.NOT_LOCATED,
             )
-        share = pose.spread / joint_span(irep.q)
-        vague = np.flatnonzero(share > self.locate_tolerance)
+        q, spread = pose.q.copy(), pose.spread.copy()
+        for j, value in (given or {}).items():
+            q[j], spread[j] = value, 0.0
+        span = joint_span(irep.q)
+        vague = np.flatnonzero(spread > self.locate_tolerance * span)
+        if vague.size and self.at_hand:
+            q, spread = self.look_closer(image, q, spread)
+            vague = np.flatnonzero(spread > self.locate_tolerance * span)
         if vague.size:
+            share = spread / span
             joints = ", ".join(
                 f"{irep.joint_names[j]} (to {100 * share[j]:.1f}% of its range)" for j in vague
             )
+            names = ", ".join(irep.joint_names[j] for j in vague)
             raise PlanningError(
                 f"the pictured pose cannot be located precisely enough: the sightings that "
                 f"look like it leave {joints} uncertain, and the planner trusts "
-                f"{100 * self.locate_tolerance:g}%. Give this pose as commands instead (a "
-                "q array in Python, --start-q/--goal-q on the command line)",
+                f"{100 * self.locate_tolerance:g}%. Give {names} as commands beside the "
+                "picture (start_q={name: value} in Python, --start-q-joint NAME=VALUE on the "
+                "command line), or the whole pose as commands",
                 PlanReason.NOT_LOCATED,
             )
+        if given or not np.array_equal(q, pose.q):
+            return q, irep.forward_map.predict(q[None])[0]
         return pose.q, pose.v
+
+    def look_closer(
+        self, image: ArrayLike, q: ArrayLike, spread: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Place a pictured pose by moving the robot and looking, as the local planner does:
+        the commands whose picture is nearest to ``image`` (mean squared difference, both
+        blurred by a pixel), searched from ``q`` by Levenberg-Marquardt on the camera's own
+        pictures, the Jacobian by a look per joint moved by half ``locate_tolerance`` of its
+        range. Joints with ``spread`` 0 (given as commands) stay as they are.
+
+        Needs the robot at hand (:attr:`at_hand`): every evaluation is one move and one
+        picture, about ``n_joints + 2`` an iteration, at most :data:`_LOOK_ITERATIONS`
+        iterations.
+
+        Returns
+        -------
+        q, spread : ndarray of shape (n_joints,)
+            The commands found, and per joint how far it may move before its picture
+            differs from ``image`` by more than the pictures already do at ``q`` or than
+            two looks at one command do (the camera's noise), whichever is more: from the
+            quadratic model of the mismatch, ``sqrt(tolerance * inv(J^T J / P)_jj)``. A joint
+            that does not change the picture gets an unbounded spread.
+        """
+        if not self.at_hand:
+            raise InputError("look_closer moves the robot: these senses have no robot at hand")
+        observe = self.look.observe  # type: ignore[attr-defined]  # CameraSenses, at hand
+        target = _smooth(self._views(np.asarray(image)))
+        irep = self.workspace.irep
+        lo, hi = irep.q.min(axis=0), irep.q.max(axis=0)
+        finest = self.locate_tolerance * joint_span(irep.q) / 4
+        x = np.clip(np.asarray(q, dtype=np.float64), lo, hi)
+        out = np.asarray(spread, dtype=np.float64).copy()
+        free = np.flatnonzero(out > 0)
+        if free.size == 0:
+            return x, out
+
+        def look(qq: NDArray[np.float64]) -> NDArray[np.float32]:
+            seen = np.asarray(observe(qq))
+            return _smooth(seen if seen.ndim == 4 else seen[None])[: len(target)]
+
+        here = look(x)
+        # What two looks at one command differ by: the camera's noise (0 in a simulator).
+        noise = float(np.mean((look(x) - here) ** 2))
+        r = (here - target).ravel()
+        cost, damping = float(np.mean(r * r)), 1e-3
+        step_size = 2 * finest[free]
+        for _ in range(_LOOK_ITERATIONS):
+            jac = np.empty((free.size, r.size))
+            for k, j in enumerate(free):
+                moved = x.copy()
+                moved[j] += step_size[k] if x[j] + step_size[k] <= hi[j] else -step_size[k]
+                jac[k] = (look(moved) - here).ravel() / (moved[j] - x[j])
+            normal = jac @ jac.T
+            gradient = jac @ r
+            while damping < 1e6:
+                delta = np.linalg.solve(
+                    normal + damping * np.diag(np.diag(normal)) + 1e-12 * np.eye(free.size),
+                    -gradient,
+                )
+                trial = x.copy()
+                trial[free] = np.clip(x[free] + delta, lo[free], hi[free])
+                seen = look(trial)
+                r_trial = (seen - target).ravel()
+                trial_cost = float(np.mean(r_trial * r_trial))
+                if trial_cost < cost:
+                    x, here, r, cost = trial, seen, r_trial, trial_cost
+                    damping /= 3
+                    break
+                damping *= 10
+            else:
+                break  # no step lowers the mismatch: a minimum, at the pictures' precision
+            if np.all(np.abs(delta) <= finest[free] / 2):
+                break
+        agree = max(3 * noise, cost, 1e-12)
+        curvature = normal / r.size
+        # A joint whose move changes no pixel has no curvature: it stays unbounded, and the
+        # others are bounded among themselves.
+        shows = np.diag(curvature) > 1e-9 * max(float(np.diag(curvature).max()), 1e-300)
+        out[free] = np.inf
+        if shows.any():
+            cov = np.linalg.pinv(curvature[np.ix_(shows, shows)])
+            out[free[shows]] = np.sqrt(np.maximum(agree * np.diag(cov), 0.0))
+        return x, out
 
     def __repr__(self) -> str:
         return f"PictureSenses(n_cameras={self.n_cameras}, look={self.look!r})"
@@ -729,14 +840,42 @@ class PictureRoadmap:
         mode: Literal["lazy", "eager"] = "lazy",
         n_connect: int = 10,
         shortcut: bool = True,
+        start_q: Mapping[str, float] | None = None,
+        goal_q: Mapping[str, float] | None = None,
     ) -> RoadmapPath:
         """:meth:`MaskRoadmap.plan <vcs.plan.roadmap.MaskRoadmap.plan>` from ``start`` to
         ``goal``, commands or pictures of the robot, with the via-points also in the VCS
-        (``path.v = f(path.q)``)."""
+        (``path.v = f(path.q)``).
+
+        ``start_q`` / ``goal_q`` give some joints of a pictured start or goal as commands, by
+        name (``goal=picture, goal_q={"wrist": 0.3}``): the picture places the others. A
+        joint the picture leaves uncertain and none gives is, with the robot at hand, found
+        by looking (:meth:`PictureSenses.look_closer`); offline the plan is refused, naming
+        it."""
         path = self.mask_roadmap.plan(
-            start, goal, mode=mode, n_connect=n_connect, shortcut=shortcut
+            start,
+            goal,
+            mode=mode,
+            n_connect=n_connect,
+            shortcut=shortcut,
+            start_q=self._joint_indices(start_q, "start_q"),
+            goal_q=self._joint_indices(goal_q, "goal_q"),
         )
         return self._with_v(path)
+
+    def _joint_indices(
+        self, given: Mapping[str, float] | None, name: str
+    ) -> dict[int, float] | None:
+        if not given:
+            return None
+        names = list(self.irep.joint_names)
+        unknown = [j for j in given if j not in names]
+        if unknown:
+            raise InputError(
+                f"{name} names {', '.join(map(repr, unknown))}, not joints of this "
+                f"i-representation ({', '.join(names)})"
+            )
+        return {names.index(j): float(v) for j, v in given.items()}
 
     def reach(
         self,

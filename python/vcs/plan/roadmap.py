@@ -1236,12 +1236,16 @@ class MaskRoadmap:
         mode: Literal["lazy", "eager"] = "lazy",
         n_connect: int = 10,
         shortcut: bool = True,
+        start_q: Mapping[int, float] | None = None,
+        goal_q: Mapping[int, float] | None = None,
     ) -> RoadmapPath:
         """Plan from ``start`` to ``goal`` (algorithm 2, steps 4-6).
 
         Start and goal are commands, or pictures of the robot (``(H, W, 3)`` uint8, or one
         per camera) when the senses locate pictures (:class:`~vcs.plan.senses.LocatingSenses`):
-        they are then found in the VCS by visual querying. Each is joined to free nodes near
+        they are then found in the VCS by visual querying. ``start_q`` / ``goal_q`` give some
+        joints of a pictured end as commands (joint index to value): the picture places the
+        others, and only theirs must be certain. Each is joined to free nodes near
         it by the local planner; Dijkstra runs on the free graph; in ``"lazy"`` mode only the
         edges of a candidate path are checked, blocked ones are deleted and the search
         repeats. With ``shortcut`` the route is then shortened greedily: each waypoint jumps
@@ -1257,7 +1261,7 @@ class MaskRoadmap:
             Start or goal of the wrong length or non-finite, or start equal to goal.
         """
         lazy = self._check_mode(mode)
-        s, g = self._end(start, "start"), self._end(goal, "goal")
+        s, g = self._end(start, "start", given=start_q), self._end(goal, "goal", given=goal_q)
         if np.array_equal(s.q, g.q):
             raise InputError("start equals goal: there is nothing to plan")
         counters = _Counters()
@@ -1334,10 +1338,23 @@ class MaskRoadmap:
             "planner checked keeps the margin in its pictures"
         )
 
-    def _end(self, x: ArrayLike, name: str, *, own: bool = True) -> _End:
-        """A start or goal given as a command, or as a picture when the senses locate."""
+    def _end(
+        self,
+        x: ArrayLike,
+        name: str,
+        *,
+        own: bool = True,
+        given: Mapping[int, float] | None = None,
+    ) -> _End:
+        """A start or goal given as a command, or as a picture when the senses locate (with
+        the joints ``given`` as commands)."""
         arr = np.asarray(x)
-        if arr.dtype == np.uint8 and arr.ndim >= 3:
+        picture = arr.dtype == np.uint8 and arr.ndim >= 3
+        if given and not picture:
+            raise InputError(
+                f"{name}_q gives joints of a pictured {name}; this {name} is commands already"
+            )
+        if picture:
             if not isinstance(self._senses, LocatingSenses):
                 raise InputError(
                     f"{name} is an image, but this roadmap's senses do not locate pictures "
@@ -1360,7 +1377,7 @@ class MaskRoadmap:
                     silhouettes=robot,
                 )
             try:
-                q, v = self._senses.locate(arr)
+                q, v = self._senses.locate(arr, given=self._given(given, name))
             except PlanningError as exc:
                 raise PlanningError(f"{name}: {exc}", exc.reason, name) from None
             qq = np.clip(self._command(q, name), self._q_lo, self._q_hi)
@@ -1370,6 +1387,19 @@ class MaskRoadmap:
             self._check_sighted(qq, name)
         v_end = None if self._maps is None else self._maps[0](qq[None])[0]
         return _End(qq, v_end, own=own)
+
+    def _given(self, given: Mapping[int, float] | None, name: str) -> dict[int, float]:
+        """Joints of a pictured end given as commands, checked: index to finite value."""
+        out: dict[int, float] = {}
+        for j, value in (given or {}).items():
+            if not (isinstance(j, int | np.integer) and 0 <= j < self.q.shape[1]):
+                raise InputError(
+                    f"{name}_q: joint {j!r} is not one of the {self.q.shape[1]} joints"
+                )
+            out[int(j)] = float(value)
+            if not np.isfinite(out[int(j)]):
+                raise InputError(f"{name}_q: joint {j} must be finite, got {value!r}")
+        return out
 
     def _command(self, q: ArrayLike, name: str) -> NDArray[np.float64]:
         qq = np.asarray(q, dtype=np.float64).ravel()

@@ -21,7 +21,7 @@ subdivision checks is (:meth:`~vcs.plan.roadmap.MaskRoadmap.segment_free`).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Protocol, runtime_checkable
 
 import cv2
@@ -95,13 +95,16 @@ class LocatingSenses(Senses, Protocol):
         """
         ...
 
-    def locate(self, image: NDArray[np.uint8]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Where a picture of the robot puts it: its command and VCS coordinates ``(q, v)``.
+    def locate(
+        self, image: NDArray[np.uint8], given: Mapping[int, float] | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Where a picture of the robot puts it: its command and VCS coordinates ``(q, v)``;
+        the joints in ``given`` (index to command) are known, the picture places the rest.
 
         Raises
         ------
         PlanningError
-            The picture is unlike any sighting.
+            The picture is unlike any sighting, or leaves a joint not given uncertain.
         """
         ...
 

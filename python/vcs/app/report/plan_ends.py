@@ -5,8 +5,8 @@ planner saw it."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
@@ -37,11 +37,14 @@ class PlanEnd:
         A picture of the robot, ``(H, W, 3)`` uint8, or its commands, ``(n_joints,)`` float.
     name : str
         Where it came from, for the caption: the picture's file, or ``""``.
+    given : mapping of str to float
+        For a picture, the joints given beside it as commands (``--start-q-joint``).
     """
 
     side: Literal["start", "goal"]
     value: NDArray[np.generic]
     name: str = ""
+    given: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def is_picture(self) -> bool:
