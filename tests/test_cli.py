@@ -504,3 +504,25 @@ def test_vcs_warnings_print_as_one_line_a_person_reads(category, capsys):
         warnings.warn("the images read DOF 4", category, stacklevel=1)
     err = capsys.readouterr().err
     assert err == "vcs: warning: the images read DOF 4\n"
+
+
+def test_planning_from_a_saved_file_needs_no_torch(irep_file, tmp_path):
+    """A saved i-representation loads, maps and plans offline from commands in numpy: torch,
+    which takes more than a second to import, is not imported (what `vcs plan` starts in)."""
+    import subprocess
+    import sys
+
+    scene = demo_scene("disk")
+    obstacle = _write_png(tmp_path / "table.png", scene.observe(None, "obstacles"))
+    code = (
+        "import sys\n"
+        "from vcs.app.cli import main\n"
+        f"argv = ['plan', {str(irep_file)!r}, '--obstacle', {obstacle!r}, '--start-q', '0.2', "
+        "'0.2', '--goal-q', '0.8', '0.85', '--csv', " + repr(str(tmp_path / "out.csv")) + "]\n"
+        "assert main(argv) == 0\n"
+        "print('torch' in sys.modules)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "False"
+    assert (tmp_path / "out.csv").read_text().startswith("x,y")

@@ -221,12 +221,12 @@ def test_fused_and_written_out_adam_steps_agree(data, monkeypatch):
     per map, and a stopped map (rate 0) not at all."""
     import vcs.maps.joint_training as jt
 
-    if not jt._FUSED_ADAM:
+    if not jt._fused_adam():
         pytest.skip("this torch has no fused Adam kernel")
     q, v = data
     results = []
     for fused in (True, False):
-        monkeypatch.setattr(jt, "_FUSED_ADAM", fused)
+        monkeypatch.setattr(jt, "_fused_adam", lambda fused=fused: fused)
         stack = jt._Stack(_maps(), [q, q], [v, v])
         rates = [jt._Plateau(1e-2, 5), jt._Plateau(1e-3, 5)]
         live = [True, False]

@@ -157,6 +157,39 @@ def test_collides_agrees_with_forward_kinematics(empty):
     assert not any(standing.contacts(q) for q in babbled)
 
 
+def test_a_floating_box_collides_only_where_it_is_and_is_pictured_off_the_floor(empty):
+    """Boxes round the hand's place: floating over the whole arm it does not collide, the
+    same box standing on the floor (up to the same top) does, and so does one floating round
+    the hand alone (pybullet's test against forward kinematics). The side camera sees no box
+    below a floating box's underside."""
+    rng = np.random.default_rng(4)
+    q = empty.robot.sample_q(rng, 1)[0]
+    hand = _hand(empty, q)
+    empty.robot.set_pose(q)
+    top_of_arm = max(
+        empty.session.call("getLinkState", empty.robot.body, j.index)[4][2]
+        for j in empty.robot.joints
+    )
+    where = {"center": (hand[0], hand[1]), "size": (0.1, 0.1)}
+    floating = Box(**where, height=top_of_arm + 0.4, bottom=top_of_arm + 0.2)
+    standing = Box(**where, height=top_of_arm + 0.4)
+    round_hand = Box(**where, height=hand[2] + 0.05, bottom=hand[2] - 0.05)
+    scenes = {
+        box: UrdfScene(PANDA, list(TWO), limits=TWO, obstacles=[box], cameras=empty.cameras)
+        for box in (floating, standing, round_hand)
+    }
+    assert not scenes[floating].collides(q)
+    assert scenes[standing].collides(q) and scenes[round_hand].collides(q)
+    over = scenes[floating]
+    box = np.any(over.observe(None, "obstacles") != over.observe(None, "empty"), axis=-1)
+    rows = np.flatnonzero(box.any(axis=1))
+    camera = empty.cameras[0]
+    underside = camera.project(np.array([[hand[0], hand[1], top_of_arm + 0.2]]))[0, 1]
+    assert rows.size and rows.max() <= underside + 1.5  # nothing of it below its underside
+    with pytest.raises(vcs.InputError, match="bottom must lie in"):
+        Box(center=(0.0, 0.0), size=(0.1, 0.1), height=0.3, bottom=0.3)
+
+
 def test_collides_agrees_with_pybullets_contact_pass(boxed):
     # The independent reference: pybullet's broad- and narrow-phase contact pass
     # (performCollisionDetection, getContactPoints), not the closest-point query collides uses.

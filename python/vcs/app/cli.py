@@ -405,7 +405,6 @@ def _joint_values(items: list[str], flag: str) -> dict[str, float]:
 
 
 def _plan(args: argparse.Namespace) -> int:
-    from vcs.app.report.plan_runs import write_plan_report
     from vcs.app.report.words import clearance_words
     from vcs.errors import InputError
     from vcs.io.via_points import via_points_csv, write_via_points
@@ -441,6 +440,8 @@ def _plan(args: argparse.Namespace) -> int:
         )
     except PlanningError as exc:
         if args.report:
+            from vcs.app.report.plan_runs import write_plan_report
+
             # A refused plan is worth a page too: the scene and the roadmap say why.
             page = write_plan_report(
                 args.report, roadmap, None, source=str(args.irep), ends=ends, failure=exc
@@ -452,6 +453,8 @@ def _plan(args: argparse.Namespace) -> int:
     else:
         write_via_points(args.csv, path.q, irep.joint_names)
     if args.report:
+        from vcs.app.report.plan_runs import write_plan_report
+
         page = write_plan_report(args.report, roadmap, path, source=str(args.irep), ends=ends)
         print(f"report: {page}", file=sys.stderr)
     print(

@@ -21,13 +21,13 @@ from __future__ import annotations
 import copy
 import math
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.sparse as sp
-import torch
 from numpy.typing import ArrayLike, NDArray
 
+from vcs._lazy import LazyModule
 from vcs.errors import InputError
 from vcs.maps.sensorimotor import (
     _MIN_RATE,
@@ -41,6 +41,11 @@ from vcs.maps.sensorimotor import (
     pick_device,
 )
 from vcs.maps.sparse_inputs import SparseRows, sparse_enough
+
+if TYPE_CHECKING:
+    import torch
+else:
+    torch = LazyModule("torch")
 
 __all__ = ["fit_jointly", "JointEpochCallback"]
 
@@ -462,7 +467,7 @@ class _Stack:
         torch's fused Adam kernel, one map at a time, where this torch has it: one pass over
         the weights instead of six, which an image learner's 800 000 weights need (1.9
         against 9.2 ms a step)."""
-        if _FUSED_ADAM:
+        if _fused_adam():
             if not hasattr(self, "_step_count"):
                 self._step_count = torch.zeros((), device=self.device)
             self._step_count.fill_(float(step))
@@ -521,8 +526,9 @@ class _Stack:
         m.validation_rmse_ = np.sqrt(np.mean(held_out**2, axis=0))
 
 
-#: Whether this torch has the fused Adam kernel on the CPU (torch 2.4 on).
-_FUSED_ADAM = hasattr(torch, "_fused_adam_")
+def _fused_adam() -> bool:
+    """Whether this torch has the fused Adam kernel on the CPU (torch 2.4 on)."""
+    return hasattr(torch, "_fused_adam_")
 
 
 class _Plateau:

@@ -20,17 +20,22 @@ joint from 5% to about 1% of its range.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
 from numpy.typing import ArrayLike, NDArray
 
 from vcs._joints import JointPeriods
+from vcs._lazy import LazyModule
 from vcs._validation import check_number
 from vcs.errors import InputError, NotFittedError
 from vcs.maps.joint_training import fit_jointly
 from vcs.maps.sensorimotor import EpochCallback, Schedule, SensorimotorMap
+
+if TYPE_CHECKING:
+    import torch
+else:
+    torch = LazyModule("torch")
 
 __all__ = ["PictureModel"]
 

@@ -18,15 +18,20 @@ import copy
 import math
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from typing import Any, Literal, get_args
+from typing import TYPE_CHECKING, Any, Literal, get_args
 
 import numpy as np
-import torch
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, RegressorMixin
 
+from vcs._lazy import LazyModule
 from vcs._validation import check_choice, check_number
 from vcs.errors import InputError, NotFittedError
+
+if TYPE_CHECKING:
+    import torch
+else:
+    torch = LazyModule("torch")
 
 __all__ = ["SensorimotorMap", "pick_device"]
 
@@ -34,10 +39,12 @@ Activation = Literal["tanh", "relu", "silu"]
 InputScale = Literal["per_input", "shared"]
 OutputScale = Literal["per_output", "shared"]
 Schedule = Literal["plateau", "cosine"]
-_ACTIVATIONS: dict[str, type[torch.nn.Module]] = {
-    "tanh": torch.nn.Tanh,
-    "relu": torch.nn.ReLU,
-    "silu": torch.nn.SiLU,
+#: The activations, as numpy functions (how a trained map predicts, torch not needed) and by
+#: the name of torch's module (how it trains).
+_ACTIVATIONS: dict[str, tuple[Callable[[NDArray[np.float32]], NDArray[np.float32]], str]] = {
+    "tanh": (np.tanh, "Tanh"),
+    "relu": (lambda h: np.maximum(h, np.float32(0)), "ReLU"),
+    "silu": (lambda h: (h / (np.float32(1) + np.exp(-h))).astype(np.float32), "SiLU"),
 }
 # A standard deviation below this (relative to the mean magnitude) is a constant column: an
 # image pixel no pose ever changes. Dividing by it would turn rounding noise into signal.
@@ -138,13 +145,15 @@ def _build_mlp(
     centre of the standardised inputs, which costs the learner on a 2-D ``v`` precision.
     Both choices are measured in docs/design-notes.md.
 
-    ``skip_init`` builds the layers without touching torch's global random state, so fitting a
-    map neither depends on nor disturbs what the caller seeded.
+    The layers are built under a forked random state, so fitting a map neither depends on nor
+    disturbs what the caller seeded (torch's own ``skip_init`` would, too, but its first call
+    imports torch's symbolic-shape machinery: half a second).
     """
     sizes = [n_in, *hidden, n_out]
     layers: list[torch.nn.Module] = []
     for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
-        lin = torch.nn.utils.skip_init(torch.nn.Linear, a, b)
+        with torch.random.fork_rng(devices=[]):
+            lin = torch.nn.Linear(a, b)
         last = i == len(sizes) - 2
         with torch.no_grad():
             if generator is not None:
@@ -155,7 +164,7 @@ def _build_mlp(
                 lin.bias.zero_()
         layers.append(lin)
         if not last:
-            layers.append(_ACTIVATIONS[activation]())
+            layers.append(getattr(torch.nn, _ACTIVATIONS[activation][1])())
     return torch.nn.Sequential(*layers)
 
 
@@ -247,6 +256,11 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
     improves, then keep the weights of the best held-out epoch.
     """
 
+    #: Per linear layer, its weight ``(in, out)`` and bias ``(out,)``, float32: what
+    #: :meth:`predict` runs on.
+    layers_: list[tuple[NDArray[np.float32], NDArray[np.float32]]]
+    _model: torch.nn.Sequential | None
+
     def __init__(
         self,
         *,
@@ -307,10 +321,39 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         check_choice("schedule", self.schedule, get_args(Schedule))
 
     def _check_fitted(self) -> None:
-        if not hasattr(self, "model_"):
+        if not hasattr(self, "layers_"):
             raise NotFittedError(
                 "this SensorimotorMap is not trained yet; call fit (or discover) before predict"
             )
+
+    @property
+    def model_(self) -> torch.nn.Sequential:
+        """The trained net as torch's module, on :attr:`device_` (built from
+        :attr:`layers_` on first use after a load: predicting needs no torch)."""
+        self._check_fitted()
+        model = getattr(self, "_model", None)
+        if model is None:
+            model = _build_mlp(
+                self.n_features_in_, self.hidden, self.n_outputs_, self.activation, None
+            )
+            with torch.no_grad():
+                for (w, b), lin in zip(self.layers_, _linear_layers(model), strict=True):
+                    lin.weight.copy_(torch.from_numpy(np.ascontiguousarray(w.T)))
+                    lin.bias.copy_(torch.from_numpy(b))
+            model = self._model = model.to(self.device_).eval()
+        return model
+
+    @model_.setter
+    def model_(self, model: torch.nn.Sequential) -> None:
+        # The numpy copy of the weights is what predict runs on.
+        self._model = model
+        self.layers_ = [
+            (
+                lin.weight.detach().cpu().numpy().astype(np.float32).T.copy(),
+                lin.bias.detach().cpu().numpy().astype(np.float32).copy(),
+            )
+            for lin in _linear_layers(model)
+        ]
 
     # -- training -------------------------------------------------------------------------
 
@@ -529,11 +572,15 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
         """
         self._check_fitted()
         Xa = _as_matrix(X, "X", self.n_features_in_)
-        device = next(self.model_.parameters()).device
-        x = torch.as_tensor(self._scale_x(Xa).astype(np.float32), device=device)
-        with torch.no_grad():
-            out = self.model_(x).cpu().numpy().astype(np.float64)
-        return out * self.y_scale_ + self.y_mean_
+        # In numpy, in float32 as trained: a loaded map predicts without importing torch.
+        h = self._scale_x(Xa).astype(np.float32)
+        activation = _ACTIVATIONS[self.activation][0]
+        last = len(self.layers_) - 1
+        for k, (w, b) in enumerate(self.layers_):
+            h = h @ w + b
+            if k < last:
+                h = activation(h)
+        return h.astype(np.float64) * self.y_scale_ + self.y_mean_
 
     # -- plain-array state, for files that must not be pickled ----------------------------
 
@@ -577,9 +624,9 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
             "y_mean": np.asarray(self.y_mean_, dtype=np.float64),
             "y_scale": np.asarray(self.y_scale_, dtype=np.float64),
         }
-        for i, lin in enumerate(_linear_layers(self.model_)):
-            arrays[f"layer{i}.weight"] = lin.weight.detach().cpu().numpy().astype(np.float32)
-            arrays[f"layer{i}.bias"] = lin.bias.detach().cpu().numpy().astype(np.float32)
+        for i, (w, b) in enumerate(self.layers_):
+            arrays[f"layer{i}.weight"] = np.ascontiguousarray(w.T)
+            arrays[f"layer{i}.bias"] = b.copy()
         return config, arrays
 
     @staticmethod
@@ -633,20 +680,16 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
                     f"map array {name!r} has shape {tuple(arrays[name].shape)}, expected {shape}"
                 )
         m._check_params()
-        dev = pick_device(device)
-        model = _build_mlp(
-            int(config["n_features_in"]), m.hidden, int(config["n_outputs"]), m.activation, None
-        )
-        with torch.no_grad():
-            for i, lin in enumerate(_linear_layers(model)):
-                lin.weight.copy_(
-                    torch.from_numpy(np.asarray(arrays[f"layer{i}.weight"], dtype=np.float32))
-                )
-                lin.bias.copy_(
-                    torch.from_numpy(np.asarray(arrays[f"layer{i}.bias"], dtype=np.float32))
-                )
-        m.model_ = model.to(dev).eval()
-        m.device_ = str(dev)
+        n_layers = len(m.hidden) + 1
+        m.layers_ = [
+            (
+                np.asarray(arrays[f"layer{i}.weight"], dtype=np.float32).T.copy(),
+                np.asarray(arrays[f"layer{i}.bias"], dtype=np.float32).copy(),
+            )
+            for i in range(n_layers)
+        ]
+        m._model = None  # torch's module is built on first use (model_)
+        m.device_ = "cpu" if device in (None, "cpu") else str(pick_device(device))
         m.x_mean_ = np.asarray(arrays["x_mean"], dtype=np.float64)
         m.x_scale_ = np.asarray(arrays["x_scale"], dtype=np.float64)
         m.y_mean_ = np.asarray(arrays["y_mean"], dtype=np.float64)

@@ -21,10 +21,18 @@ kept (:func:`sparse_enough`).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import scipy.sparse as sp
-import torch
 from numpy.typing import NDArray
+
+from vcs._lazy import LazyModule
+
+if TYPE_CHECKING:
+    import torch
+else:
+    torch = LazyModule("torch")
 
 __all__ = ["SparseRows", "sparse_enough"]
 

@@ -45,6 +45,7 @@ from vcs.errors import InputError, ObstaclePictureWarning, PlanningError, PlanRe
 from vcs.maps.query import LOCATE_TOLERANCE
 from vcs.plan.roadmap import _NODE_PICTURES, MaskRoadmap, Reach, RoadmapPath
 from vcs.plan.senses import CameraSenses, NearestSightingSenses, Observe, Senses
+from vcs.sense.masks import dilate_masks
 from vcs.sense.segmentation import (
     BackgroundSubtractor,
     median_background,
@@ -213,9 +214,7 @@ class Workspace:
         if pictures.ndim == 3:
             return stays  # one picture, taken without the robot
         nearest = _nearest_outside(pictures, self.images[camera], stays)
-        kernel = np.ones((3, 3), np.uint8)
-        masks = self.masks[:, camera]
-        robot = np.stack([cv2.dilate(masks[i].astype(np.uint8), kernel) > 0 for i in nearest])
+        robot = dilate_masks(self.masks[nearest, camera], 1)
         return stays & ~robot.all(axis=0)
 
     def robot_share(self, camera: int = 0) -> NDArray[np.float64]:
@@ -225,17 +224,22 @@ class Workspace:
             self._robot_share[camera] = self.masks[:, camera].mean(axis=0)
         return self._robot_share[camera]
 
-    def robot_in_obstacle(self, masks: NDArray[np.bool_]) -> list[str]:
+    def robot_in_obstacle(self, masks: NDArray[np.bool_], margin: int = 0) -> list[str]:
         """What is wrong with an obstacle's silhouettes ``(n_cameras, H, W)``, per camera
-        whose obstacle covers pixels the robot covers in at least half the sightings (a few
-        such pixels are noise: at least 4, and 2% of the obstacle)."""
+        whose obstacle, grown by ``margin`` pixels (as the roadmap tests it), covers pixels
+        the robot covers in at least half the sightings (a few such pixels are noise: at
+        least 4, and 2% of the obstacle). A picture of the obstacle taken without the robot
+        shows a ring round its fixed base, which such a margin joins to the base."""
         problems = []
+        grown = masks if margin <= 0 else dilate_masks(masks, margin)
         for c in range(self.n_cameras):
-            hits = int(np.count_nonzero(masks[c] & (self.robot_share(c) >= _ROBOT_SHARE)))
+            hits = int(np.count_nonzero(grown[c] & (self.robot_share(c) >= _ROBOT_SHARE)))
             if hits >= max(4, 0.02 * np.count_nonzero(masks[c])):
+                within = f" or within {margin} px of them" if margin > 0 else ""
                 problems.append(
-                    f"camera {c}: the obstacle covers {hits} pixels that the robot covers in "
-                    f"at least {_ROBOT_SHARE:.0%} of the sightings (its fixed base, most likely)"
+                    f"camera {c}: the obstacle covers {hits} pixels{within} that the robot "
+                    f"covers in at least {_ROBOT_SHARE:.0%} of the sightings (its fixed base, "
+                    "most likely)"
                 )
         return problems
 
@@ -790,7 +794,7 @@ class PictureRoadmap:
         """
         pictures = self.workspace.per_camera(images)
         masks = self.workspace.segment_obstacle(pictures)
-        problems = self.workspace.robot_in_obstacle(masks)
+        problems = self.workspace.robot_in_obstacle(masks, self.mask_roadmap.margin)
         if problems:
             warnings.warn(
                 "obstacle picture: "

@@ -42,7 +42,7 @@ from vcs import _core
 from vcs._joints import joint_span
 from vcs.errors import InputError, PlanningError, PlanReason
 from vcs.plan.senses import CameraSenses, LocatingSenses, Observe, Segment, Senses
-from vcs.sense.masks import unpack_masks
+from vcs.sense.masks import dilate_masks, erode_masks, unpack_masks
 from vcs.space.graph import NeighbourhoodGraph
 
 __all__ = ["MaskRoadmap", "VisualRoadmap", "RoadmapPath", "Reach", "Observe", "Segment"]
@@ -192,19 +192,6 @@ def _gap_field(masks: NDArray[np.bool_]) -> NDArray[np.int32]:
         inside = np.minimum(cv2.distanceTransform(m.astype(np.uint8), cv2.DIST_C, 3), far)
         out[c] = np.where(m, -inside, outside - 1).astype(np.int32)
     return out
-
-
-def _eroded(masks: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """Each ``(H, W)`` mask less the pixels on its edge (those with a 8-neighbour outside;
-    the image border is not an edge)."""
-    kernel = np.ones((3, 3), np.uint8)
-    return np.stack([cv2.erode(m.astype(np.uint8), kernel) > 0 for m in masks])
-
-
-def _dilated(masks: NDArray[np.bool_], pixels: int = 1) -> NDArray[np.bool_]:
-    """Each ``(H, W)`` mask grown by ``pixels`` (8-neighbours)."""
-    kernel = np.ones((2 * pixels + 1,) * 2, np.uint8)
-    return np.stack([cv2.dilate(m.astype(np.uint8), kernel) > 0 for m in masks])
 
 
 #: Per obstacle id, the least clearance (pixels) of the poses a check looked at.
@@ -481,8 +468,7 @@ class MaskRoadmap:
                 f"{self.mask_shape[1]}) (one per camera), got {np.shape(masks)}"
             )
         if grow and self.margin > 0:
-            kernel = np.ones((2 * self.margin + 1,) * 2, np.uint8)
-            m = np.stack([cv2.dilate(c.astype(np.uint8), kernel) > 0 for c in m])
+            m = dilate_masks(m, self.margin)
         return _core.pack_masks(np.ascontiguousarray(m).view(np.uint8))
 
     def add_obstacle(self, masks: ArrayLike) -> int:
@@ -506,9 +492,9 @@ class MaskRoadmap:
         exact = self._obstacle_bits(masks, grow=False)
         given = np.asarray(masks, dtype=bool).reshape(self.n_cameras, *self.mask_shape)
         grown = unpack_masks(bits, self.mask_shape) if self.margin > 0 else given
-        core = _eroded(given)
+        core = erode_masks(given)
         self._obstacles[oid] = _Obstacle(
-            bits, hits, exact, given, core, _dilated(core), grown, _gap_field(given)
+            bits, hits, exact, given, core, dilate_masks(core), grown, _gap_field(given)
         )
         # Edges found free may now be blocked; edges found blocked stay blocked.
         self._edges_free = {e: ok for e, ok in self._edges_free.items() if not ok}
@@ -629,8 +615,8 @@ class MaskRoadmap:
         passes an obstacle's corner its edge is a diagonal staircase two pixels deep (the
         disk demo's start 0.3 px from the table's corner, free by its exact silhouette,
         shared the corner pixel two pixels from its inside)."""
-        inside = _eroded(robot[None])[0]
-        near_inside = _dilated(inside[None], 2)[0]
+        inside = erode_masks(robot[None])[0]
+        near_inside = dilate_masks(inside[None], 2)[0]
         for o in self._obstacles.values():
             shared = robot & o.given[camera]
             if not shared.any():

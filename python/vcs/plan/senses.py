@@ -24,12 +24,12 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Protocol, runtime_checkable
 
-import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vcs._joints import joint_span
 from vcs.errors import InputError
+from vcs.sense.masks import dilate_masks
 
 __all__ = [
     "Senses",
@@ -211,7 +211,6 @@ class NearestSightingSenses:
         self.masks = m
         self.grow = int(grow)
         self._scale = 1.0 / joint_span(self.q)
-        self._kernel = np.ones((2 * self.grow + 1,) * 2, np.uint8)
 
     #: Offline: a look at a new command would only copy its nearest sighting.
     at_hand = False
@@ -250,7 +249,7 @@ class NearestSightingSenses:
         near = self.masks[self.nearest(q)]
         if self.grow == 0:
             return near.copy()
-        return np.stack([cv2.dilate(m.astype(np.uint8), self._kernel) > 0 for m in near])
+        return dilate_masks(near, self.grow)
 
     def __repr__(self) -> str:
         return (

@@ -3,13 +3,14 @@ overlap tests (Rust, :func:`vcs._core.overlap_any`) compare robot and obstacle."
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vcs import _core
 from vcs.errors import InputError
 
-__all__ = ["pack_masks", "unpack_masks"]
+__all__ = ["dilate_masks", "erode_masks", "pack_masks", "unpack_masks"]
 
 
 def _masks(masks: ArrayLike) -> NDArray[np.bool_]:
@@ -53,3 +54,22 @@ def unpack_masks(bits: ArrayLike, shape: tuple[int, int]) -> NDArray[np.bool_]:
         np.ascontiguousarray(b).astype("<u8").view(np.uint8), axis=1, bitorder="little"
     )
     return flat[:, : h * w].reshape(len(b), h, w).astype(bool)
+
+
+def dilate_masks(masks: ArrayLike, pixels: int = 1) -> NDArray[np.bool_]:
+    """Each ``(H, W)`` mask of a stack ``(n, H, W)`` grown by ``pixels``: every pixel within
+    ``pixels`` of it in chessboard distance (a square of side ``2 pixels + 1``), as the
+    roadmap's margin grows obstacles."""
+    m = np.asarray(masks, dtype=bool)
+    if pixels <= 0:
+        return m.copy()
+    kernel = np.ones((2 * pixels + 1,) * 2, np.uint8)
+    return np.stack([cv2.dilate(v.astype(np.uint8), kernel) > 0 for v in m])
+
+
+def erode_masks(masks: ArrayLike, pixels: int = 1) -> NDArray[np.bool_]:
+    """Each ``(H, W)`` mask of a stack ``(n, H, W)`` less the pixels within ``pixels`` of its
+    edge (those with a chessboard neighbour outside; the image border is not an edge)."""
+    m = np.asarray(masks, dtype=bool)
+    kernel = np.ones((2 * pixels + 1,) * 2, np.uint8)
+    return np.stack([cv2.erode(v.astype(np.uint8), kernel) > 0 for v in m])

@@ -1,6 +1,6 @@
-"""Obstacles standing on the floor: boxes, tables and walls with a hole.
+"""Obstacles: boxes (on the floor, or floating above it), tables and walls with a hole.
 
-An obstacle is a set of convex prisms from the floor up to its height, in a colour of its own
+An obstacle is a set of convex prisms between two heights, in a colour of its own
 (so that it can be told from the robot and segmented against the empty workspace, paper
 algorithm 2, step 1).
 """
@@ -35,7 +35,8 @@ class Obstacle:
 
 @dataclass(frozen=True)
 class Box(Obstacle):
-    """A rectangular block.
+    """A rectangular block, standing on the floor or floating above it (a shelf, a beam, a
+    lamp: what a robot may pass under).
 
     Parameters
     ----------
@@ -50,6 +51,8 @@ class Box(Obstacle):
     colour : tuple of int
         RGB.
     name : str
+    bottom : float
+        Height of its underside above the floor: 0 stands on it, more floats.
     """
 
     center: tuple[float, float]
@@ -58,15 +61,21 @@ class Box(Obstacle):
     height: float = 0.3
     colour: tuple[int, int, int] = (90, 60, 30)
     name: str = "box"
+    bottom: float = 0.0
 
     def __post_init__(self) -> None:
         self._check()
         if min(self.size) <= 0:
             raise InputError(f"obstacle {self.name!r}: size must be positive, got {self.size}")
+        if not (np.isfinite(self.bottom) and 0 <= self.bottom < self.height):
+            raise InputError(
+                f"obstacle {self.name!r}: bottom must lie in [0, height = {self.height}), got "
+                f"{self.bottom}"
+            )
 
     def parts(self) -> list[Part]:
         fp = rectangle(self.center, self.size, self.angle)
-        return [Part(self.name, fp, (0.0, self.height), self.colour)]
+        return [Part(self.name, fp, (float(self.bottom), self.height), self.colour)]
 
 
 @dataclass(frozen=True)

@@ -22,10 +22,15 @@ Every file is written through :func:`vcs.io.atomic.atomic_write`, so a report fo
 half-written picture or page, even if the run is killed while writing it.
 """
 
-from vcs.app.report.frames import animation, filmstrip
-from vcs.app.report.page import write_index
-from vcs.app.report.summary import write_summary
-from vcs.app.report.vcs_figure import roadmap_figure, vcs_path_figure
+from typing import TYPE_CHECKING
+
+from vcs._lazy import lazy_names
+
+if TYPE_CHECKING:
+    from vcs.app.report.frames import animation, filmstrip
+    from vcs.app.report.page import write_index
+    from vcs.app.report.summary import write_summary
+    from vcs.app.report.vcs_figure import roadmap_figure, vcs_path_figure
 
 __all__ = [
     "filmstrip",
@@ -35,3 +40,18 @@ __all__ = [
     "write_index",
     "write_summary",
 ]
+
+# Loaded on first use: the figures need matplotlib (half a second), which the command line's
+# words (:mod:`.words`) do not.
+__getattr__, __dir__ = lazy_names(
+    "vcs.app.report",
+    {
+        "animation": "vcs.app.report.frames",
+        "filmstrip": "vcs.app.report.frames",
+        "write_index": "vcs.app.report.page",
+        "write_summary": "vcs.app.report.summary",
+        "roadmap_figure": "vcs.app.report.vcs_figure",
+        "vcs_path_figure": "vcs.app.report.vcs_figure",
+    },
+    globals(),
+)

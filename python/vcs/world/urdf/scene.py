@@ -93,8 +93,9 @@ class UrdfScene(BaseScene):
         Values of the other movable joints; those not named are held at zero (or the middle
         of their range where zero is outside it).
     obstacles : sequence of Obstacle
-        Floor-standing obstacles whose prisms are boxes (:class:`~vcs.world.Box`,
-        :class:`~vcs.world.Table`, :class:`~vcs.world.WallWithHole`); none while babbling.
+        Obstacles whose prisms are boxes (:class:`~vcs.world.Box`, on the floor or floating
+        with ``bottom``, :class:`~vcs.world.Table`, :class:`~vcs.world.WallWithHole`); none
+        while babbling.
     cameras : sequence of PinholeCamera, optional
         Default: one camera (``"side"``) looking along ``+y``, framing everywhere the robot's
         links go (:func:`~vcs.world.urdf.framing_camera`). The view must not depend on the
