@@ -229,8 +229,12 @@ def test_a_refused_plan_still_writes_a_page_that_says_why(irep_file, tmp_path, c
     said = page.sections["roadmap"].text
     assert "The planner said" in said and "px shared with obstacle 0" in said
     assert "judged by its nearest sighting" in said
-    assert page.sections["roadmap"].images == ["vcs.png"]
+    # The VCS, and the overlap the refusal rests on: the silhouette it was judged by, in the
+    # planner's colours, sharing pixels with the table as the message counts them.
+    assert page.sections["roadmap"].images == ["vcs.png", "start-overlap.png"]
     assert "the start (green) and the goal (star)" in page.sections["roadmap"].captions[0]
+    overlap = cv2.cvtColor(cv2.imread(str(folder / "start-overlap.png")), cv2.COLOR_BGR2RGB)
+    assert np.all(overlap == (255, 220, 0), axis=-1).sum() > 0  # the shared pixels, yellow
     assert page.sections["obstacle"].images == ["obstacle.png"]
     assert page.sections["ends"].images == ["start.png", "goal.png"]
     numbers = json.loads((folder / "summary.json").read_text())
@@ -334,8 +338,15 @@ def test_plan_many_pairs_in_one_run(irep_file, tmp_path, capsys):
     goal_blocked = REFUSAL_SENTENCES[PlanReason.GOAL_BLOCKED]
     assert f"1 plan refused: {goal_blocked}." in pairs.text
     assert "2 pairs not planned: the row could not be read." in pairs.text
-    assert table[2][3] == f"refused (goal): {goal_blocked}"
-    assert pairs.images == ["pairs.png"] and "summary.csv" in page.links
+    # Each refusal in full: what the pictures showed, not the reason's sentence alone.
+    assert table[2][3].startswith("refused (goal): goal: the pose's pictures overlap")
+    assert "px shared with obstacle 0" in table[2][3]
+    assert "judged by its nearest sighting" in table[2][3]
+    # The ends of every pair read, as thumbnails with their located or given commands; the
+    # routes in joint space beside the deleted sightings.
+    assert pairs.images == ["pairs.png", "pair-ends.png"] and "summary.csv" in page.links
+    assert page.sections["roadmap"].images == ["vcs.png", "joints.png"]
+    assert "clearance in the pictures" in page.sections["roadmap"].captions[1]
     numbers = json.loads((out / "summary.json").read_text())["pairs"]
     assert numbers["found"] == 2 and numbers["pairs"] == 6
     assert numbers["failures"] == {"goal_blocked": 1, "outside_sighted_space": 1, "bad_input": 2}

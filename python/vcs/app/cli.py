@@ -527,7 +527,15 @@ def _plan_pairs(args: argparse.Namespace, irep, roadmap) -> int:  # type: ignore
         except PlanningError as exc:
             table.writerow([number, "no", str(exc.reason), "", ""])
             outcomes.append(
-                PairOutcome(number, *ends, reason=str(exc.reason), message=str(exc), side=exc.side)
+                PairOutcome(
+                    number,
+                    *ends,
+                    reason=str(exc.reason),
+                    message=str(exc),
+                    side=exc.side,
+                    start_value=start,
+                    goal_value=goal,
+                )
             )
             print(f"pair {number}: no plan ({exc.reason}): {exc}", file=sys.stderr)
             continue
@@ -538,7 +546,7 @@ def _plan_pairs(args: argparse.Namespace, irep, roadmap) -> int:  # type: ignore
             continue
         write_via_points(out / f"pair-{number:04d}.csv", path.q, irep.joint_names)
         table.writerow([number, "yes", "", f"{path.length:.6g}", len(path.q)])
-        outcomes.append(PairOutcome(number, *ends, path=path))
+        outcomes.append(PairOutcome(number, *ends, path=path, start_value=start, goal_value=goal))
     data = summary.getvalue().encode()
 
     def write(fh: BinaryIO) -> None:

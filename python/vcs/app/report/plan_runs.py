@@ -5,7 +5,7 @@ hand, put together from the stage sections."""
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -20,6 +20,7 @@ from vcs.app.report.plan_sections import (
     obstacle_section,
     roadmap_section,
 )
+from vcs.app.report.route_figures import joint_space_figure, pair_ends_figure
 from vcs.app.report.runs import irep_stage_sections, report_files
 from vcs.app.report.story import Figure, Section, Table, write_story
 from vcs.app.report.summary import write_summary
@@ -46,6 +47,10 @@ __all__ = ["PairOutcome", "write_plan_report", "write_pairs_report"]
 _ROWS_SHOWN = 100
 #: Routes drawn in the VCS: more would hide the roadmap under red lines.
 _ROUTES_DRAWN = 40
+#: Pairs whose start and goal are drawn as thumbnails, and routes drawn in joint space: more
+#: make a figure too tall, or too tangled, to read.
+_THUMBNAILS = 12
+_ROUTES_IN_JOINTS = 8
 
 
 def _irep_numbers(roadmap: PictureRoadmap, source: str) -> dict[str, Any]:
@@ -197,6 +202,9 @@ class PairOutcome:
         The planner's or the reader's words on it.
     side : {"start", "goal"} or None
         The end a refusal concerns, when it concerns one (:attr:`PlanningError.side`).
+    start_value, goal_value : ndarray or None
+        The ends as read: a picture ``(H, W, 3)`` uint8 or commands; None where the row
+        could not be read.
     """
 
     row: int
@@ -206,6 +214,8 @@ class PairOutcome:
     reason: str = ""
     message: str = ""
     side: str | None = None
+    start_value: NDArray[np.generic] | None = None
+    goal_value: NDArray[np.generic] | None = None
 
 
 def _outcome_words(p: PairOutcome) -> str:
@@ -218,7 +228,8 @@ def _outcome_words(p: PairOutcome) -> str:
     if p.reason == BAD_INPUT:
         return f"not planned, the row could not be read: {p.message}"
     which = f" ({p.side})" if p.side else ""
-    return f"refused{which}: {REFUSAL_SENTENCES[PlanReason(p.reason)]}"
+    # The planner's own words: what the pictures showed, which joint, how far.
+    return f"refused{which}: {p.message or REFUSAL_SENTENCES[PlanReason(p.reason)]}"
 
 
 def _failures(outcomes: Sequence[PairOutcome]) -> dict[str, int]:
@@ -295,14 +306,70 @@ def _pairs_sections(
         f"on one roadmap: {len(planned)} planned" + (", every one." if not refused else ".")
     ]
     sentences.extend(failure_sentences(refused))
+    figures = [Figure(chart, "How each start/goal pair of the file ended.")]
+    ends = _pair_ends(roadmap, shown[:_THUMBNAILS])
+    if ends:
+        picture = pair_ends_figure(ends, folder / "pair-ends.png")
+        figures.append(
+            Figure(
+                picture,
+                f"The start and goal of the first {count(len(ends), 'pair')}: a picture as "
+                "given, titled with the commands the visual query located it at; commands as "
+                "given, beside the sighting nearest to them.",
+            )
+        )
+    paths = [p.path for p in planned[:_ROUTES_IN_JOINTS] if p.path is not None]
+    if paths:
+        joints = joint_space_figure(
+            irep.q,
+            roadmap.node_free[: irep.n_sightings],
+            [path.q for path in paths],
+            folder / "joints.png",
+            joint_names=irep.joint_names,
+            labels=[f"row {p.row}" for p in planned[: len(paths)]],
+            clearances=[path.clearance for path in paths],
+        )
+        in_joints = Figure(
+            joints,
+            f"The first {count(len(paths), 'route')} in joint space, each pair of joints: the "
+            "sightings the obstacle deleted in black, each route from its start (circle) to "
+            "its goal (star), its clearance in the pictures in the legend.",
+        )
+        roadmap_part = replace(roadmap_part, figures=[*roadmap_part.figures, in_joints])
     pairs_part = Section(
         "pairs",
         "The pairs",
         sentences + ([more.strip()] if more else []),
-        [Figure(chart, "How each start/goal pair of the file ended.")],
+        figures,
         tables=[Table("Each pair, by its row", ["row", "start", "goal", "outcome"], rows)],
     )
     return [roadmap_part, pairs_part]
+
+
+#: A pair's label, start and goal pictures, and start and goal commands.
+_PairEnds = tuple[
+    str, NDArray[np.uint8], NDArray[np.uint8], NDArray[np.float64], NDArray[np.float64]
+]
+
+
+def _pair_ends(roadmap: PictureRoadmap, outcomes: Sequence[PairOutcome]) -> list[_PairEnds]:
+    """Per pair read, its start and goal as a picture and commands: a picture as given with
+    where the query locates it, commands with their nearest sighting's picture."""
+    out = []
+    for p in outcomes:
+        if p.start_value is None or p.goal_value is None:
+            continue
+        ends = []
+        for value in (p.start_value, p.goal_value):
+            arr = np.asarray(value)
+            if arr.dtype == np.uint8 and arr.ndim == 3:
+                ends.append((arr, roadmap.locate(arr).q))
+            else:
+                q = arr.astype(np.float64).ravel()
+                ends.append((offline_frames(roadmap, q)[0], q))
+        (start, qa), (goal, qb) = ends
+        out.append((f"row {p.row}", start, goal, qa, qb))
+    return out
 
 
 def write_pairs_report(

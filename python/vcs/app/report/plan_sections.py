@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from vcs.app.report.frames import animation, filmstrip
 from vcs.app.report.pictures import obstacle_figure, outcomes_figure
 from vcs.app.report.plan_ends import within_sightings
+from vcs.app.report.route_figures import joint_space_figure, overlap_figure
 from vcs.app.report.story import Figure, Section
 from vcs.app.report.vcs_figure import roadmap_figure, vcs_path_figure
 from vcs.app.report.words import (
@@ -139,8 +140,28 @@ def roadmap_section(
             "The VCS coloured by each joint; the nodes the obstacle deleted in black; the "
             "route in red from the start (green) to the goal (star) (paper, figures 1, 7 and 8)."
         )
-        return Section("roadmap", "The roadmap and the route", sentences, [Figure(figure, caption)])
+        joints = joint_space_figure(
+            irep.q,
+            free,
+            [path.q],
+            folder / "joints.png",
+            joint_names=irep.joint_names,
+            labels=["the route"],
+            clearances=[path.clearance],
+        )
+        in_joints = (
+            "The same route in joint space, each pair of joints: the sightings the obstacle "
+            "deleted in black, the route from its start (circle) to its goal (star), its "
+            "clearance in the pictures in the legend."
+        )
+        return Section(
+            "roadmap",
+            "The roadmap and the route",
+            sentences,
+            [Figure(figure, caption), Figure(joints, in_joints)],
+        )
     heading = "The roadmap and the route"
+    extra: list[Figure] = []
     if failure is not None:
         heading = "The roadmap, and why there is no route"
         why = REFUSAL_SENTENCES[failure.reason]
@@ -149,6 +170,8 @@ def roadmap_section(
         # same sentence twice.
         if not set(_words(str(failure))) <= set(_words(f"{failure.side} {why}")):
             sentences.append(f"The planner said: {str(failure).rstrip('.')}.")
+        if failure.silhouettes is not None:
+            extra.append(_overlap_part(folder, roadmap, failure))
     else:
         tried = sum((refusals or {}).values())
         sentences.append(
@@ -184,7 +207,28 @@ def roadmap_section(
     ]
     if outside:
         caption += f" ({' and '.join(outside)} not marked: outside the sighted range)"
-    return Section("roadmap", heading, sentences, [Figure(figure, caption + ".")])
+    return Section("roadmap", heading, sentences, [Figure(figure, caption + "."), *extra])
+
+
+def _overlap_part(folder: Path, roadmap: PictureRoadmap, failure: PlanningError) -> Figure:
+    """The silhouettes a start or goal was refused by, over the workspace with the
+    obstacles: what the pictures showed."""
+    robot = np.asarray(failure.silhouettes, dtype=bool)
+    views = range(len(robot))
+    workspace = roadmap.workspace
+    figure = overlap_figure(
+        np.stack([workspace.scene_picture(c) for c in views]),
+        robot,
+        np.stack([workspace.obstacle_mask(c) for c in views]),
+        folder / f"{failure.side or 'pose'}-overlap.png",
+        title=f"the {failure.side} as the planner judged it",
+    )
+    return Figure(
+        figure,
+        f"What the refusal of the {failure.side} rests on, per camera: the robot's silhouette "
+        "it was judged by (blue; offline, its nearest sighting's, grown by a pixel), the "
+        "obstacles (red) and the pixels they share (yellow), over the workspace.",
+    )
 
 
 def _words(text: str) -> list[str]:
