@@ -45,9 +45,10 @@ KUKA_JOINTS = {
     "lbr_iiwa_joint_4": (-1.8, 0.2),
     "lbr_iiwa_joint_6": (-1.5, 1.5),
 }
-#: A box floating at the iiwa's elbow height, which the arm reaches over and under.
+#: A box floating at the iiwa's elbow height, which the arm reaches over and under: the free
+#: poses stay one connected region (a 40-cell grid a joint finds one component for two joints).
 KUKA_BOX = Box(
-    center=(0.55, 0.0), size=(0.12, 0.4), height=0.95, bottom=0.55, colour=(200, 120, 40)
+    center=(0.55, 0.0), size=(0.12, 0.4), height=0.95, bottom=0.75, colour=(200, 120, 40)
 )
 
 
@@ -187,13 +188,13 @@ def _pairs(
     return out
 
 
-def evaluate(case: Stranger, n_pairs: int, grid: int) -> dict:
+def evaluate(case: Stranger, n_pairs: int, grid: int, margin: int = 1) -> dict:
     t0 = time.perf_counter()
     empty, scene = case.build(False), case.build(True)
     s = sample(empty, case.n_sightings, seed=0, progress=False)
     irep = vcs.discover(s.images, s.q, progress=False, joint_names=s.joint_names)
     roadmap = vcs.PictureRoadmap(
-        irep, obstacle_pictures(scene), observe=lambda q: scene.observe(q, "both")
+        irep, obstacle_pictures(scene), observe=lambda q: scene.observe(q, "both"), margin=margin
     )
     t_build = time.perf_counter() - t0
     limits = np.column_stack([irep.q.min(axis=0), irep.q.max(axis=0)])
@@ -237,6 +238,7 @@ def evaluate(case: Stranger, n_pairs: int, grid: int) -> dict:
         per_kind[kind] = {"connected": len(of), "planned": sum(r["found"] for r in of)}
     return {
         "scene": case.name,
+        "margin": margin,
         "sightings": case.n_sightings,
         "dof": irep.dof,
         "pairs": len(rows),
@@ -260,6 +262,7 @@ def main() -> None:
     parser.add_argument("--pairs", type=int, default=30)
     parser.add_argument("--grid", type=int, default=0, help="cells a joint (default 80 / 30)")
     parser.add_argument("--scenes", nargs="+", default=list(SCENES), choices=list(SCENES))
+    parser.add_argument("--margin", type=int, default=1, help="the roadmap's margin, pixels")
     parser.add_argument("--out", type=Path, default=Path("bench-results"))
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
@@ -272,7 +275,7 @@ def main() -> None:
         case = SCENES[name]
         n_joints = 2 if name in ("kuka2", "arm2_slit") else 3
         grid = args.grid or (80 if n_joints == 2 else 30)
-        r = evaluate(case, args.pairs, grid)
+        r = evaluate(case, args.pairs, grid, args.margin)
         results.append(r)
         k = r["per_kind"]
         refusals = ", ".join(
