@@ -344,7 +344,9 @@ def test_plan_many_pairs_in_one_run(irep_file, tmp_path, capsys):
     assert "judged by its nearest sighting" in table[2][3]
     # The ends of every pair read, as thumbnails with their located or given commands; the
     # routes in joint space beside the deleted sightings.
-    assert pairs.images == ["pairs.png", "pair-ends.png"] and "summary.csv" in page.links
+    # Row 2's goal is on the table: the overlap it was refused by is drawn.
+    assert pairs.images == ["pairs.png", "pair-0002-overlap.png", "pair-ends.png"]
+    assert "summary.csv" in page.links
     assert page.sections["roadmap"].images == ["vcs.png", "joints.png"]
     assert "clearance in the pictures" in page.sections["roadmap"].captions[1]
     numbers = json.loads((out / "summary.json").read_text())["pairs"]

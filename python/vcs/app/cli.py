@@ -535,6 +535,7 @@ def _plan_pairs(args: argparse.Namespace, irep, roadmap) -> int:  # type: ignore
                     side=exc.side,
                     start_value=start,
                     goal_value=goal,
+                    silhouettes=exc.silhouettes,
                 )
             )
             print(f"pair {number}: no plan ({exc.reason}): {exc}", file=sys.stderr)

@@ -18,6 +18,7 @@ from vcs.app.report.plan_sections import (
     deleted_sentence,
     execution_section,
     obstacle_section,
+    overlap_part,
     roadmap_section,
 )
 from vcs.app.report.route_figures import joint_space_figure, pair_ends_figure
@@ -51,6 +52,8 @@ _ROUTES_DRAWN = 40
 #: make a figure too tall, or too tangled, to read.
 _THUMBNAILS = 12
 _ROUTES_IN_JOINTS = 8
+#: Blocked ends whose overlap is drawn.
+_OVERLAPS = 4
 
 
 def _irep_numbers(roadmap: PictureRoadmap, source: str) -> dict[str, Any]:
@@ -205,6 +208,9 @@ class PairOutcome:
     start_value, goal_value : ndarray or None
         The ends as read: a picture ``(H, W, 3)`` uint8 or commands; None where the row
         could not be read.
+    silhouettes : ndarray of bool or None
+        For an end refused as blocked, the silhouettes it was judged by
+        (:attr:`PlanningError.silhouettes`).
     """
 
     row: int
@@ -216,6 +222,7 @@ class PairOutcome:
     side: str | None = None
     start_value: NDArray[np.generic] | None = None
     goal_value: NDArray[np.generic] | None = None
+    silhouettes: NDArray[np.bool_] | None = None
 
 
 def _outcome_words(p: PairOutcome) -> str:
@@ -307,6 +314,10 @@ def _pairs_sections(
     ]
     sentences.extend(failure_sentences(refused))
     figures = [Figure(chart, "How each start/goal pair of the file ended.")]
+    blocked = [(p, p.silhouettes) for p in outcomes if p.silhouettes is not None]
+    for p, seen in blocked[:_OVERLAPS]:
+        name = f"pair-{p.row:04d}-overlap.png"
+        figures.append(overlap_part(folder, roadmap, seen, p.side, name))
     ends = _pair_ends(roadmap, shown[:_THUMBNAILS])
     if ends:
         picture = pair_ends_figure(ends, folder / "pair-ends.png")

@@ -171,7 +171,8 @@ def roadmap_section(
         if not set(_words(str(failure))) <= set(_words(f"{failure.side} {why}")):
             sentences.append(f"The planner said: {str(failure).rstrip('.')}.")
         if failure.silhouettes is not None:
-            extra.append(_overlap_part(folder, roadmap, failure))
+            name = f"{failure.side or 'pose'}-overlap.png"
+            extra.append(overlap_part(folder, roadmap, failure.silhouettes, failure.side, name))
     else:
         tried = sum((refusals or {}).values())
         sentences.append(
@@ -210,24 +211,30 @@ def roadmap_section(
     return Section("roadmap", heading, sentences, [Figure(figure, caption + "."), *extra])
 
 
-def _overlap_part(folder: Path, roadmap: PictureRoadmap, failure: PlanningError) -> Figure:
+def overlap_part(
+    folder: Path,
+    roadmap: PictureRoadmap,
+    silhouettes: NDArray[np.bool_],
+    side: str | None,
+    name: str,
+) -> Figure:
     """The silhouettes a start or goal was refused by, over the workspace with the
-    obstacles: what the pictures showed."""
-    robot = np.asarray(failure.silhouettes, dtype=bool)
+    obstacles: what the pictures showed (``folder / name``)."""
+    robot = np.asarray(silhouettes, dtype=bool)
     views = range(len(robot))
     workspace = roadmap.workspace
     figure = overlap_figure(
         np.stack([workspace.scene_picture(c) for c in views]),
         robot,
         np.stack([workspace.obstacle_mask(c) for c in views]),
-        folder / f"{failure.side or 'pose'}-overlap.png",
-        title=f"the {failure.side} as the planner judged it",
+        folder / name,
+        title=f"the {side} as the planner judged it",
     )
     return Figure(
         figure,
-        f"What the refusal of the {failure.side} rests on, per camera: the robot's silhouette "
-        "it was judged by (blue; offline, its nearest sighting's, grown by a pixel), the "
-        "obstacles (red) and the pixels they share (yellow), over the workspace.",
+        f"What the refusal of the {side} rests on, per camera: the robot's silhouette it was "
+        "judged by (blue; offline, its nearest sighting's, grown by a pixel), the obstacles "
+        "(red) and the pixels they share (yellow), over the workspace.",
     )
 
 
