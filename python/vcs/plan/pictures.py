@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Literal, TypeAlias
@@ -284,8 +284,15 @@ class Workspace:
         return np.stack([s.transform(i) for s, i in zip(self._scene, images, strict=False)])
 
 
-#: Levenberg-Marquardt iterations :meth:`PictureSenses.look_closer` takes at most.
+#: :meth:`PictureSenses.look_closer`: Levenberg-Marquardt iterations a round at most, rounds
+#: of search and polish, and the finite-difference step as a share of a joint's range (half
+#: the default 2% tolerance: a step the renders show, on the 3-link arm's last joint).
 _LOOK_ITERATIONS = 12
+_LOOK_ROUNDS = 3
+_LOOK_STEP = 0.01
+#: A joint is placed within the tolerance only when moving it that far either way worsens
+#: the match by this many times the mismatch left at the pose found.
+_LOOK_CLEAR = 3.0
 
 
 def _smooth(views: NDArray[np.uint8]) -> NDArray[np.float32]:
@@ -487,21 +494,26 @@ class PictureSenses:
         """Place a pictured pose by moving the robot and looking, as the local planner does:
         the commands whose picture is nearest to ``image`` (mean squared difference, both
         blurred by a pixel), searched from ``q`` by Levenberg-Marquardt on the camera's own
-        pictures, the Jacobian by a look per joint moved by half ``locate_tolerance`` of its
-        range. Joints with ``spread`` 0 (given as commands) stay as they are.
+        pictures (the Jacobian by a look per joint moved by half ``locate_tolerance`` of its
+        range), then polished by looking ``locate_tolerance`` either side of each joint and
+        moving where that matches better. Joints with ``spread`` 0 (given as commands) stay.
 
         Needs the robot at hand (:attr:`at_hand`): every evaluation is one move and one
         picture, about ``n_joints + 2`` an iteration, at most :data:`_LOOK_ITERATIONS`
-        iterations.
+        iterations a round and :data:`_LOOK_ROUNDS` rounds.
 
         Returns
         -------
         q, spread : ndarray of shape (n_joints,)
             The commands found, and per joint how far it may move before its picture
-            differs from ``image`` by more than the pictures already do at ``q`` or than
-            two looks at one command do (the camera's noise), whichever is more: from the
-            quadratic model of the mismatch, ``sqrt(tolerance * inv(J^T J / P)_jj)``. A joint
-            that does not change the picture gets an unbounded spread.
+            differs from ``image`` by more than the pictures already do there or than two
+            looks at one command do (the camera's noise): from the quadratic model of the
+            mismatch, ``sqrt(tolerance * inv(J^T J / P)_jj)``. A joint whose move by
+            ``locate_tolerance`` of its range either way worsens the match by no more than
+            :data:`_LOOK_CLEAR` times the mismatch left is beyond the tolerance whatever the
+            model says (the renders of a joint the camera barely sees change in steps,
+            which a local model misreads: the SCARA's quill from the ceiling was trusted
+            4% off before), and one that does not change the picture at all is unbounded.
         """
         if not self.at_hand:
             raise InputError("look_closer moves the robot: these senses have no robot at hand")
@@ -509,10 +521,10 @@ class PictureSenses:
         target = _smooth(self._views(np.asarray(image)))
         irep = self.workspace.irep
         lo, hi = irep.q.min(axis=0), irep.q.max(axis=0)
-        finest = self.locate_tolerance * joint_span(irep.q) / 4
-        x = np.clip(np.asarray(q, dtype=np.float64), lo, hi)
+        tolerance = self.locate_tolerance * joint_span(irep.q)
         out = np.asarray(spread, dtype=np.float64).copy()
         free = np.flatnonzero(out > 0)
+        x = np.clip(np.asarray(q, dtype=np.float64), lo, hi)
         if free.size == 0:
             return x, out
 
@@ -520,12 +532,61 @@ class PictureSenses:
             seen = np.asarray(observe(qq))
             return _smooth(seen if seen.ndim == 4 else seen[None])[: len(target)]
 
+        def mismatch(seen: NDArray[np.float32]) -> float:
+            return float(np.mean((seen - target) ** 2))
+
         here = look(x)
         # What two looks at one command differ by: the camera's noise (0 in a simulator).
         noise = float(np.mean((look(x) - here) ** 2))
+        normal = np.eye(free.size)
+        for _round in range(_LOOK_ROUNDS):
+            x, here, normal = self._levenberg_marquardt(look, target, x, here, free, lo, hi)
+            cost = mismatch(here)
+            # Either side of each joint by the tolerance: a better match there means the
+            # search stopped short (a joint whose renders change in steps).
+            probes = {}
+            for j in free:
+                for sign in (-1.0, 1.0):
+                    moved = x.copy()
+                    moved[j] = np.clip(x[j] + sign * tolerance[j], lo[j], hi[j])
+                    seen = look(moved)
+                    probes[j, sign] = (mismatch(seen), moved, seen)
+            best = min(probes.values(), key=lambda p: p[0])
+            if best[0] >= cost or _round == _LOOK_ROUNDS - 1:
+                break  # the probes are about x: what the spreads below are judged by
+            x, here = best[1], best[2]
+        agree = max(3 * noise, cost, 1e-12)
+        curvature = normal / target.size
+        # A joint whose move changes no pixel has no curvature: it stays unbounded, and the
+        # others are bounded among themselves.
+        shows = np.diag(curvature) > 1e-9 * max(float(np.diag(curvature).max()), 1e-300)
+        out[free] = np.inf
+        if shows.any():
+            cov = np.linalg.pinv(curvature[np.ix_(shows, shows)])
+            out[free[shows]] = np.sqrt(np.maximum(agree * np.diag(cov), 0.0))
+        for j in free:
+            worse = min(probes[j, -1.0][0], probes[j, 1.0][0]) - cost
+            if worse <= max(_LOOK_CLEAR * cost, 3 * noise, 1e-9):
+                out[j] = max(out[j], 1.5 * tolerance[j])
+        return x, out
+
+    @staticmethod
+    def _levenberg_marquardt(
+        look: Callable[[NDArray[np.float64]], NDArray[np.float32]],
+        target: NDArray[np.float32],
+        x: NDArray[np.float64],
+        here: NDArray[np.float32],
+        free: NDArray[np.intp],
+        lo: NDArray[np.float64],
+        hi: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], NDArray[np.float32], NDArray[np.float64]]:
+        """Levenberg-Marquardt on the pictures from ``x`` (whose picture is ``here``) over
+        the ``free`` joints: the commands reached, their picture and the last ``J J^T``."""
         r = (here - target).ravel()
         cost, damping = float(np.mean(r * r)), 1e-3
-        step_size = 2 * finest[free]
+        span = hi - lo
+        step_size = _LOOK_STEP * np.where(span[free] > 0, span[free], 1.0)
+        normal = np.eye(free.size)
         for _ in range(_LOOK_ITERATIONS):
             jac = np.empty((free.size, r.size))
             for k, j in enumerate(free):
@@ -551,18 +612,9 @@ class PictureSenses:
                 damping *= 10
             else:
                 break  # no step lowers the mismatch: a minimum, at the pictures' precision
-            if np.all(np.abs(delta) <= finest[free] / 2):
+            if np.all(np.abs(delta) <= 0.5 * step_size):
                 break
-        agree = max(3 * noise, cost, 1e-12)
-        curvature = normal / r.size
-        # A joint whose move changes no pixel has no curvature: it stays unbounded, and the
-        # others are bounded among themselves.
-        shows = np.diag(curvature) > 1e-9 * max(float(np.diag(curvature).max()), 1e-300)
-        out[free] = np.inf
-        if shows.any():
-            cov = np.linalg.pinv(curvature[np.ix_(shows, shows)])
-            out[free[shows]] = np.sqrt(np.maximum(agree * np.diag(cov), 0.0))
-        return x, out
+        return x, here, normal
 
     def __repr__(self) -> str:
         return f"PictureSenses(n_cameras={self.n_cameras}, look={self.look!r})"
