@@ -59,12 +59,14 @@ class Stranger:
     n_sightings: int
 
 
-def _kuka(n_joints: int) -> Callable[[bool], object]:
+def _kuka(n_joints: int, pixels: int = 64) -> Callable[[bool], object]:
     def build(obstacles: bool) -> object:
         from vcs.world.urdf import UrdfScene
 
         joints = dict(list(KUKA_JOINTS.items())[:n_joints])
-        empty = UrdfScene(KUKA, list(joints), limits=joints, paint_links=True)
+        empty = UrdfScene(
+            KUKA, list(joints), limits=joints, paint_links=True, resolution=(pixels, pixels)
+        )
         if not obstacles:
             return empty
         return UrdfScene(
@@ -94,6 +96,7 @@ def _arm2_slit(obstacles: bool) -> object:
 
 SCENES = {
     "kuka2": Stranger("kuka2", _kuka(2), 2000),
+    "kuka2_128": Stranger("kuka2_128", _kuka(2, 128), 2000),
     "kuka3": Stranger("kuka3", _kuka(3), 3000),
     "arm2_slit": Stranger("arm2_slit", _arm2_slit, 1500),
 }
@@ -273,7 +276,7 @@ def main() -> None:
     )
     for name in args.scenes:
         case = SCENES[name]
-        n_joints = 2 if name in ("kuka2", "arm2_slit") else 3
+        n_joints = 3 if name == "kuka3" else 2
         grid = args.grid or (80 if n_joints == 2 else 30)
         r = evaluate(case, args.pairs, grid, args.margin)
         results.append(r)
