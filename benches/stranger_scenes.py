@@ -103,16 +103,19 @@ SCENES = {
 
 
 class Truth:
-    """The scene's collision test on poses, motions and a grid of the joint box."""
+    """The scene's collision test on poses, motions and a grid of the joint box; with a
+    ``clearance`` (metres, URDF scenes), a pose counts as free only that far from the
+    obstacles (pybullet's closest points)."""
 
-    def __init__(self, scene, limits: np.ndarray, grid: int) -> None:
+    def __init__(self, scene, limits: np.ndarray, grid: int, clearance: float = 0.0) -> None:
         self.scene = scene
+        self.clearance = clearance
         self.lo, self.hi = limits[:, 0], limits[:, 1]
         self.step = np.minimum(0.01, (self.hi - self.lo) / 200)
         axes = [np.linspace(a, b, grid) for a, b in zip(self.lo, self.hi, strict=True)]
         cells = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(axes))
         shape = (grid,) * len(axes)
-        free = np.array([not scene.collides(c) for c in cells])
+        free = np.array([self.free(c) for c in cells])
         index = np.arange(len(cells)).reshape(shape)
         rows, cols = [], []
         for d in range(len(axes)):
@@ -120,16 +123,32 @@ class Truth:
             b = np.take(index, range(1, grid), axis=d).ravel()
             ok = free[a] & free[b]
             mids = 0.5 * (cells[a[ok]] + cells[b[ok]])
-            mid_free = np.array([not scene.collides(m) for m in mids], dtype=bool)
+            mid_free = np.array([self.free(m) for m in mids], dtype=bool)
             rows.append(a[ok][mid_free])
             cols.append(b[ok][mid_free])
         r, c = np.concatenate(rows), np.concatenate(cols)
         graph = csr_matrix((np.ones(len(r)), (r, c)), shape=(len(cells), len(cells)))
         _, self.labels = connected_components(graph, directed=False)
+        self.graph = graph
         self.cells, self.free_cells = cells, free
 
     def free(self, q: np.ndarray) -> bool:
-        return not self.scene.collides(q)
+        if self.clearance <= 0:
+            return not self.scene.collides(q)
+        scene = self.scene
+        if scene.collides(q):
+            return False
+        scene.robot.set_pose(q)
+        for body in scene._obstacle_bodies:
+            points = scene.session.call(
+                "getClosestPoints", scene.robot.body, body, float(self.clearance)
+            )
+            if any(pt[8] <= self.clearance for pt in points):
+                return False
+        return True
+
+    def collides(self, q: np.ndarray) -> bool:
+        return bool(self.scene.collides(q))
 
     def dense(self, qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
         n = int(np.ceil(np.max(np.abs(qb - qa) / self.step))) + 1
@@ -191,6 +210,15 @@ def _pairs(
     return out
 
 
+def _pixel_at_obstacle(scene) -> float:
+    """The width one pixel of the first camera spans at the first obstacle (metres)."""
+    camera = scene.cameras[0]
+    box = scene.obstacles[0]
+    centre = np.array([*box.center, 0.5 * (box.bottom + box.height)])
+    distance = float(np.linalg.norm(centre - np.asarray(camera.position)))
+    return 2 * distance * np.tan(np.radians(camera.fov) / 2) / camera.resolution[1]
+
+
 def evaluate(case: Stranger, n_pairs: int, grid: int, margin: int = 1) -> dict:
     t0 = time.perf_counter()
     empty, scene = case.build(False), case.build(True)
@@ -203,12 +231,22 @@ def evaluate(case: Stranger, n_pairs: int, grid: int, margin: int = 1) -> dict:
     limits = np.column_stack([irep.q.min(axis=0), irep.q.max(axis=0)])
     t1 = time.perf_counter()
     truth = Truth(scene, limits, grid)
+    # Where the scene can say how far the robot is from the obstacles (pybullet), also the
+    # pairs connected by poses a pixel's worth clear (at the box, from the camera): what a
+    # planner that keeps a one-pixel margin can be asked to find.
+    wide = None
+    if hasattr(scene, "_obstacle_bodies"):
+        wide = Truth(scene, limits, grid, clearance=_pixel_at_obstacle(scene))
     t_truth = time.perf_counter() - t1
     rng = np.random.default_rng(7)
     rows = []
     t2 = time.perf_counter()
     for kind, a, b in _pairs(truth, scene, rng, n_pairs):
         row = {"kind": kind, "connected": truth.connected(a, b)}
+        if wide is not None:
+            row["connected_a_pixel_clear"] = bool(
+                wide.free(a) and wide.free(b) and wide.connected(a, b)
+            )
         try:
             path = roadmap.plan(a, b)
         except vcs.PlanningError as exc:
@@ -218,7 +256,7 @@ def evaluate(case: Stranger, n_pairs: int, grid: int, margin: int = 1) -> dict:
         poses = np.concatenate(
             [truth.dense(x, y) for x, y in zip(path.q, path.q[1:], strict=False)]
         )
-        colliding = int(sum(not truth.free(q) for q in poses))
+        colliding = int(sum(truth.collides(q) for q in poses))
         row.update(
             found=True,
             colliding_poses=colliding,
@@ -235,6 +273,7 @@ def evaluate(case: Stranger, n_pairs: int, grid: int, margin: int = 1) -> dict:
         if not r["found"]:
             by = refusals.setdefault(r["reason"], {"truly connected": 0, "not connected": 0})
             by["truly connected" if r["connected"] else "not connected"] += 1
+    clear = [r for r in rows if r.get("connected_a_pixel_clear")]
     per_kind = {}
     for kind in ("random", "hard", "near"):
         of = [r for r in rows if r["kind"] == kind and r["connected"]]
@@ -248,6 +287,8 @@ def evaluate(case: Stranger, n_pairs: int, grid: int, margin: int = 1) -> dict:
         "truly_connected": len(connected),
         "planned_of_connected": sum(r["found"] for r in connected),
         "planned_where_truth_has_none": sum(r["found"] and not r["connected"] for r in rows),
+        "connected_a_pixel_clear": len(clear) if wide is not None else None,
+        "planned_of_a_pixel_clear": sum(r["found"] for r in clear) if wide is not None else None,
         "per_kind": per_kind,
         "colliding_poses": int(sum(r["colliding_poses"] for r in found)),
         "dense_poses": int(sum(r["dense_poses"] for r in found)),
@@ -271,7 +312,8 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     results = []
     print(
-        f"{'scene':<10} {'dof':>3} {'pairs':>5} {'conn':>4} {'planned':>7} {'hard':>7} "
+        f"{'scene':<10} {'dof':>3} {'pairs':>5} {'conn':>4} {'planned':>7} {'1px clear':>9} "
+        f"{'hard':>7} "
         f"{'near':>7} {'collide':>9} {'min px':>6}  refusals (truly connected / not)"
     )
     for name in args.scenes:
@@ -288,6 +330,7 @@ def main() -> None:
         print(
             f"{name:<10} {r['dof']:>3} {r['pairs']:>5} {r['truly_connected']:>4} "
             f"{r['planned_of_connected']:>3}/{r['truly_connected']:<3} "
+            f"{r['planned_of_a_pixel_clear']!s:>4}/{r['connected_a_pixel_clear']!s:<4} "
             f"{k['hard']['planned']:>3}/{k['hard']['connected']:<3} "
             f"{k['near']['planned']:>3}/{k['near']['connected']:<3} "
             f"{r['colliding_poses']:>4}/{r['dense_poses']:<6} {r['min_clearance_px']!s:>6}  "
