@@ -29,7 +29,14 @@ import vcs
 from vcs.plan.pictures import PictureRoadmap
 from vcs.world import demo_scene, obstacle_pictures, sample
 
-SIGHTINGS = {"arm3": 3000, "scara": 3000}
+#: Robot, sightings and the maps' training epochs (None: discover's default). The short
+#: 3-link arm is the test suite's: its picture model's held-out error leaves every picture's
+#: last joint beyond 2%.
+SETUPS = {
+    "arm3": ("arm3", 3000, None),
+    "arm3_short": ("arm3", 1200, 60),
+    "scara": ("scara", 3000, None),
+}
 
 
 class _CountingLook:
@@ -51,10 +58,12 @@ def _shares(errors: list[np.ndarray]) -> str:
     return " / ".join(f"{r:.2f} ({m:.2f})" for r, m in zip(rms, e.max(axis=0), strict=True))
 
 
-def evaluate(robot: str, n_poses: int) -> dict:
+def evaluate(setup: str, n_poses: int) -> dict:
+    robot, n, epochs = SETUPS[setup]
     empty, room = demo_scene(robot, obstacles=False), demo_scene(robot)
-    s = sample(empty, SIGHTINGS[robot], seed=0, progress=False)
-    irep = vcs.discover(s.images, s.q, progress=False, joint_names=s.joint_names)
+    s = sample(empty, n, seed=0, progress=False)
+    extra = {} if epochs is None else {"max_epochs": epochs}
+    irep = vcs.discover(s.images, s.q, progress=False, joint_names=s.joint_names, **extra)
     span = np.ptp(irep.q, axis=0)
     pictures = obstacle_pictures(room)
     offline = PictureRoadmap.offline(irep, pictures)
@@ -63,6 +72,8 @@ def evaluate(robot: str, n_poses: int) -> dict:
     poses = np.array(room.free_poses(np.random.default_rng(3), n_poses))
     alone, looked, given = [], [], []
     trusted = {"alone": 0, "looked": 0, "given": 0}
+    # Trusted, yet a joint more than 2% of its range off: a silent wrong pose.
+    wrong = {"alone": 0, "looked": 0, "given": 0}
     looks, seconds = [], []
     for pose in poses:
         picture = room.observe(pose, "both")
@@ -70,11 +81,14 @@ def evaluate(robot: str, n_poses: int) -> dict:
         alone.append((pose_alone.q - pose) / span)
         vague = np.flatnonzero(pose_alone.spread / span > offline.senses.locate_tolerance)
         trusted["alone"] += int(pose_alone.known and vague.size == 0)
+        off = np.abs(alone[-1]).max() > 0.02
+        wrong["alone"] += int(pose_alone.known and vague.size == 0 and off)
         before, t0 = look.count, time.perf_counter()
         try:
             q, _ = at_hand.senses.locate(picture)
             looked.append((q - pose) / span)
             trusted["looked"] += 1
+            wrong["looked"] += int(np.abs(looked[-1]).max() > 0.02)
         except vcs.PlanningError:
             pass
         looks.append(look.count - before)
@@ -83,13 +97,15 @@ def evaluate(robot: str, n_poses: int) -> dict:
             q, _ = offline.senses.locate(picture, given={int(j): float(pose[j]) for j in vague})
             given.append((q - pose) / span)
             trusted["given"] += 1
+            wrong["given"] += int(np.abs(given[-1]).max() > 0.02)
         except vcs.PlanningError:
             pass
     return {
-        "robot": robot,
+        "robot": setup,
         "joints": irep.joint_names,
         "poses": n_poses,
         "trusted": trusted,
+        "wrong": wrong,
         "alone": _shares(alone),
         "looked": _shares(looked),
         "given": _shares(given),
@@ -101,12 +117,12 @@ def evaluate(robot: str, n_poses: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--poses", type=int, default=40)
-    parser.add_argument("--robots", nargs="+", default=list(SIGHTINGS), choices=list(SIGHTINGS))
+    parser.add_argument("--robots", nargs="+", default=list(SETUPS), choices=list(SETUPS))
     args = parser.parse_args()
     for robot in args.robots:
         r = evaluate(robot, args.poses)
         print(f"{robot}: joints {', '.join(r['joints'])}; {r['poses']} pictures")
-        print(f"  trusted: {r['trusted']}")
+        print(f"  trusted: {r['trusted']}; of those more than 2% off: {r['wrong']}")
         print(f"  picture alone,    RMS (max) % of range: {r['alone']}")
         print(
             f"  looking at hand,  RMS (max) % of range: {r['looked']}  "
