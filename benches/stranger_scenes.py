@@ -59,7 +59,14 @@ class Stranger:
     n_sightings: int
 
 
-def _kuka(n_joints: int, pixels: int = 64) -> Callable[[bool], object]:
+#: A box floating lower, below the elbow, round which the free poses a pixel clear of it
+#: stay one region (the box above leaves two, joined only by poses 0.1 mm from it).
+KUKA_LOW_BOX = Box(
+    center=(0.5, 0.0), size=(0.1, 0.4), height=0.55, bottom=0.35, colour=(200, 120, 40)
+)
+
+
+def _kuka(n_joints: int, pixels: int = 64, box: Box = KUKA_BOX) -> Callable[[bool], object]:
     def build(obstacles: bool) -> object:
         from vcs.world.urdf import UrdfScene
 
@@ -74,7 +81,7 @@ def _kuka(n_joints: int, pixels: int = 64) -> Callable[[bool], object]:
             list(joints),
             limits=joints,
             paint_links=True,
-            obstacles=[KUKA_BOX],
+            obstacles=[box],
             cameras=empty.cameras,
         )
 
@@ -97,6 +104,7 @@ def _arm2_slit(obstacles: bool) -> object:
 SCENES = {
     "kuka2": Stranger("kuka2", _kuka(2), 2000),
     "kuka2_128": Stranger("kuka2_128", _kuka(2, 128), 2000),
+    "kuka2_low": Stranger("kuka2_low", _kuka(2, box=KUKA_LOW_BOX), 2000),
     "kuka3": Stranger("kuka3", _kuka(3), 3000),
     "arm2_slit": Stranger("arm2_slit", _arm2_slit, 1500),
 }
