@@ -47,6 +47,28 @@ def test_locate_finds_the_commands_between_the_sightings(fitted):
     )
 
 
+def test_a_held_joint_stays_and_the_other_is_found_with_it(fitted):
+    """``fixed={0: value}``: joint 0 is held at its true value exactly while joint 1 is
+    searched from a start 3% off in it (and 8% off in joint 0, which the hold corrects):
+    joint 1 is found within 1% of its range."""
+    model, q = fitted
+    rng = np.random.default_rng(2)
+    truth = np.column_stack([rng.uniform(-1.2, 1.2, 100), rng.uniform(-1.7, 1.7, 100)])
+    span = q.max(axis=0) - q.min(axis=0)
+    start = truth + np.array([0.08, 0.03]) * span
+    held = np.array(
+        [
+            model.locate(_blobs(t[None]), s[None], fixed={0: float(t[0])})[0]
+            for t, s in zip(truth, start, strict=True)
+        ]
+    )
+    assert np.array_equal(held[:, 0], truth[:, 0])
+    free = model.locate(_blobs(truth), start, iterations=0)  # joint 1 as the start left it
+    error_held = np.sqrt(np.mean((held[:, 1] - truth[:, 1]) ** 2)) / span[1]
+    error_start = np.sqrt(np.mean((free[:, 1] - truth[:, 1]) ** 2)) / span[1]
+    assert error_held < 0.01 and error_held < error_start / 3
+
+
 def test_located_commands_stay_near_the_sighted_range(fitted):
     model, q = fitted
     span = q.max(axis=0) - q.min(axis=0)

@@ -19,7 +19,7 @@ joint from 5% to about 1% of its range.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -192,6 +192,7 @@ class PictureModel:
         *,
         alternatives: ArrayLike | None = None,
         iterations: int = _LOCATE_ITERATIONS,
+        fixed: Mapping[int, float] | None = None,
     ) -> NDArray[np.float64]:
         """The commands whose expected pictures are nearest ``features``, from ``start``.
 
@@ -213,6 +214,10 @@ class PictureModel:
             (on the 3-link arm 3 pictures in 600, each off by over 10% of a joint's range).
             The nearest end is kept.
         iterations : int, default=15
+        fixed : mapping of int to float, optional
+            Joints known as commands (index to value, the same for every row): held there
+            while the others are searched, so that they do not make up for a joint the
+            picture misplaced.
 
         Returns
         -------
@@ -233,7 +238,18 @@ class PictureModel:
         steps = int(check_number("iterations", iterations, minimum=0))
         if len(x) == 0:
             return q0.copy()
-        q, cost = self._search(x, q0, steps)
+        held = {int(j): float(v) for j, v in (fixed or {}).items()}
+        if held:
+            q0 = q0.copy()
+            for j, value in held.items():
+                q0[:, j] = value
+            if others is not None:
+                others = others.copy()
+                for j, value in held.items():
+                    others[:, :, j] = value
+        q, cost = self._search(x, q0, steps, held)
+        for j, value in held.items():
+            q[:, j] = value  # exactly: the search runs in float32
         if others is None or others.shape[1] == 0:
             return q
         # A search ending well beyond the held-out distance missed.
@@ -241,12 +257,17 @@ class PictureModel:
         if retry.size:
             k = others.shape[1]
             tries, costs = self._search(
-                np.repeat(x[retry], k, axis=0), others[retry].reshape(-1, q0.shape[1]), steps
+                np.repeat(x[retry], k, axis=0),
+                others[retry].reshape(-1, q0.shape[1]),
+                steps,
+                held,
             )
             tries, costs = tries.reshape(len(retry), k, -1), costs.reshape(len(retry), k)
             best = np.argmin(costs, axis=1)
             better = costs[np.arange(len(retry)), best] < cost[retry]
             q[retry[better]] = tries[np.arange(len(retry)), best][better]
+            for j, value in held.items():
+                q[:, j] = value
         return q
 
     def ambiguity(
@@ -314,10 +335,14 @@ class PictureModel:
             )
 
     def _search(
-        self, x: NDArray[np.float64], q0: NDArray[np.float64], steps: int
+        self,
+        x: NDArray[np.float64],
+        q0: NDArray[np.float64],
+        steps: int,
+        held: Mapping[int, float] | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Levenberg-Marquardt from ``q0``: the commands and their squared distances from
-        ``x`` in feature units."""
+        ``x`` in feature units; the ``held`` joints (index to command) stay where they are."""
         m = self.map_
         centre, scale = self._search_units()
         span = self.joint_high_ - self.joint_low_
@@ -325,6 +350,10 @@ class PictureModel:
         turns = self.periods_.periodic
         low = np.where(turns, -np.inf, (self.joint_low_ - _OUTSIDE_SHARE * span - centre) / scale)
         high = np.where(turns, np.inf, (self.joint_high_ + _OUTSIDE_SHARE * span - centre) / scale)
+        free = np.ones(len(centre), dtype=bool)
+        for j, value in (held or {}).items():
+            low[j] = high[j] = (value - centre[j]) / scale[j]
+            free[j] = False
         with torch.no_grad():
             dev = next(m.model_.parameters()).device
             as_t = _tensor_maker(dev)
@@ -336,14 +365,18 @@ class PictureModel:
             cost = (residual**2).sum(dim=1)
             damping = torch.full_like(cost, 1e-3)
             eye = torch.eye(z.shape[1], dtype=z.dtype, device=dev)
+            moves, stay = as_t(free.astype(np.float64)), as_t((~free).astype(np.float64))
             for _ in range(steps):
-                jac = _jacobians(net, z)  # (n, n_features, n_joints)
+                jac = _jacobians(net, z) * moves  # (n, n_features, n_joints); held: no pull
                 normal = jac.transpose(1, 2) @ jac
                 grad = (jac.transpose(1, 2) @ residual[:, :, None])[:, :, 0]
                 diag = torch.diagonal(normal, dim1=1, dim2=2)
                 lhs = normal + damping[:, None, None] * (
                     torch.diag_embed(diag) + 1e-9 * eye * diag.mean(dim=1)[:, None, None]
                 )
+                if held:
+                    # A held joint's row is the identity: its step is its zero gradient.
+                    lhs = lhs + torch.diag_embed(stay.expand_as(diag))
                 step = torch.linalg.solve(lhs, -grad[:, :, None])[:, :, 0]
                 trial = torch.clamp(z + step, lo_t, hi_t)
                 trial_residual = net(trial) - target

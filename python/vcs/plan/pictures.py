@@ -419,14 +419,8 @@ class PictureSenses:
         """Where a picture of the robot (the first camera's, or one per camera) puts it, by
         the i-representation's visual query, the obstacles painted out of it first (the
         sightings never saw them), with how sure that is."""
-        views = self._views(np.asarray(image))
-        robot = self.workspace.segment_robot(views)
-        # Paint out the obstacle but not the robot where it passes over it: the sightings
-        # never saw the obstacle, and a robot pixel is what locates the pose.
-        obstacle = self.workspace.obstacle_mask(0)
-        clean = paint_out(views[0], obstacle & ~robot[0], self.workspace.background(0))
         irep = self.workspace.irep
-        features = irep.querier.preprocess(clean[None])
+        features = self._features(image)
         found = irep.locate_features(features)[0]
         familiar = found.residual <= irep.querier.threshold_
         if irep.picture_model is not None:
@@ -465,6 +459,10 @@ class PictureSenses:
         q, spread = pose.q.copy(), pose.spread.copy()
         for j, value in (given or {}).items():
             q[j], spread[j] = value, 0.0
+        if given and irep.picture_model is not None:
+            # The picture model placed the other joints to make up for the given ones'
+            # error (a SCARA's wrist for its quill): search them again with those held.
+            q = self._relocate(image, q, given)
         span = joint_span(irep.q)
         vague = np.flatnonzero(spread > self.locate_tolerance * span)
         if vague.size and self.at_hand:
@@ -487,6 +485,25 @@ class PictureSenses:
         if given or not np.array_equal(q, pose.q):
             return q, irep.forward_map.predict(q[None])[0]
         return pose.q, pose.v
+
+    def _relocate(
+        self, image: NDArray[np.uint8], q: NDArray[np.float64], given: Mapping[int, float]
+    ) -> NDArray[np.float64]:
+        """The picture model's search for the picture's commands from ``q``, the ``given``
+        joints held."""
+        irep = self.workspace.irep
+        assert irep.picture_model is not None
+        return irep.picture_model.locate(self._features(image), q[None], fixed=given)[0]
+
+    def _features(self, image: ArrayLike) -> NDArray[np.float32]:
+        """The first camera's picture as the sightings' features, ``(1, n_features)``."""
+        views = self._views(np.asarray(image))
+        robot = self.workspace.segment_robot(views)
+        # Paint out the obstacle but not the robot where it passes over it: the sightings
+        # never saw the obstacle, and a robot pixel is what locates the pose.
+        obstacle = self.workspace.obstacle_mask(0)
+        clean = paint_out(views[0], obstacle & ~robot[0], self.workspace.background(0))
+        return np.asarray(self.workspace.irep.querier.preprocess(clean[None]))
 
     def look_closer(
         self, image: ArrayLike, q: ArrayLike, spread: ArrayLike
