@@ -152,3 +152,19 @@ def test_a_pose_its_look_alike_draws_as_well_is_as_uncertain_as_they_are_apart()
     np.testing.assert_allclose(apart, np.pi, atol=0.1)
     with pytest.raises(InputError, match="alternatives"):
         model.ambiguity(pictures, located, near[:, :, :0])
+
+
+def test_misfit_is_about_one_for_pictures_like_the_sightings(fitted):
+    """The model's distance from a picture at its own command, in held-out units: about 1
+    for new pictures of the same robot, and far above :data:`MISFIT` at a command a third of
+    a range away."""
+    from vcs.maps.picture_model import MISFIT
+
+    model, q = fitted
+    rng = np.random.default_rng(4)
+    truth = np.column_stack([rng.uniform(-1.4, 1.4, 200), rng.uniform(-1.9, 1.9, 200)])
+    span = q.max(axis=0) - q.min(axis=0)
+    at_truth = model.misfit(_blobs(truth), truth)
+    assert 0.3 < np.median(at_truth) < 3 and np.mean(at_truth > MISFIT) < 0.05
+    off = np.clip(truth + np.array([0.33, 0.0]) * span, q.min(axis=0), q.max(axis=0))
+    assert np.median(model.misfit(_blobs(truth), off)) > 10 * MISFIT

@@ -45,6 +45,8 @@ _LOCATE_ITERATIONS = 15
 #: A search that ends this many times farther (in squared distance) from its picture than the
 #: model's held-out error is taken to have missed, and retried from the other starts.
 _RETRY_FACTOR = 4.0
+#: Where :meth:`PictureModel.misfit` passes this, no command the model knows draws the picture.
+MISFIT = _RETRY_FACTOR
 #: Central-difference step of the Jacobians, in standardised command units (each joint's
 #: spread is 1): small beside the distance between sightings, large beside float32 rounding.
 _JACOBIAN_STEP = 1e-2
@@ -321,6 +323,18 @@ class PictureModel:
         fits = costs <= np.maximum(_RETRY_FACTOR * self._typical_distance(), 2.0 * own)[:, None]
         apart = np.abs(self.periods_.difference(ends, q[:, None, :])) * fits[:, :, None]
         return np.asarray(apart.max(axis=1), dtype=np.float64)
+
+    def misfit(self, features: ArrayLike, q: ArrayLike) -> NDArray[np.float64]:
+        """How far pictures lie from the model's expected pictures at commands ``q``, in
+        units of the held-out sightings' typical squared distance (about 1 for a picture
+        the model draws as well as it draws its own sightings); rows of ``(n,
+        n_features)`` and ``(n, n_joints)``."""
+        self._check_fitted()
+        x = np.asarray(features, dtype=np.float64)
+        qq = np.asarray(q, dtype=np.float64)
+        if x.ndim != 2 or qq.shape != (len(x), len(self.joint_low_)):
+            raise InputError(f"features ({x.shape}) and q ({qq.shape}) must be one row each")
+        return np.sum((self.predict(qq) - x) ** 2, axis=1) / self._typical_distance()
 
     def _typical_distance(self) -> float:
         """The squared distance a picture lies from its expected one at its own command, on

@@ -42,6 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 from vcs._joints import joint_span
 from vcs._validation import check_choice, check_images, check_number
 from vcs.errors import InputError, ObstaclePictureWarning, PlanningError, PlanReason
+from vcs.maps.picture_model import MISFIT
 from vcs.maps.query import LOCATE_TOLERANCE
 from vcs.plan.roadmap import _NODE_PICTURES, MaskRoadmap, Reach, RoadmapPath
 from vcs.plan.senses import CameraSenses, NearestSightingSenses, Observe, Senses
@@ -492,8 +493,21 @@ class PictureSenses:
         """The picture model's search for the picture's commands from ``q``, the ``given``
         joints held."""
         irep = self.workspace.irep
-        assert irep.picture_model is not None
-        return irep.picture_model.locate(self._features(image), q[None], fixed=given)[0]
+        model = irep.picture_model
+        assert model is not None
+        features = self._features(image)
+        found = model.locate(features, q[None], fixed=given)
+        misfit = float(model.misfit(features, found)[0])
+        if misfit > MISFIT:
+            names = ", ".join(irep.joint_names[j] for j in given)
+            raise PlanningError(
+                f"with {names} as given, no pose the picture model knows draws this picture: "
+                f"the nearest lies {misfit:.3g} times as far from it as the sightings' own "
+                f"pictures do from theirs. Check the given values, or give the whole pose as "
+                "commands",
+                PlanReason.NOT_LOCATED,
+            )
+        return found[0]
 
     def _features(self, image: ArrayLike) -> NDArray[np.float32]:
         """The first camera's picture as the sightings' features, ``(1, n_features)``."""
