@@ -59,13 +59,6 @@ class Stranger:
     n_sightings: int
 
 
-#: A box floating lower, below the elbow, round which the free poses a pixel clear of it
-#: stay one region (the box above leaves two, joined only by poses 0.1 mm from it).
-KUKA_LOW_BOX = Box(
-    center=(0.5, 0.0), size=(0.1, 0.4), height=0.55, bottom=0.35, colour=(200, 120, 40)
-)
-
-
 def _kuka(n_joints: int, pixels: int = 64, box: Box = KUKA_BOX) -> Callable[[bool], object]:
     def build(obstacles: bool) -> object:
         from vcs.world.urdf import UrdfScene
@@ -104,7 +97,6 @@ def _arm2_slit(obstacles: bool) -> object:
 SCENES = {
     "kuka2": Stranger("kuka2", _kuka(2), 2000),
     "kuka2_128": Stranger("kuka2_128", _kuka(2, 128), 2000),
-    "kuka2_low": Stranger("kuka2_low", _kuka(2, box=KUKA_LOW_BOX), 2000),
     "kuka3": Stranger("kuka3", _kuka(3), 3000),
     "arm2_slit": Stranger("arm2_slit", _arm2_slit, 1500),
 }
@@ -202,9 +194,12 @@ class Truth:
 def _pairs(
     truth: Truth, scene, rng: np.random.Generator, n: int
 ) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """``n`` pairs, a third each random, hard (straight motion blocked) and near."""
+    """``n`` pairs, a third each random, hard (straight motion blocked) and near. A scene
+    whose straight motions are nearly all free gets random pairs for hard ones after
+    :data:`_HARD_TRIES` draws (the kind says so)."""
     robot = scene.robot
     out: list[tuple[str, np.ndarray, np.ndarray]] = []
+    draws = 0
     while len(out) < n:
         kind = ("random", "hard", "near")[len(out) % 3]
         if kind == "near":
@@ -212,10 +207,18 @@ def _pairs(
             b = scene.free_poses(rng, 1)[0]
         else:
             a, b = scene.free_poses(rng, 2)
-            if kind == "hard" and truth.motion_free(a, b):
-                continue
+            if kind == "hard":
+                draws += 1
+                if truth.motion_free(a, b):
+                    if draws < _HARD_TRIES:
+                        continue
+                    kind = "random"
         out.append((kind, np.asarray(a, float), np.asarray(b, float)))
     return out
+
+
+#: Draws of a hard pair (straight motion blocked) before a random one stands in.
+_HARD_TRIES = 200
 
 
 def _pixel_at_obstacle(scene) -> float:
