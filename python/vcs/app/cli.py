@@ -4,8 +4,9 @@
     vcs discover --images DIR|VIDEO --q FILE.csv --out irep.vcs
     vcs discover --bag PATH --image-topic TOPIC --joint-topic TOPIC [--joints a,b,c]
                  [--max-lag SECONDS] --out irep.vcs
-    vcs plan irep.vcs --obstacle IMG [--obstacle IMG ...] --start IMG|--start-q ...
-             --goal IMG|--goal-q ... [--csv FILE] [--report DIR]
+    vcs plan irep.vcs --obstacle IMG [--obstacle IMG ...]
+             --start IMG [--start-q-joint NAME=Q ...]|--start-q ...
+             --goal IMG [--goal-q-joint NAME=Q ...]|--goal-q ... [--csv FILE] [--report DIR]
     vcs plan irep.vcs --obstacle IMG [...] --pairs FILE.csv --out DIR [--report DIR]
     vcs dof [--robot arm2]
 
@@ -13,7 +14,7 @@
 in pybullet, the ``urdf`` extra) and writes a report folder with an ``index.html``;
 ``discover`` turns your own robot's pictures and commands (or a ROS bag of them) into an
 i-representation file; ``plan`` plans on one, around obstacles given as pictures, and prints
-the joint via-points as CSV.
+the joint via-points as CSV (and on stderr the clearance the route keeps, in pixels).
 """
 
 from __future__ import annotations
