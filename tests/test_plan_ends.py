@@ -39,7 +39,7 @@ def test_offline_a_vague_picture_is_refused_naming_the_joint_to_give(arm):
     with pytest.raises(vcs.PlanningError) as err:
         offline.senses.locate(room.observe(vague[0], "both"))
     assert err.value.reason is PlanReason.NOT_LOCATED
-    assert "--start-q-joint NAME=VALUE" in str(err.value)
+    assert "--goal-q-joint NAME=VALUE" in str(err.value)
     assert any(f"Give {name}" in str(err.value) for name in irep.joint_names)
 
 

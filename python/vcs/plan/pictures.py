@@ -479,8 +479,8 @@ class PictureSenses:
                 f"the pictured pose cannot be located precisely enough: the sightings that "
                 f"look like it leave {joints} uncertain, and the planner trusts "
                 f"{100 * self.locate_tolerance:g}%. Give {names} as commands beside the "
-                "picture (start_q={name: value} in Python, --start-q-joint NAME=VALUE on the "
-                "command line), or the whole pose as commands",
+                "picture (start_q= or goal_q={name: value} in Python, --start-q-joint or "
+                "--goal-q-joint NAME=VALUE on the command line), or the whole pose as commands",
                 PlanReason.NOT_LOCATED,
             )
         if given or not np.array_equal(q, pose.q):
