@@ -420,8 +420,11 @@ class PictureSenses:
         """Where a picture of the robot (the first camera's, or one per camera) puts it, by
         the i-representation's visual query, the obstacles painted out of it first (the
         sightings never saw them), with how sure that is."""
+        return self._pose_of(self._features(image))
+
+    def _pose_of(self, features: NDArray[np.float32]) -> LocatedPose:
+        """:meth:`locate_pose` of a picture already turned into features (:meth:`_features`)."""
         irep = self.workspace.irep
-        features = self._features(image)
         found = irep.locate_features(features)[0]
         familiar = found.residual <= irep.querier.threshold_
         if irep.picture_model is not None:
@@ -449,7 +452,8 @@ class PictureSenses:
             or a joint not given stays uncertain beyond ``locate_tolerance`` of its range:
             the message names the joints.
         """
-        pose = self.locate_pose(image)
+        features = self._features(image)
+        pose = self._pose_of(features)
         irep = self.workspace.irep
         if not pose.known:
             raise PlanningError(
@@ -463,7 +467,7 @@ class PictureSenses:
         if given and irep.picture_model is not None:
             # The picture model placed the other joints to make up for the given ones'
             # error (a SCARA's wrist for its quill): search them again with those held.
-            q = self._relocate(image, q, given)
+            q = self._relocate(features, q, given)
         span = joint_span(irep.q)
         vague = np.flatnonzero(spread > self.locate_tolerance * span)
         if vague.size and self.at_hand:
@@ -488,14 +492,13 @@ class PictureSenses:
         return pose.q, pose.v
 
     def _relocate(
-        self, image: NDArray[np.uint8], q: NDArray[np.float64], given: Mapping[int, float]
+        self, features: NDArray[np.float32], q: NDArray[np.float64], given: Mapping[int, float]
     ) -> NDArray[np.float64]:
-        """The picture model's search for the picture's commands from ``q``, the ``given``
-        joints held."""
+        """The picture model's search for the commands of a picture (its ``features``) from
+        ``q``, the ``given`` joints held."""
         irep = self.workspace.irep
         model = irep.picture_model
         assert model is not None
-        features = self._features(image)
         found = model.locate(features, q[None], fixed=given)
         misfit = float(model.misfit(features, found)[0])
         if misfit > MISFIT:
