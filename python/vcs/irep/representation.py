@@ -278,9 +278,10 @@ class IRepresentation:
         if self.picture_model is not None and self.fidelity is not None:
             held_out = np.array([j.query_error for j in self.fidelity.joints])
             other = self.picture_model.ambiguity(feats, np.asarray(q), self.q[idx])
-            return np.maximum(held_out[None], other)
+            return np.fmax(held_out[None], other)
+        # fmax: a map trained without a validation split has no held-out error (NaN).
         inverse = np.asarray(self.inverse_map.validation_rmse_, dtype=np.float64)
-        return np.maximum(inverse[None], self.jackknife_spread(feats, idx))
+        return np.fmax(inverse[None], self.jackknife_spread(feats, idx))
 
     def jackknife_spread(self, features: ArrayLike, neighbours: ArrayLike) -> NDArray[np.float64]:
         """The jackknife standard error of the neighbours' commands under the reconstruction
