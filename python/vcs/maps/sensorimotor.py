@@ -689,7 +689,8 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
             for i in range(n_layers)
         ]
         m._model = None  # torch's module is built on first use (model_)
-        m.device_ = "cpu" if device in (None, "cpu") else str(pick_device(device))
+        # The CPU without asking torch (not imported to predict); None picks CUDA when there.
+        m.device_ = "cpu" if device == "cpu" else str(pick_device(device))
         m.x_mean_ = np.asarray(arrays["x_mean"], dtype=np.float64)
         m.x_scale_ = np.asarray(arrays["x_scale"], dtype=np.float64)
         m.y_mean_ = np.asarray(arrays["y_mean"], dtype=np.float64)
