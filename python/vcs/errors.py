@@ -87,6 +87,9 @@ class PlanReason(StrEnum):
     ROADMAP_EMPTY = "roadmap_empty"
     #: No free sighted pose touches the target of :meth:`~vcs.plan.MaskRoadmap.reach`.
     NO_TARGET = "no_target"
+    #: The camera changed since the sightings beyond what vcs corrects (it moved, the light
+    #: changed in part of the scene, something new is in view).
+    CAMERA_CHANGED = "camera_changed"
 
 
 class PlanningError(VcsError):

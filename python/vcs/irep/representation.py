@@ -39,6 +39,8 @@ from vcs.maps.query import (
     reconstruction_weights,
 )
 from vcs.maps.sensorimotor import SensorimotorMap
+from vcs.sense.camera_model import UNSEEN_NOISE, CameraModel
+from vcs.sense.features import feature_noise_energy
 from vcs.sense.masks import pack_masks, unpack_masks
 from vcs.sense.segmentation import BackgroundSubtractor
 from vcs.space.graph import NeighbourhoodGraph
@@ -205,10 +207,60 @@ class IRepresentation:
     def _query_images(self, images: ArrayLike, name: str) -> NDArray[np.uint8]:
         return check_images(images, name, shape=self.image_shape, single=True)
 
-    def query_many(self, images: ArrayLike, *, tolerance: float = LOCATE_TOLERANCE) -> QueryBatch:
+    def query_many(
+        self,
+        images: ArrayLike,
+        *,
+        tolerance: float = LOCATE_TOLERANCE,
+        correct: bool = True,
+    ) -> QueryBatch:
         """Visual querying of a stack of images ``(n, H, W, 3)``; see :meth:`query`."""
         imgs = self._query_images(images, "images")
-        return self.locate_features(self.querier.preprocess(imgs), tolerance=tolerance)
+        if imgs.ndim == 3:
+            imgs = imgs[None]
+        if not correct:
+            return self.locate_features(self.querier.preprocess(imgs), tolerance=tolerance)
+        fixes = [self.camera.correct(im) for im in imgs]
+        feats = self.querier.preprocess(np.stack([f.image for f in fixes]))
+        return self.locate_features(
+            feats,
+            tolerance=tolerance,
+            noise_std=np.array([f.noise_std for f in fixes]),
+            camera=tuple(f.problem for f in fixes),
+        )
+
+    @property
+    def camera(self) -> CameraModel:
+        """The sightings' camera (:class:`~vcs.sense.camera_model.CameraModel`): its empty
+        workspace, the pixels no pose changes, its noise. Every picture queried is first
+        brought back to it (light, a nudged camera); built on first use."""
+        if getattr(self, "_camera", None) is None:
+            seg = self.settings.segmentation
+            self._camera = CameraModel.from_sightings(
+                self.images[: self.n_fitted],
+                self.masks[: self.n_fitted],
+                self.background,
+                threshold=seg.threshold,
+            )
+        return self._camera
+
+    def discounted_residuals(
+        self, residual: ArrayLike, noise_std: ArrayLike
+    ) -> NDArray[np.float64]:
+        """Normalised query residuals with the part that the pictures' own sensor noise
+        (``noise_std`` grey levels, beyond the sightings'; at least :data:`UNSEEN_NOISE`)
+        adds taken out: what the acceptance threshold, calibrated on the sightings' noise, is
+        compared with. Pixel noise of standard deviation ``s`` adds ``s^2`` times
+        :func:`~vcs.sense.features.feature_noise_energy` to a residual's square."""
+        r = np.asarray(residual, dtype=np.float64) * self.querier.residual_scale_
+        # At least UNSEEN_NOISE: what a real camera adds that the still pixels cannot show
+        # (JPEG's blocks and chroma at the robot's edges, demosaicing); a plain floor shows
+        # no JPEG at all.
+        seen = np.maximum(np.asarray(noise_std, dtype=np.float64), UNSEEN_NOISE)
+        extra = np.maximum(seen**2 - self.camera.noise_std**2, 0.0)
+        # The 99th percentile of what the noise adds: the threshold is a high quantile too.
+        energy = feature_noise_energy(self.image_shape, float(self.querier.blur), quantile=0.99)
+        return np.sqrt(np.maximum(r * r - extra * energy, 0.0)) / self.querier.residual_scale_
 
     def locate_features(
         self,
@@ -216,15 +268,21 @@ class IRepresentation:
         *,
         exclude: ArrayLike | None = None,
         tolerance: float = LOCATE_TOLERANCE,
+        noise_std: ArrayLike | None = None,
+        camera: tuple[str | None, ...] | None = None,
     ) -> QueryBatch:
         """Visual querying of pictures already turned into features
         (``self.querier.preprocess``); see :meth:`query`. ``exclude`` (one sighting index
-        per row) leaves a sighting out of its own row's neighbours."""
+        per row) leaves a sighting out of its own row's neighbours; ``noise_std`` (per row)
+        is the pictures' own sensor noise, discounted before the residual is judged
+        (:meth:`discounted_residuals`); ``camera`` (per row) what the camera model found
+        changed beyond repair, which makes a row unknown."""
         feats = np.asarray(features)
         v, residual, idx, w = self.querier.locate_features(feats, exclude=exclude)
         q, v, q_local = self.place(feats, v, idx, w)
         spread = self.locate_spread(feats, q, idx)
-        return self._batch(v, q, residual, idx, w, q_local, spread, tolerance)
+        judged = residual if noise_std is None else self.discounted_residuals(residual, noise_std)
+        return self._batch(v, q, residual, idx, w, q_local, spread, tolerance, judged, camera)
 
     def _batch(
         self,
@@ -236,18 +294,24 @@ class IRepresentation:
         q_local: NDArray[np.float64],
         spread: NDArray[np.float64],
         tolerance: float,
+        judged: NDArray[np.float64] | None = None,
+        camera: tuple[str | None, ...] | None = None,
     ) -> QueryBatch:
         resolved = spread <= tolerance * joint_span(self.q)
+        problems = (None,) * len(v) if camera is None else tuple(camera)
+        intact = np.array([p is None for p in problems], dtype=bool)
+        judged = residual if judged is None else judged
         return QueryBatch(
             v=v,
             q=q,
             residual=residual,
-            known=(residual <= self.querier.threshold_) & resolved.all(axis=1),
+            known=(judged <= self.querier.threshold_) & resolved.all(axis=1) & intact,
             neighbours=neighbours,
             weights=weights,
             q_local=q_local,
             spread=spread,
             resolved=resolved,
+            camera=problems,
         )
 
     def locate_spread(

@@ -163,6 +163,11 @@ class QueryResult:
     resolved : ndarray of bool, shape (n_joints,)
         ``spread`` within the query's tolerance (:data:`LOCATE_TOLERANCE` of each joint's
         sighted range, unless the query was given another).
+    camera : str or None
+        What changed in the camera beyond what the query corrects (it moved too far, the
+        light changed in part of the scene, something new is in view), in one line; None
+        when the picture was brought back to the sightings' camera
+        (:class:`~vcs.sense.camera_model.CameraModel`). Such a picture is not ``known``.
     """
 
     v: NDArray[np.float64]
@@ -174,6 +179,7 @@ class QueryResult:
     q_local: NDArray[np.float64]
     spread: NDArray[np.float64]
     resolved: NDArray[np.bool_]
+    camera: str | None = None
 
 
 @dataclass(frozen=True)
@@ -189,6 +195,7 @@ class QueryBatch:
     q_local: NDArray[np.float64]
     spread: NDArray[np.float64]
     resolved: NDArray[np.bool_]
+    camera: tuple[str | None, ...] = ()
 
     def __len__(self) -> int:
         return len(self.v)
@@ -204,6 +211,7 @@ class QueryBatch:
             q_local=self.q_local[i],
             spread=self.spread[i],
             resolved=self.resolved[i],
+            camera=self.camera[i] if self.camera else None,
         )
 
 

@@ -46,6 +46,7 @@ from vcs.maps.picture_model import MISFIT
 from vcs.maps.query import LOCATE_TOLERANCE
 from vcs.plan.roadmap import _NODE_PICTURES, MaskRoadmap, Reach, RoadmapPath
 from vcs.plan.senses import CameraSenses, NearestSightingSenses, Observe, Senses
+from vcs.sense.camera_model import CameraModel
 from vcs.sense.masks import dilate_masks
 from vcs.sense.segmentation import (
     BackgroundSubtractor,
@@ -140,6 +141,7 @@ class Workspace:
         self._obstacles: dict[int, PicturedObstacle] = {}
         self._scene: list[BackgroundSubtractor] = list(self._empty)
         self._robot_share: dict[int, NDArray[np.float64]] = {}
+        self._cameras: dict[int, CameraModel] = {}
 
     def _view(self, images: ArrayLike, camera: int) -> NDArray[np.uint8]:
         irep = self.irep
@@ -210,7 +212,56 @@ class Workspace:
         """
         return np.stack([self._segment_obstacle(p, c) for c, p in enumerate(pictures)])
 
+    # -- the cameras as the sightings saw them -------------------------------------------
+
+    def camera(self, camera: int = 0) -> CameraModel:
+        """The sightings' ``camera`` (:class:`~vcs.sense.camera_model.CameraModel`): every
+        picture taken now is brought back to it before it is segmented or located."""
+        if camera not in self._cameras:
+            self._cameras[camera] = (
+                self.irep.camera
+                if camera == 0
+                else CameraModel.from_sightings(
+                    self.images[camera],
+                    self.masks[:, camera],
+                    self.background(camera),
+                    threshold=self.irep.settings.segmentation.threshold,
+                )
+            )
+        return self._cameras[camera]
+
+    def correct(self, images: NDArray[np.uint8], *, expect_new: bool = False) -> NDArray[np.uint8]:
+        """Pictures taken now, one per camera (the first ``len(images)``), brought back to
+        the sightings' cameras: registered to their backgrounds and their light undone.
+
+        Raises
+        ------
+        PlanningError
+            (reason ``CAMERA_CHANGED``) A camera changed beyond repair: moved farther than
+            it corrects, the light changed in part of the scene, or, unless ``expect_new``
+            (pictures of a new obstacle), something new is in view. The message names it.
+        """
+        return np.stack(
+            [self.correct_view(image, c, expect_new=expect_new) for c, image in enumerate(images)]
+        )
+
+    def correct_view(
+        self, image: NDArray[np.uint8], camera: int, *, expect_new: bool = False
+    ) -> NDArray[np.uint8]:
+        """One camera's picture brought back to the sightings' camera; see :meth:`correct`."""
+        known = self.obstacle_mask(camera)
+        ignore = dilate_masks(known[None], 2)[0] if known.any() else None
+        model = self.camera(camera)
+        fix = model.correct(image, ignore=ignore)
+        if fix.problem is not None and not (expect_new and fix.moved <= model.max_shift):
+            where = f"camera {camera}: " if self.n_cameras > 1 else ""
+            raise PlanningError(where + fix.problem, PlanReason.CAMERA_CHANGED)
+        return fix.image
+
     def _segment_obstacle(self, pictures: NDArray[np.uint8], camera: int) -> NDArray[np.bool_]:
+        stack = pictures if pictures.ndim == 4 else pictures[None]
+        fixed = np.stack([self.correct_view(p, camera, expect_new=True) for p in stack])
+        pictures = fixed if pictures.ndim == 4 else fixed[0]
         stays = segment_obstacle(pictures, self._empty[camera])
         if pictures.ndim == 3:
             return stays  # one picture, taken without the robot
@@ -279,10 +330,15 @@ class Workspace:
 
     # -- the robot ----------------------------------------------------------------------------
 
-    def segment_robot(self, images: NDArray[np.uint8]) -> NDArray[np.bool_]:
+    def segment_robot(
+        self, images: NDArray[np.uint8], *, corrected: bool = False
+    ) -> NDArray[np.bool_]:
         """The robot's silhouettes in pictures of it taken now, one per camera (the first
-        ``len(images)`` cameras): what differs from the workspace with its obstacles."""
-        return np.stack([s.transform(i) for s, i in zip(self._scene, images, strict=False)])
+        ``len(images)`` cameras): what differs from the workspace with its obstacles, once
+        the pictures are brought back to the sightings' cameras (:meth:`correct`; skipped
+        when ``corrected``)."""
+        views = images if corrected else self.correct(images)
+        return np.stack([s.transform(i) for s, i in zip(self._scene, views, strict=False)])
 
 
 #: :meth:`PictureSenses.look_closer`: Levenberg-Marquardt iterations a round at most, rounds
@@ -420,13 +476,15 @@ class PictureSenses:
         """Where a picture of the robot (the first camera's, or one per camera) puts it, by
         the i-representation's visual query, the obstacles painted out of it first (the
         sightings never saw them), with how sure that is."""
-        return self._pose_of(self._features(image))
+        return self._pose_of(*self._features(image))
 
-    def _pose_of(self, features: NDArray[np.float32]) -> LocatedPose:
-        """:meth:`locate_pose` of a picture already turned into features (:meth:`_features`)."""
+    def _pose_of(self, features: NDArray[np.float32], noise_std: float) -> LocatedPose:
+        """:meth:`locate_pose` of a picture already turned into features, with its sensor
+        noise (:meth:`_features`)."""
         irep = self.workspace.irep
         found = irep.locate_features(features)[0]
-        familiar = found.residual <= irep.querier.threshold_
+        judged = float(irep.discounted_residuals([found.residual], [noise_std])[0])
+        familiar = judged <= irep.querier.threshold_
         if irep.picture_model is not None:
             return LocatedPose(found.q, found.v, found.spread, found.residual, familiar)
         # Without a picture model, the neighbours' commands under the query weights rather
@@ -452,8 +510,8 @@ class PictureSenses:
             or a joint not given stays uncertain beyond ``locate_tolerance`` of its range:
             the message names the joints.
         """
-        features = self._features(image)
-        pose = self._pose_of(features)
+        features, noise_std = self._features(image)
+        pose = self._pose_of(features, noise_std)
         irep = self.workspace.irep
         if not pose.known:
             raise PlanningError(
@@ -512,15 +570,17 @@ class PictureSenses:
             )
         return found[0]
 
-    def _features(self, image: ArrayLike) -> NDArray[np.float32]:
-        """The first camera's picture as the sightings' features, ``(1, n_features)``."""
-        views = self._views(np.asarray(image))
-        robot = self.workspace.segment_robot(views)
+    def _features(self, image: ArrayLike) -> tuple[NDArray[np.float32], float]:
+        """The first camera's picture as the sightings' features, ``(1, n_features)``, once
+        brought back to the sightings' camera, and its sensor noise in grey levels."""
+        views = self.workspace.correct(self._views(np.asarray(image)))
+        robot = self.workspace.segment_robot(views, corrected=True)
         # Paint out the obstacle but not the robot where it passes over it: the sightings
         # never saw the obstacle, and a robot pixel is what locates the pose.
         obstacle = self.workspace.obstacle_mask(0)
         clean = paint_out(views[0], obstacle & ~robot[0], self.workspace.background(0))
-        return np.asarray(self.workspace.irep.querier.preprocess(clean[None]))
+        noise_std = self.workspace.camera(0).measure_noise(clean)
+        return np.asarray(self.workspace.irep.querier.preprocess(clean[None])), noise_std
 
     def look_closer(
         self, image: ArrayLike, q: ArrayLike, spread: ArrayLike
@@ -552,7 +612,9 @@ class PictureSenses:
         if not self.at_hand:
             raise InputError("look_closer moves the robot: these senses have no robot at hand")
         observe = self.look.observe  # type: ignore[attr-defined]  # CameraSenses, at hand
-        target = _smooth(self._views(np.asarray(image)))
+        # Both the picture and the looks brought back to the sightings' cameras: a look's
+        # light may differ from the picture's.
+        target = _smooth(self.workspace.correct(self._views(np.asarray(image))))
         irep = self.workspace.irep
         lo, hi = irep.q.min(axis=0), irep.q.max(axis=0)
         tolerance = self.locate_tolerance * joint_span(irep.q)
@@ -564,7 +626,8 @@ class PictureSenses:
 
         def look(qq: NDArray[np.float64]) -> NDArray[np.float32]:
             seen = np.asarray(observe(qq))
-            return _smooth(seen if seen.ndim == 4 else seen[None])[: len(target)]
+            views = (seen if seen.ndim == 4 else seen[None])[: len(target)]
+            return _smooth(self.workspace.correct(views))
 
         def mismatch(seen: NDArray[np.float32]) -> float:
             return float(np.mean((seen - target) ** 2))

@@ -10,6 +10,7 @@ the DOF estimate discounts.
 from __future__ import annotations
 
 import math
+import statistics
 
 import cv2
 import numpy as np
@@ -17,7 +18,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from vcs.errors import InputError
 
-__all__ = ["estimate_noise_std", "feature_width", "preprocess_images"]
+__all__ = [
+    "estimate_noise_std",
+    "feature_noise_energy",
+    "feature_width",
+    "preprocess_images",
+    "robust_std",
+]
 
 
 def _downsampled(h: int, w: int, blur: float, downsample: bool) -> tuple[float, int, int, int]:
@@ -111,6 +118,37 @@ def preprocess_images(
 _CHUNK = 256
 
 
+def feature_noise_energy(
+    image_shape: tuple[int, ...], blur: float, *, downsample: bool = True, quantile: float = 0.5
+) -> float:
+    """The squared norm that pixel noise of one grey level's standard deviation adds to the
+    features of one ``image_shape`` picture (:func:`preprocess_images`): on average
+    (``quantile=0.5``), or at most in all but ``1 - quantile`` of the pictures.
+
+    The features are linear in the pixels, ``L_rows @ image @ L_cols.T`` per channel, so
+    i.i.d. noise of variance ``s^2`` adds ``s^2 |L_rows|_F^2 |L_cols|_F^2`` per channel on
+    average (in the features' units, grey levels / 255): what a noisier picture's
+    reconstruction residual grows by, and what its acceptance discounts. The blur leaves the
+    noise few effective dimensions ``nu`` (those of the operator's spectrum), so the norm
+    varies from picture to picture: a quantile ``p`` adds ``z_p sqrt(2 / nu)`` of the mean
+    (the normal approximation of a chi-square with ``nu`` degrees of freedom).
+    """
+    feature_width(image_shape, blur, downsample=downsample)  # checks the arguments
+    if not 0.0 < quantile < 1.0:
+        raise InputError(f"quantile must be in (0, 1), got {quantile}")
+    h, w = int(image_shape[0]), int(image_shape[1])
+    channels = int(image_shape[2]) if len(image_shape) == 3 else 1
+    sigma, factor, out_h, out_w = _downsampled(h, w, blur, downsample)
+    rows = _axis_operator(h, out_h, sigma, factor).astype(np.float64)
+    cols = _axis_operator(w, out_w, sigma, factor).astype(np.float64)
+    gram_r, gram_c = rows @ rows.T, cols @ cols.T
+    mean = channels * np.trace(gram_r) * np.trace(gram_c)
+    square = channels * np.sum(gram_r * gram_r) * np.sum(gram_c * gram_c)
+    dims = mean**2 / square
+    z = statistics.NormalDist().inv_cdf(quantile)
+    return float(mean * max(1.0 + z * math.sqrt(2.0 / dims), 0.0)) / 255.0**2
+
+
 def _axis_operator(n: int, n_out: int, sigma: float, factor: int) -> NDArray[np.float32]:
     """The blur and downsampling of :func:`preprocess_images` along one image axis of ``n``
     pixels, as an ``(n_out, n)`` matrix.
@@ -183,15 +221,28 @@ def estimate_noise_std(images: ArrayLike, max_images: int = 64) -> float:
         cv2.filter2D(np.ascontiguousarray(im, dtype=np.float32), -1, _NOISE_MASK)[1:-1, 1:-1]
         for im in imgs[::step]
     ]
-    r = np.abs(np.concatenate([x.ravel() for x in resp])).astype(np.float64)
+    r = np.concatenate([x.ravel() for x in resp]).astype(np.float64)
+    return robust_std(r) / 6.0
+
+
+def robust_std(values: ArrayLike) -> float:
+    """The standard deviation of the Gaussian bulk of zero-centred ``values``, ignoring
+    outliers: ``1.4826 median |r|`` to start, then the standard deviation of the values within
+    3 of it, corrected for the truncation, to a fixed point (the median alone is off by ~10%
+    on integer values, such as differences of uint8 pictures). 0 when most values are 0."""
+    r = np.abs(np.asarray(values, dtype=np.float64).ravel())
+    if r.size == 0:
+        return 0.0
     spread = 1.4826 * float(np.median(r))
     if spread <= 0.0:
         return 0.0
     for _ in range(50):
         inside = r[r <= _TRUNCATE * spread]
+        if inside.size == 0:
+            break
         new = math.sqrt(float(inside @ inside) / inside.size / _TRUNCATED_VARIANCE)
         if abs(new - spread) <= 1e-6 * spread:
             spread = new
             break
         spread = new
-    return spread / 6.0
+    return spread

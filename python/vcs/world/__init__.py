@@ -13,6 +13,7 @@ from vcs.world.base_scene import BaseScene
 from vcs.world.camera import Camera, OrthographicCamera, PinholeCamera
 from vcs.world.carrier import TwoArmCarrier
 from vcs.world.demos import DEMOS, URDF_DEMOS, demo_scene
+from vcs.world.imaging import Imaging
 from vcs.world.obstacles import Box, Obstacle, Table, WallWithHole
 from vcs.world.parts import Part
 from vcs.world.planar import DiskRobot, PlanarArm, TrajectoryArm, two_link_ik
@@ -35,6 +36,7 @@ __all__ = [
     "Camera",
     "OrthographicCamera",
     "PinholeCamera",
+    "Imaging",
     "Obstacle",
     "Box",
     "Table",

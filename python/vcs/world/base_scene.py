@@ -14,6 +14,7 @@ share one resolution). Masks follow the same layout without the colour axis.
 
 from __future__ import annotations
 
+import copy
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from typing import Literal
@@ -23,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from vcs.errors import InputError
 from vcs.world.camera import Camera
+from vcs.world.imaging import Imaging
 from vcs.world.obstacles import Obstacle
 from vcs.world.robot import BaseRobot
 
@@ -54,6 +56,10 @@ class BaseScene(ABC):
     supersample : int
         Antialiasing factor of the renderer: pictures are drawn this many times finer and
         averaged down.
+    imaging : Imaging
+        What the camera does to each picture beyond light and noise: exposure drift, white
+        balance, a nudge or jitter of the camera, JPEG, a person reaching into the view
+        (:class:`~vcs.world.imaging.Imaging`; the default does nothing).
     """
 
     robot: BaseRobot
@@ -62,6 +68,7 @@ class BaseScene(ABC):
     noise_std: float
     brightness: float
     supersample: int
+    imaging: Imaging
 
     def _init_senses(
         self,
@@ -71,6 +78,7 @@ class BaseScene(ABC):
         brightness: float,
         supersample: int,
         seed: int,
+        imaging: Imaging | None = None,
     ) -> None:
         """Check and keep what every scene's pictures share: the cameras, the sensor."""
         self.cameras = tuple(cameras)
@@ -91,6 +99,9 @@ class BaseScene(ABC):
         self.noise_std = float(noise_std)
         self.brightness = float(brightness)
         self.supersample = int(supersample)
+        if imaging is not None and not isinstance(imaging, Imaging):
+            raise InputError(f"imaging must be a vcs.world.Imaging, got {type(imaging).__name__}")
+        self.imaging = Imaging() if imaging is None else imaging
         self._rng = np.random.default_rng(seed)
 
     # -- what the cameras see ------------------------------------------------------------
@@ -148,7 +159,8 @@ class BaseScene(ABC):
         rng: np.random.Generator | None = None,
     ) -> NDArray[np.uint8]:
         """What the camera(s) see with the robot at ``q``: :meth:`render` under the scene's
-        lighting (``brightness``) and sensor noise (``noise_std``).
+        lighting (``brightness``), its camera's :attr:`imaging` and sensor noise
+        (``noise_std``).
 
         This is the "move the robot and look" of the local planner (paper, section V-B).
 
@@ -163,15 +175,36 @@ class BaseScene(ABC):
         return self._sense(img, rng)
 
     def _sense(self, img: NDArray[np.uint8], rng: np.random.Generator | None) -> NDArray[np.uint8]:
+        gen = self._rng if rng is None else rng
+        if not self.imaging.is_ideal:
+            views = img if img.ndim == 4 else img[None]
+            seen = np.stack(
+                [
+                    self.imaging.take(
+                        v, brightness=self.brightness, noise_std=self.noise_std, rng=gen
+                    )
+                    for v in views
+                ]
+            )
+            return seen if img.ndim == 4 else seen[0]
         if self.noise_std == 0.0 and self.brightness == 1.0:
             return img
         out = img.astype(np.float32)
         if self.brightness != 1.0:
             out *= self.brightness
         if self.noise_std > 0.0:
-            gen = self._rng if rng is None else rng
             out += gen.standard_normal(out.shape, dtype=np.float32) * self.noise_std
         return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+    def seen_with(self, imaging: Imaging) -> BaseScene:
+        """The same scene, its pictures taken by a camera that does ``imaging`` to them:
+        a shallow copy that shares the robot, obstacles and renderer (``noise_std`` and
+        ``brightness`` stay)."""
+        if not isinstance(imaging, Imaging):
+            raise InputError(f"imaging must be a vcs.world.Imaging, got {type(imaging).__name__}")
+        other = copy.copy(self)
+        other.imaging = imaging
+        return other
 
     def background(self) -> NDArray[np.uint8]:
         """The empty workspace as the cameras see it, noise-free, shape :attr:`image_shape`."""

@@ -92,7 +92,10 @@ def obstacle_pictures(scene: BaseScene, n: int = 6, seed: int = 0) -> list[NDArr
 
 def _scene_fingerprint(scene: BaseScene) -> dict[str, Any]:
     """What identifies a scene's pictures well enough to refuse resuming with another one."""
+    # The camera's imaging only when it does something: stores made before it existed match.
+    imaging = {} if scene.imaging.is_ideal else {"imaging": repr(scene.imaging)}
     return {
+        **imaging,
         "scene": repr(scene),
         "image_shape": list(scene.image_shape),
         "noise_std": scene.noise_std,

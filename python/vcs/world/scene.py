@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import cv2
 import numpy as np
 import pymunk
 from numpy.typing import ArrayLike, NDArray
@@ -19,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from vcs.errors import InputError
 from vcs.world.base_scene import BaseScene, What
 from vcs.world.camera import Camera, OrthographicCamera
+from vcs.world.imaging import Imaging
 from vcs.world.obstacles import Obstacle
 from vcs.world.raster import Projected, paint, project_parts, silhouette
 from vcs.world.robot import Robot
@@ -46,6 +48,10 @@ class Scene(BaseScene):
         ``(height, width)`` of the default camera.
     floor_colour : tuple of int
         RGB colour of the empty workspace.
+    floor_texture : float
+        Standard deviation, in grey levels, of a fixed mottled pattern on the floor (concrete,
+        a worn table): 0 is a floor of one colour. A camera that moves shows it in the
+        floor's pattern, which a plain floor cannot.
     noise_std : float
         Standard deviation of Gaussian sensor noise added by :meth:`observe`, in grey levels.
     brightness : float
@@ -54,6 +60,9 @@ class Scene(BaseScene):
         Antialiasing factor of the renderer (see :mod:`vcs.world.raster`).
     seed : int
         Seed of the noise drawn when :meth:`observe` is given no generator.
+    imaging : Imaging, optional
+        What the camera does to each picture beyond light and noise
+        (:class:`~vcs.world.imaging.Imaging`).
     """
 
     def __init__(
@@ -64,10 +73,12 @@ class Scene(BaseScene):
         *,
         resolution: tuple[int, int] = (64, 64),
         floor_colour: tuple[int, int, int] = FLOOR_COLOUR,
+        floor_texture: float = 0.0,
         noise_std: float = 0.0,
         brightness: float = 1.0,
         supersample: int = 4,
         seed: int = 0,
+        imaging: Imaging | None = None,
     ) -> None:
         if not isinstance(robot, Robot):
             raise InputError(f"robot must be a vcs.world Robot, got {type(robot).__name__}")
@@ -83,6 +94,7 @@ class Scene(BaseScene):
             brightness=brightness,
             supersample=supersample,
             seed=seed,
+            imaging=imaging,
         )
         self.robot: Robot = robot
         self.obstacles = tuple(obstacles)
@@ -91,6 +103,11 @@ class Scene(BaseScene):
         s = self.supersample
         self._floor = np.empty((h * s, w * s, 3), dtype=np.uint8)
         self._floor[:] = self.floor_colour
+        if not 0 <= floor_texture < 128:
+            raise InputError(f"floor_texture must be 0 to 128 grey levels, got {floor_texture}")
+        self.floor_texture = float(floor_texture)
+        if floor_texture > 0:
+            self._floor[:] = _mottled(self._floor, self.floor_texture)
         self._obstacle_parts = [p for ob in self.obstacles for p in ob.parts()]
         self._obstacle_views = [project_parts(self._obstacle_parts, c) for c in self.cameras]
         self._build_space()
@@ -170,3 +187,20 @@ class Scene(BaseScene):
             f"Scene({self.robot!r}, obstacles={[o.name for o in self.obstacles]}, "
             f"cameras={list(self.camera_names)})"
         )
+
+
+def _mottled(floor: NDArray[np.uint8], std: float) -> NDArray[np.uint8]:
+    """``floor`` under a fixed pattern of blotches and grain of standard deviation ``std``
+    grey levels. The pattern depends only on the floor's size, so the scenes of one robot
+    with and without obstacles share their floor."""
+    h, w = floor.shape[:2]
+    rng = np.random.default_rng(20261225)
+    pattern = np.zeros((h, w), np.float32)
+    for scale, weight in ((0.08, 1.0), (0.02, 0.5)):
+        raw = rng.standard_normal((h, w)).astype(np.float32)
+        sigma = max(scale * max(h, w), 0.5)
+        blotches = cv2.GaussianBlur(raw, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
+        pattern += weight * blotches / max(float(blotches.std()), 1e-6)
+    pattern *= std / max(float(pattern.std()), 1e-6)
+    out = floor.astype(np.float32) + pattern[..., None]
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)

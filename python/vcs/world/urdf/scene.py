@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from vcs.errors import InputError
 from vcs.world.base_scene import BaseScene, What
 from vcs.world.camera import Camera
+from vcs.world.imaging import Imaging
 from vcs.world.obstacles import Obstacle
 from vcs.world.parts import Part
 from vcs.world.scene import FLOOR_COLOUR
@@ -119,7 +120,7 @@ class UrdfScene(BaseScene):
         Where the base is bolted (a quaternion ``(x, y, z, w)``).
     floor_colour : tuple of int
         RGB of the ground.
-    noise_std, brightness, seed
+    noise_std, brightness, seed, imaging
         The sensor, as for :class:`~vcs.world.Scene`.
     supersample : int
         Pictures are drawn this many times finer and averaged down (the tiny renderer does not
@@ -160,6 +161,7 @@ class UrdfScene(BaseScene):
         brightness: float = 1.0,
         supersample: int = 2,
         seed: int = 0,
+        imaging: Imaging | None = None,
     ) -> None:
         self._args: dict[str, Any] = {
             "urdf": urdf,
@@ -180,6 +182,7 @@ class UrdfScene(BaseScene):
             "brightness": brightness,
             "supersample": supersample,
             "seed": seed,
+            "imaging": imaging,
         }
         self.session = Session()
         self.robot: UrdfRobot = UrdfRobot(
@@ -212,7 +215,12 @@ class UrdfScene(BaseScene):
             box = reach_box(self.session, self.robot)
             cameras = [framing_camera(box, resolution=resolution)]
         self._init_senses(
-            cameras, noise_std=noise_std, brightness=brightness, supersample=supersample, seed=seed
+            cameras,
+            noise_std=noise_std,
+            brightness=brightness,
+            supersample=supersample,
+            seed=seed,
+            imaging=imaging,
         )
         self._renderer = Renderer(self.session, self.cameras, self.supersample)
 
