@@ -86,7 +86,7 @@ class PicturedObstacle:
     ----------
     pictures : tuple of ndarray
         Per camera, the picture ``(H, W, 3)`` or pictures ``(M, H, W, 3)`` it was segmented
-        from.
+        from, brought back to the sightings' camera (:meth:`Workspace.correct`).
     masks : ndarray of shape (n_cameras, H, W), bool
         Its silhouette in each camera.
     """
@@ -258,10 +258,20 @@ class Workspace:
             raise PlanningError(where + fix.problem, PlanReason.CAMERA_CHANGED)
         return fix.image
 
+    def correct_obstacle_pictures(
+        self, pictures: Sequence[NDArray[np.uint8]]
+    ) -> tuple[NDArray[np.uint8], ...]:
+        """:meth:`per_camera`'s obstacle pictures brought back to the sightings' cameras
+        (:meth:`correct`; the obstacle is new in view, as it should be): what the obstacle is
+        segmented from, and what the workspace with it is composed of."""
+        out = []
+        for c, picture in enumerate(pictures):
+            stack = picture if picture.ndim == 4 else picture[None]
+            fixed = np.stack([self.correct_view(p, c, expect_new=True) for p in stack])
+            out.append(fixed if picture.ndim == 4 else fixed[0])
+        return tuple(out)
+
     def _segment_obstacle(self, pictures: NDArray[np.uint8], camera: int) -> NDArray[np.bool_]:
-        stack = pictures if pictures.ndim == 4 else pictures[None]
-        fixed = np.stack([self.correct_view(p, camera, expect_new=True) for p in stack])
-        pictures = fixed if pictures.ndim == 4 else fixed[0]
         stays = segment_obstacle(pictures, self._empty[camera])
         if pictures.ndim == 3:
             return stays  # one picture, taken without the robot
@@ -941,7 +951,7 @@ class PictureRoadmap:
         int
             The obstacle's id, for :meth:`remove_obstacle` and :meth:`move_obstacle_picture`.
         """
-        pictures = self.workspace.per_camera(images)
+        pictures = self.workspace.correct_obstacle_pictures(self.workspace.per_camera(images))
         masks = self.workspace.segment_obstacle(pictures)
         problems = self.workspace.robot_in_obstacle(masks, self.mask_roadmap.margin)
         if problems:
