@@ -33,6 +33,7 @@ from vcs._lazy import lazy_names
 from vcs.errors import (
     DisconnectedGraphError,
     DofWarning,
+    SightingsWarning,
     FileFormatError,
     InputError,
     InputTypeError,
@@ -123,6 +124,7 @@ __all__ = [
     "PlanReason",
     "ObstaclePictureWarning",
     "DofWarning",
+    "SightingsWarning",
 ]
 
 if TYPE_CHECKING:  # what __getattr__ below provides, for type checkers and IDEs

@@ -25,6 +25,7 @@ __all__ = [
     "MissingDependencyError",
     "ObstaclePictureWarning",
     "DofWarning",
+    "SightingsWarning",
 ]
 
 
@@ -146,3 +147,10 @@ class DofWarning(UserWarning):
     rigid robot under a fixed camera, so :func:`vcs.discover` takes the commands' count. The
     pictures change for some other reason too (point-sampled rendering, a moving background
     or camera, changing light, a second moving body)."""
+
+
+class SightingsWarning(UserWarning):
+    """:func:`vcs.discover` changed the sightings before discovery: their light or camera
+    drifted and was corrected, or some frames showed something besides the robot and were
+    dropped (:func:`vcs.sense.steady_sightings`; the count is in the message and in
+    :attr:`vcs.IRepresentation.sightings_note`)."""

@@ -20,7 +20,7 @@ from vcs import _core
 from vcs._joints import JointPeriods, joint_span, still_joints
 from vcs._progress import progress_bar, stage_bar
 from vcs._validation import check_images, check_q
-from vcs.errors import DofWarning, InputError
+from vcs.errors import DofWarning, InputError, SightingsWarning
 from vcs.irep.fidelity import command_dimension, joint_fidelity
 from vcs.irep.fidelity_report import READING_HIGH, FidelityReport
 from vcs.irep.representation import IRepresentation
@@ -30,8 +30,10 @@ from vcs.maps.picture_model import PictureModel
 from vcs.maps.query import VisualQuery
 from vcs.maps.sensorimotor import SensorimotorMap
 from vcs.maps.turns import joint_periods
-from vcs.sense.features import preprocess_images
+from vcs.sense.camera_model import CameraModel
+from vcs.sense.features import estimate_noise_std, preprocess_images
 from vcs.sense.segmentation import BackgroundSubtractor
+from vcs.sense.steady_sightings import steady_sightings
 from vcs.space.dimension import (
     DofEstimate,
     NoiseModel,
@@ -143,6 +145,19 @@ def discover(
         seconds: dict[str, float] = {}
         lap = _Lap(seconds)
 
+        stage("one camera")
+        note = None
+        if s.sightings_camera == "auto" and masks is None:
+            imgs, qa, background, note = _one_camera(imgs, qa, background, s)
+            n = len(imgs)
+            if n < k + 2:
+                raise InputError(
+                    f"{n} sightings are left once those with something besides the robot in "
+                    f"them are dropped ({note}); discover needs at least n_neighbors + 2 = "
+                    f"{k + 2}"
+                )
+        lap("one camera")
+
         stage("silhouettes")
         seg = s.segmentation
         sub = BackgroundSubtractor(threshold=seg.threshold, min_area=seg.min_area)
@@ -156,7 +171,7 @@ def discover(
         stage("features")
         features = preprocess_images(imgs, s.blur)
         stage("noise")
-        noise = noise_model(imgs, "auto", s.blur)
+        noise = noise_model(imgs, _noise_std(imgs, mask_arr, sub.background_), s.blur)
         stage("nearest neighbours")
         neighbours = exact_neighbours(
             features, neighbours_needed(n, k, noise) if s.dof is None else k
@@ -259,6 +274,7 @@ def discover(
             settings=s,
             periods=turns,
         )
+        irep.sightings_note = note
         # What the camera sees of each joint, measured once here so that every user of the
         # representation (the file, the command line, the report) is told the same.
         stage("joint fidelity")
@@ -282,6 +298,7 @@ def discover(
 
 #: The steps of :func:`discover`, as its progress bar names them.
 _STEPS = (
+    "one camera",
     "silhouettes",
     "features",
     "noise",
@@ -325,6 +342,46 @@ def refit(
         progress=progress,
         **overrides,
     )
+
+
+def _one_camera(
+    imgs: NDArray[np.uint8],
+    q: NDArray[np.float64],
+    background: ArrayLike | None,
+    s: DiscoverSettings,
+) -> tuple[NDArray[np.uint8], NDArray[np.float64], ArrayLike | None, str | None]:
+    """The sightings brought back to one camera (:func:`vcs.sense.steady_sightings`), their
+    commands, the background to subtract and a note of what changed (None: nothing did).
+    What was dropped or corrected is said in a :class:`~vcs.errors.SightingsWarning`."""
+    seg = s.segmentation
+    steady = steady_sightings(
+        imgs,
+        q,
+        background=background,
+        threshold=seg.threshold,
+        min_area=seg.min_area,
+        blur=s.blur,
+        n_neighbors=s.n_neighbors,
+    )
+    if not steady.changed:
+        return imgs, q, background, None
+    note = steady.summary()
+    warnings.warn(note, SightingsWarning, stacklevel=3)
+    return steady.images, q[steady.kept], steady.background, note
+
+
+def _noise_std(
+    imgs: NDArray[np.uint8], masks: NDArray[np.bool_], background: NDArray[np.uint8]
+) -> float:
+    """The sightings' pixel noise as their features hold it: the pixel-to-pixel estimate,
+    unless the still pixels, blurred, show half as much again, the mark of compressed noise
+    (JPEG keeps the noise's low frequencies and quantises away the high ones the
+    pixel-to-pixel estimate reads; at noise 5 and quality 70 it reads 0.5 and the DOF
+    estimate 6 for a 2-link arm)."""
+    pixelwise = estimate_noise_std(imgs)
+    camera = CameraModel(background, masks.mean(axis=0), pixelwise)
+    smooth = camera.smooth_noise(imgs)
+    return smooth if smooth > 1.5 * pixelwise else pixelwise
 
 
 class _Lap:

@@ -15,7 +15,7 @@ __all__ = ["FidelityReport", "JointFidelity"]
 #: Why the images can read more DOF than a rigid robot's commands allow.
 READING_HIGH = (
     "Aliased (point-sampled) pictures, a moving background or camera, changing light, a "
-    "second moving body or strong noise make the images read high"
+    "second moving body, strong noise or JPEG compression make the images read high"
 )
 
 

@@ -255,6 +255,8 @@ def check_header(
     try:
         if not isinstance(_field(header, "dof_evidence"), str):
             raise _Bad("dof_evidence is not text")
+        if not isinstance(header.get("sightings_note", ""), str | None):
+            raise _Bad("sightings_note is not text")
         settings = _field(header, "settings")
         if not isinstance(settings, dict):
             raise _Bad("settings is not a table")

@@ -98,6 +98,11 @@ class IRepresentation:
         averaged and compared on their circle, and come back within the sighted turn. The
         VCS is cut at each such joint's seam (its graph joins commands, not across the
         seam), so ``f`` and ``f^-1`` read and give the commands as numbers.
+    sightings_note : str or None
+        What :func:`discover` corrected in the sightings or dropped from them before
+        discovery (:func:`vcs.sense.steady_sightings`: the light, the camera's nudges, frames
+        with something besides the robot in them, with counts); None when it took them as
+        they were.
     step_seconds : dict of str to float
         Wall-clock seconds of each step of the :func:`discover` run that made this
         representation, in order (``"silhouettes"``, ``"neighbourhood graph"``, ``"vcs"``,
@@ -144,6 +149,7 @@ class IRepresentation:
         self.fidelity = fidelity
         self.picture_model = picture_model
         self.periods = JointPeriods.none(q.shape[1]) if periods is None else periods
+        self.sightings_note: str | None = None
         self.step_seconds: dict[str, float] = {}
 
     # -- what it holds --------------------------------------------------------------------
@@ -585,6 +591,7 @@ class IRepresentation:
             "joint_names": list(self.joint_names),
             "joint_periods": [float(p) for p in self.periods.periods],
             "dof_evidence": self.dof_evidence,
+            "sightings_note": self.sightings_note,
             "settings": self.settings.to_dict(),
             "fidelity": None if self.fidelity is None else self.fidelity.to_record(),
             "querier": {
@@ -683,6 +690,7 @@ class IRepresentation:
             settings=DiscoverSettings.from_dict(header["settings"]),
         )
         irep.periods = JointPeriods.of(stored_periods(header), irep.q)
+        irep.sightings_note = header.get("sightings_note")
         picture = header.get("picture_model")
         if picture is not None:
             prefix = PICTURE_MODEL + "."

@@ -23,6 +23,7 @@ Axes = Literal["nonharmonic", "leading"]
 Tangents = Literal["commands", "images"]
 PictureModelUse = Literal["auto", "always", "never"]
 MapSchedule = Literal["cosine", "plateau"]
+SightingCorrection = Literal["auto", "never"]
 
 
 def _check_count(name: str, value: object, minimum: int) -> int:
@@ -133,6 +134,13 @@ class DiscoverSettings:
         uses precision the smaller one leaves (docs/paper-reproduction.md).
     segmentation : Segmentation
         Background subtraction of the sightings.
+    sightings_camera : {"auto", "never"}, default="auto"
+        Whether the sightings are first brought back to one camera
+        (:func:`vcs.sense.steady_sightings`): light that drifts from one to the next corrected,
+        a nudged camera registered where the floor shows texture, and frames with something
+        besides the robot in them (a person's arm) dropped and counted. ``"auto"`` leaves
+        sightings of one light and one camera as they are, bit for bit; ``"never"`` takes
+        them as given (and is what files written before it were fitted with).
     """
 
     n_neighbors: int = 10
@@ -154,6 +162,7 @@ class DiscoverSettings:
     schedule: MapSchedule = "cosine"
     learning_rate: float = 3e-2
     segmentation: Segmentation = dataclasses.field(default_factory=Segmentation)
+    sightings_camera: SightingCorrection = "auto"
 
     def __post_init__(self) -> None:
         def put(name: str, value: object) -> None:
@@ -172,6 +181,7 @@ class DiscoverSettings:
         check_choice("schedule", self.schedule, ("cosine", "plateau"))
         check_choice("geodesics", self.geodesics, ("triangles", "edges"))
         check_choice("disconnected", self.disconnected, ("raise", "connect"))
+        check_choice("sightings_camera", self.sightings_camera, ("auto", "never"))
         put("smoothing", check_number("smoothing", self.smoothing, minimum=0.0))
         try:
             hidden = tuple(self.hidden)
@@ -226,6 +236,7 @@ class DiscoverSettings:
         values.setdefault("schedule", "plateau")
         values.setdefault("max_epochs", 600)
         values.setdefault("picture_epochs", 200)
+        values.setdefault("sightings_camera", "never")
         if isinstance(values.get("segmentation"), Mapping):
             seg = values["segmentation"]
             values["segmentation"] = Segmentation(

@@ -216,6 +216,46 @@ class CameraModel:
             return 0.0
         return robust_std(r - np.median(r, axis=0))
 
+    def strays(
+        self, image: NDArray[np.uint8], where: NDArray[np.bool_] | None = None
+    ) -> NDArray[np.bool_]:
+        """The pixels of a picture already brought back to the sightings' camera that differ
+        from the background like foreground where the robot never goes (those of ``where``,
+        default all), in regions of at least 4 pixels: a person's arm, a box put down."""
+        floor = self.floor if where is None else self.floor & where
+        return _stray(image, self.background, floor, self.threshold)
+
+    def stray_limit(self, where: NDArray[np.bool_] | None = None) -> float:
+        """Stray pixels a picture may have before its scene is called changed: noise speckle
+        has fewer, a person's arm more."""
+        floor = self.floor if where is None else self.floor & where
+        return max(_STRAY_MIN, _STRAY_SHARE * float(floor.sum()))
+
+    def smooth_noise(self, images: ArrayLike, scale: float = 2.0, max_images: int = 16) -> float:
+        """The white-noise deviation that would leave as much noise as the pictures carry
+        once blurred by ``scale`` pixels, in grey levels, measured on their still pixels.
+
+        JPEG quantises a sensor's noise away above its 8 x 8 blocks' first few frequencies
+        and keeps the rest: a pixel-to-pixel estimate (:func:`vcs.sense.estimate_noise_std`)
+        reads noise of deviation 5 at quality 70 as 0.5, the pictures' own spread about the
+        background as 2.1, where their features, blurred by several pixels, hold as much
+        noise as 5 would. This reads it where the features do (5.2 there)."""
+        imgs = check_images(images, "images", shape=self.background.shape)
+        still = self.still.astype(np.float32)
+        weight = cv2.GaussianBlur(still, (0, 0), scale)
+        inside = weight > 0.98  # far enough from the moving pixels that none leak in
+        if inside.sum() < 16:
+            return 0.0
+        bg = self.background.astype(np.float32)
+        step = max(1, len(imgs) // max(1, int(max_images)))
+        values = []
+        for img in imgs[::step][:max_images]:
+            r = (img.astype(np.float32) - bg) * still[..., None]
+            blurred = cv2.GaussianBlur(r, (0, 0), scale)[inside] / weight[inside][:, None]
+            values.append(blurred - np.median(blurred, axis=0))
+        # A Gaussian of sigma s keeps 1 / (2 sqrt(pi) s) of white noise's deviation.
+        return robust_std(np.concatenate(values)) * 2.0 * math.sqrt(math.pi) * scale
+
     # -- bringing a picture back ------------------------------------------------------------
 
     def correct(self, image: ArrayLike, *, ignore: ArrayLike | None = None) -> Correction:
@@ -260,8 +300,7 @@ class CameraModel:
         # warp(x) - x, which at the image centre is the shift.
         centre = np.array([(w - 1) / 2.0, (h - 1) / 2.0])
         shift = warp[:, :2].astype(np.float64) @ centre + warp[:, 2] - centre
-        floor = self.floor & keep
-        stray_mask = _stray(corrected, self.background, floor, self.threshold)
+        stray_mask = self.strays(corrected, keep)
         stray = int(stray_mask.sum())
         corr = Correction(
             image=corrected,
@@ -275,7 +314,7 @@ class CameraModel:
         )
         if corr.problem is None and corr.moved > self.max_shift:
             corr = _with_problem(corr, self._moved_words(corr))
-        if corr.problem is None and stray > max(_STRAY_MIN, _STRAY_SHARE * floor.sum()):
+        if corr.problem is None and stray > self.stray_limit(keep):
             corr = _with_problem(corr, self._stray_words(corrected, stray_mask))
         return corr
 

@@ -1,0 +1,301 @@
+"""Sightings taken by a real camera, brought back to one camera before discovery.
+
+A robot babbling in front of a real camera is filmed under auto-exposure that never settles,
+by a tripod people lean on, and now and then with someone's arm in view. Discovery measures
+poses by image distance, so each of these reads as motion: a 10% drop of the light moves a
+picture farther than a joint's whole range does. Before the features are made, every sighting
+is brought back to the camera of the others:
+
+1. **the light**: a gain per channel against the sightings' median picture, fit robustly on
+   all pixels (the robot covers a minority of them, and the fit sets them aside);
+2. **where the camera points**: where the still pixels (the floor the robot never covers and
+   its fixed base) show texture, each sighting is registered to the background
+   (:class:`~vcs.sense.camera_model.CameraModel`);
+3. **frames with something else in them**: a sighting that differs from the sightings whose
+   commands are nearest to its own far more than its neighbours differ from theirs shows
+   something the commands do not explain (a person's arm over the robot), and one that differs
+   from the background where the robot never goes shows something new in view; both are
+   dropped and counted.
+
+Sightings a simulator rendered (one light, one camera, nothing else in view) pass unchanged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from vcs._joints import joint_span
+from vcs.sense.camera_model import CameraModel
+from vcs.sense.features import preprocess_images
+from vcs.sense.segmentation import BackgroundSubtractor, median_background
+from vcs.space.graph import command_neighbours
+
+__all__ = ["SteadiedSightings", "steady_sightings"]
+
+#: A sighting's light is corrected only when some sighting's gain differs from the others'
+#: by more than this: a simulator's renders (and a camera on manual exposure) are left as
+#: they are, bit for bit.
+_LIGHT_TOLERANCE = 0.01
+#: Sightings tried for a nudge of the camera before all are registered, and the shift (px)
+#: one of them must show.
+_JITTER_PROBES = 24
+_JITTER_SEEN = 0.25
+#: A sighting is unexplained by its commands when more than this share of its pixels lie
+#: outside what its nearest sightings in the commands show there, by more than the noise and
+#: this many grey levels. Rendered 2- and 3-link arms reach 1.0% at most (1500 sightings,
+#: noise 5, JPEG 70); a forearm reaching in covers 2% to 8% of a 64 x 64 view.
+_UNEXPLAINED_SHARE = 0.015
+_UNEXPLAINED_LEVELS = 6.0
+#: The side, in pixels, at which pictures are compared with their neighbours.
+_CHECK_SIDE = 64
+#: Pixels sampled per sighting for its light (all of them below this).
+_LIGHT_PIXELS = 8192
+
+
+@dataclass(frozen=True)
+class SteadiedSightings:
+    """Sightings brought back to one camera (:func:`steady_sightings`).
+
+    Attributes
+    ----------
+    images : ndarray of shape (M, H, W, 3), uint8
+        The kept sightings, corrected.
+    kept : ndarray of shape (M,), int64
+        Their indices among the sightings given.
+    background : ndarray of shape (H, W, 3), uint8
+        The empty workspace as the corrected sightings show it.
+    gains : ndarray of shape (N, 3)
+        The light found in each sighting given, per channel, against the others (1: as
+        they are).
+    shifts : ndarray of shape (N, 2)
+        ``(dx, dy)`` pixels each sighting's camera pointed off the others' (0 where the
+        still pixels show no nudge, or none was corrected).
+    dropped : dict of str to ndarray of int64
+        The indices of the sightings set aside, by why.
+    """
+
+    images: NDArray[np.uint8]
+    kept: NDArray[np.int64]
+    background: NDArray[np.uint8]
+    gains: NDArray[np.float64]
+    shifts: NDArray[np.float64]
+    dropped: dict[str, NDArray[np.int64]] = field(default_factory=dict)
+
+    @property
+    def n_dropped(self) -> int:
+        """How many sightings were set aside."""
+        return int(sum(len(v) for v in self.dropped.values()))
+
+    @property
+    def changed(self) -> bool:
+        """Whether any sighting was corrected or set aside."""
+        return (
+            self.n_dropped > 0
+            or bool(np.any(self.gains != 1.0))
+            or bool(np.any(self.shifts != 0.0))
+        )
+
+    def summary(self) -> str:
+        """One line: what was corrected and what was set aside."""
+        n = len(self.gains)
+        parts = []
+        if np.any(self.gains != 1.0):
+            lo, hi = float(self.gains.mean(axis=1).min()), float(self.gains.mean(axis=1).max())
+            parts.append(f"light corrected (gains {lo:.2f} to {hi:.2f})")
+        if np.any(self.shifts != 0.0):
+            far = float(np.hypot(*self.shifts.T).max())
+            parts.append(f"camera nudges corrected (up to {far:.1f} px)")
+        for why, idx in self.dropped.items():
+            parts.append(f"{len(idx)} dropped: {why}")
+        if not parts:
+            return f"{n} sightings, one camera: none corrected or dropped"
+        return f"{n} sightings: " + "; ".join(parts)
+
+
+def steady_sightings(
+    images: ArrayLike,
+    q: ArrayLike,
+    *,
+    background: ArrayLike | None = None,
+    threshold: float = 40.0,
+    min_area: int = 4,
+    blur: float = 0.09,
+    n_neighbors: int = 10,
+) -> SteadiedSightings:
+    """Bring sightings ``(N, H, W, 3)`` uint8 with their commands ``(N, n_joints)`` back to one
+    camera, and set aside the frames that show something besides the robot.
+
+    Parameters
+    ----------
+    images : array_like of shape (N, H, W, 3), uint8
+    q : array_like of shape (N, n_joints)
+    background : array_like of shape (H, W, 3) or (M, H, W, 3), uint8, optional
+        The empty workspace; default the sightings' median.
+    threshold, min_area : float, int
+        The background subtraction's (:class:`~vcs.sense.BackgroundSubtractor`).
+    blur : float
+        The features' blur (:func:`~vcs.sense.preprocess_images`).
+    n_neighbors : int
+        Nearest sightings in the commands each one is compared with.
+    """
+    imgs = np.asarray(images)
+    qa = np.asarray(q, dtype=np.float64)
+    n = len(imgs)
+    given_bg = None if background is None else median_background(background)
+    bg = median_background(imgs) if given_bg is None else given_bg
+
+    gains = _gains(imgs, bg)
+    out = imgs
+    if np.abs(gains / np.median(gains, axis=0) - 1.0).max() > _LIGHT_TOLERANCE:
+        out = _relit(imgs, gains)
+        bg = median_background(out) if given_bg is None else given_bg
+    else:
+        gains = np.ones_like(gains)
+
+    shifts = np.zeros((n, 2))
+    dropped: dict[str, NDArray[np.int64]] = {}
+    sub = BackgroundSubtractor(threshold=threshold, min_area=min_area).fit(bg)
+    camera = CameraModel.from_sightings(out, sub.transform(out), bg, threshold=threshold)
+    if camera.registrable:
+        out, shifts, moved = _registered(out, camera)
+        if moved.size:
+            dropped["the camera pointed elsewhere"] = moved
+        if np.any(shifts != 0.0) and given_bg is None:
+            bg = median_background(np.delete(out, moved, axis=0))
+            sub = BackgroundSubtractor(threshold=threshold, min_area=min_area).fit(bg)
+
+    keep = np.setdiff1d(np.arange(n), np.concatenate(list(dropped.values()) or [[]]))
+    unexplained = keep[_unexplained(out[keep], qa[keep], camera.noise_std, blur, n_neighbors)]
+    if unexplained.size:
+        dropped["something besides the robot moves in them"] = unexplained
+        keep = np.setdiff1d(keep, unexplained)
+    masks = sub.transform(out[keep])
+    camera = CameraModel.from_sightings(out[keep], masks, bg, threshold=threshold)
+    strays = keep[_with_strays(out[keep], camera)]
+    if strays.size:
+        dropped["something is in view where the robot never goes"] = strays
+        keep = np.setdiff1d(keep, strays)
+    return SteadiedSightings(
+        images=np.ascontiguousarray(out[keep]),
+        kept=keep.astype(np.int64),
+        background=bg,
+        gains=gains,
+        shifts=shifts,
+        dropped={k: v.astype(np.int64) for k, v in dropped.items()},
+    )
+
+
+def _gains(images: NDArray[np.uint8], background: NDArray[np.uint8]) -> NDArray[np.float64]:
+    """Each picture's gain per channel against the background ``(N, 3)``, robustly: the
+    median ratio over the lit pixels to start, then least squares on the pixels within
+    three robust deviations (the robot's are not), three times."""
+    h, w = background.shape[:2]
+    pixels = h * w
+    take = np.arange(pixels)
+    if pixels > _LIGHT_PIXELS:
+        take = np.random.default_rng(0).choice(pixels, size=_LIGHT_PIXELS, replace=False)
+    x = background.reshape(pixels, 3)[take].astype(np.float64)  # (P, 3)
+    gains = np.ones((len(images), 3))
+    # In blocks of sightings: a 480 x 640 set's pixels as float64 would be 8x its size.
+    for lo in range(0, len(images), 256):
+        y = images[lo : lo + 256].reshape(-1, pixels, 3)[:, take].astype(np.float64)
+        lit = (x > 16)[None]
+        ratio = np.where(lit, y / np.maximum(x, 1.0)[None], np.nan)
+        g = np.nanmedian(ratio, axis=1)  # (B, 3)
+        g = np.where(np.isfinite(g), g, 1.0)
+        for _ in range(3):
+            r = y - g[:, None, :] * x[None]
+            med = np.median(r, axis=1, keepdims=True)
+            spread = np.maximum(1.4826 * np.median(np.abs(r - med), axis=1, keepdims=True), 2.0)
+            fit = (np.abs(r) <= 3.0 * spread) & lit
+            sxx = np.einsum("bpc,pc,pc->bc", fit, x, x)
+            sxy = np.einsum("bpc,pc,bpc->bc", fit, x, y)
+            g = np.where(sxx > 0, sxy / np.maximum(sxx, 1e-9), g)
+        gains[lo : lo + 256] = np.clip(g, 0.05, 20.0)
+    return gains
+
+
+def _relit(images: NDArray[np.uint8], gains: NDArray[np.float64]) -> NDArray[np.uint8]:
+    """The pictures under the sightings' typical light: each divided by its gain relative
+    to the median one."""
+    rel = (np.median(gains, axis=0)[None] / gains).astype(np.float32)
+    out = np.empty_like(images)
+    for i, (im, g) in enumerate(zip(images, rel, strict=True)):
+        out[i] = np.clip(np.rint(im.astype(np.float32) * g), 0, 255).astype(np.uint8)
+    return out
+
+
+def _registered(
+    images: NDArray[np.uint8], camera: CameraModel
+) -> tuple[NDArray[np.uint8], NDArray[np.float64], NDArray[np.int64]]:
+    """The pictures registered to the camera's background where a few of them show a nudge:
+    the registered pictures, each one's shift, and those that moved beyond correction."""
+    n = len(images)
+    shifts = np.zeros((n, 2))
+    probes = np.linspace(0, n - 1, min(n, _JITTER_PROBES)).astype(int)
+    seen = [camera.correct(images[i]) for i in probes]
+    if max(float(np.hypot(*c.shift)) for c in seen) < _JITTER_SEEN:
+        return images, shifts, np.zeros(0, np.int64)
+    out = images.copy()
+    moved = []
+    for i in range(n):
+        corr = camera.correct(images[i])
+        if corr.problem is not None and corr.moved > camera.max_shift:
+            moved.append(i)
+            continue
+        out[i], shifts[i] = corr.image, corr.shift
+    return out, shifts, np.asarray(moved, np.int64)
+
+
+def _unexplained(
+    images: NDArray[np.uint8], q: NDArray[np.float64], noise_std: float, blur: float, k: int
+) -> NDArray[np.int64]:
+    """The pictures with a region that none of the sightings of their nearest commands
+    explains: each pixel is compared with the range the neighbours' pictures span there
+    (grown by a pixel, for the pose between them, and by the noise); a frame whose pixels
+    fall outside it over more than :data:`_UNEXPLAINED_SHARE` of the picture shows something
+    the commands do not move (a person's arm). Compared at most :data:`_CHECK_SIDE` pixels a
+    side, so that the pose step between neighbours is a pixel at any resolution."""
+    n = len(images)
+    if n < 2 * k + 2:
+        return np.zeros(0, np.int64)
+    h, w = images.shape[1:3]
+    factor = max(1.0, max(h, w) / _CHECK_SIDE)
+    size = (max(1, round(w / factor)), max(1, round(h / factor)))
+    small = np.stack(
+        [
+            cv2.GaussianBlur(
+                cv2.resize(im, size, interpolation=cv2.INTER_AREA).astype(np.float32), (0, 0), 1.0
+            )
+            for im in images
+        ]
+    )
+    # Noise after the area average and the blur (a Gaussian of sigma 1 keeps 1 / (2 sqrt(pi))
+    # of white noise's deviation), four deviations of it, and JPEG's ringing.
+    margin = 4.0 * noise_std / (factor * 2.0 * np.sqrt(np.pi)) + _UNEXPLAINED_LEVELS
+    features = preprocess_images(images, blur)
+    near = command_neighbours(features, q / joint_span(q), k)
+    grow = np.ones((3, 3), np.uint8)
+    limit = _UNEXPLAINED_SHARE * size[0] * size[1]
+    hits = []
+    for i in range(n):
+        theirs = small[near.indices[i]]
+        low = cv2.erode(theirs.min(axis=0), grow) - margin
+        high = cv2.dilate(theirs.max(axis=0), grow) + margin
+        outside = ((small[i] < low) | (small[i] > high)).any(axis=2).astype(np.uint8)
+        # Slivers along a link's edge are the pose between neighbours; a body is wider.
+        if int(cv2.morphologyEx(outside, cv2.MORPH_OPEN, grow).sum()) > limit:
+            hits.append(i)
+    return np.asarray(hits, np.int64)
+
+
+def _with_strays(images: NDArray[np.uint8], camera: CameraModel) -> NDArray[np.int64]:
+    """The pictures that differ from the background like foreground where the robot never
+    goes (a person's arm reaching in, a box put down)."""
+    limit = camera.stray_limit()
+    hits = [i for i, im in enumerate(images) if camera.strays(im).sum() > limit]
+    return np.asarray(hits, np.int64)
