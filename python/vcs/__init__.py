@@ -33,7 +33,6 @@ from vcs._lazy import lazy_names
 from vcs.errors import (
     DisconnectedGraphError,
     DofWarning,
-    SightingsWarning,
     FileFormatError,
     InputError,
     InputTypeError,
@@ -43,6 +42,7 @@ from vcs.errors import (
     ObstaclePictureWarning,
     PlanningError,
     PlanReason,
+    SightingsWarning,
     VcsError,
 )
 from vcs.io import Sightings
