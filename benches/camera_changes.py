@@ -1,6 +1,6 @@
 """Pictures as real cameras take them: query error, acceptance and plans under camera changes.
 
-    python benches/camera_changes.py [--robots arm2 arm2_floor longarm] [--n 2000]
+    python benches/camera_changes.py [--robots arm2 arm2_floor longarm twocam] [--n 2000]
         [--n-test 150] [--pairs 15] [--rows none bright08 ...] [--json out.json]
 
 For each robot: babble ``n`` clean sightings (seed 0) and discover. Then, for each row of
@@ -18,7 +18,9 @@ start and goal pictures and every look of the local planner):
 
 Robots: ``arm2``, the built-in 2-link arm (a plain floor); ``arm2_floor``, the same on a
 mottled floor (texture a moved camera shows in); ``longarm``, a made-up 2-link arm with other
-link lengths, widths and colours at 96 x 96, on a mottled floor.
+link lengths, widths and colours at 96 x 96, on a mottled floor; ``twocam``, the 2-link arm on
+the mottled floor seen by two cameras, the built-in one and a closer one on the box's corner
+(the first discovers, both plan; the change applies to both).
 """
 
 from __future__ import annotations
@@ -33,7 +35,16 @@ from dataclasses import dataclass
 import numpy as np
 
 import vcs
-from vcs.world import Box, Imaging, PlanarArm, Scene, demo_scene, obstacle_pictures, sample
+from vcs.world import (
+    Box,
+    Imaging,
+    OrthographicCamera,
+    PlanarArm,
+    Scene,
+    demo_scene,
+    obstacle_pictures,
+    sample,
+)
 
 
 @dataclass(frozen=True)
@@ -73,6 +84,15 @@ def _robots(name: str) -> tuple[Scene, Scene]:
         box = Box(center=(0.55, 0.45), size=(0.18, 0.22))
         kw = {"resolution": (96, 96), "floor_texture": 10.0, "floor_colour": (150, 160, 140)}
         return Scene(arm, **kw), Scene(arm, [box], **kw)
+    if name == "twocam":
+        # A wide camera and a close one on the box's corner of the workspace, both on a
+        # mottled floor: a pose is free where one of them shows it free.
+        wide = demo_scene("arm2", obstacles=False, floor_texture=12.0)
+        close = OrthographicCamera(center=(0.45, 0.35), extent=1.4, name="close")
+        cams = [wide.cameras[0], close]
+        kw = {"cameras": cams, "floor_texture": 12.0}
+        box = demo_scene("arm2").obstacles[0]
+        return Scene(wide.robot, **kw), Scene(wide.robot, [box], **kw)
     raise SystemExit(f"unknown robot {name!r}")
 
 
@@ -95,8 +115,12 @@ def _collides(scene: Scene, path: np.ndarray, span: np.ndarray) -> bool:
 def evaluate(name: str, args: argparse.Namespace) -> list[dict]:
     empty, world = _robots(name)
     train = sample(empty, args.n, seed=0, progress=False)
+    images = np.asarray(train.images)
+    # With several cameras, the first discovers; the others' views join the roadmap.
+    views = [images[:, c] for c in range(1, images.shape[1])] if images.ndim == 5 else []
+    first = images[:, 0] if images.ndim == 5 else images
     t0 = time.perf_counter()
-    irep = vcs.discover(train.images, train.q, progress=False, joint_names=train.joint_names)
+    irep = vcs.discover(first, train.q, progress=False, joint_names=train.joint_names)
     t_discover = time.perf_counter() - t0
     span = np.ptp(train.q, axis=0)
     rng = np.random.default_rng(1)
@@ -113,6 +137,7 @@ def evaluate(name: str, args: argparse.Namespace) -> list[dict]:
         seen_empty, seen_world = _through(empty, row), _through(world, row)
         gen = np.random.default_rng(2)
         pictures = np.stack([seen_empty.observe(q, "both", gen) for q in test_q])
+        pictures = pictures[:, 0] if pictures.ndim == 5 else pictures
         before = irep.query_many(pictures, correct=False)
         after = irep.query_many(pictures)
         err_b = 100 * np.sqrt(np.mean((before.q - test_q) ** 2, axis=0)) / span
@@ -126,6 +151,7 @@ def evaluate(name: str, args: argparse.Namespace) -> list[dict]:
                 irep,
                 obstacle_pictures(seen_world),
                 observe=lambda q, s=seen_world: s.observe(q, "both"),
+                views=views,
             )
         except vcs.PlanningError as exc:
             reasons[str(exc.reason)] += len(pairs)
@@ -171,7 +197,7 @@ def evaluate(name: str, args: argparse.Namespace) -> list[dict]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--robots", nargs="+", default=["arm2", "arm2_floor", "longarm"])
+    parser.add_argument("--robots", nargs="+", default=["arm2", "arm2_floor", "longarm", "twocam"])
     parser.add_argument("--n", type=int, default=2000)
     parser.add_argument("--n-test", type=int, default=150)
     parser.add_argument("--pairs", type=int, default=15)

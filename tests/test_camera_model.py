@@ -112,11 +112,11 @@ def test_correction_brings_the_picture_back_to_the_render(textured, imaging):
     seen = scene.seen_with(imaging).observe(q, rng=np.random.default_rng(0))
     fix = model.correct(seen)
     assert fix.problem is None
-    # Within a tenth of the move (measured: 5 px reads 5.24, 0.28 and -0.53 degrees; 1 px
-    # reads 1.01; 2 degrees 1.91).
-    moved = float(np.hypot(*imaging.shift))
-    np.testing.assert_allclose(fix.shift, imaging.shift, atol=0.15 + 0.08 * moved)
-    assert fix.rotation == pytest.approx(imaging.rotation, abs=0.15 + 0.12 * moved)
+    # Within a twentieth of a pixel and a twentieth of a degree (measured: 5 px reads 5.001,
+    # -0.006 and 0.008 degrees, once the light is fit at each warp; before, fit on the
+    # unaligned picture, 5.24, 0.28 and -0.53).
+    np.testing.assert_allclose(fix.shift, imaging.shift, atol=0.05)
+    assert fix.rotation == pytest.approx(imaging.rotation, abs=0.05)
     gains = imaging.exposure * np.asarray(imaging.white_balance)
     np.testing.assert_allclose(fix.gain, gains, rtol=0.03)
     # Away from the border the camera no longer sees, the corrected picture is the render.
@@ -125,6 +125,21 @@ def test_correction_brings_the_picture_back_to_the_render(textured, imaging):
     before = np.abs(seen.astype(np.float64) - render)[inner].mean()
     after = np.abs(fix.image.astype(np.float64) - render)[inner].mean()
     assert after < 2.0 and after < 0.6 * before
+
+
+def test_the_strip_a_moved_camera_no_longer_sees_is_the_floor_where_the_robot_never_goes(
+    textured,
+):
+    scene, model = textured
+    q = np.array([0.9, 1.1])
+    fix = model.correct(scene.seen_with(Imaging(shift=(5.0, 0.0))).observe(q))
+    render = scene.render(q)
+    strip = np.zeros(render.shape[:2], bool)
+    strip[:, -5:] = True
+    floor = strip & model.floor
+    assert floor.sum() > 50
+    # Filled from the sightings' background, which is what the render shows there.
+    assert np.abs(fix.image[floor].astype(int) - render[floor]).max() <= 2
 
 
 def test_correction_measures_the_pictures_own_noise(textured):
@@ -221,8 +236,19 @@ def arm_irep():
         (Imaging(), 5.0),
         (Imaging(shift=(1.0, 0.0)), 0.0),
         (Imaging(shift=(1.4, 1.4)), 0.0),
+        (Imaging(shift=(5.0, 0.0)), 0.0),
+        (Imaging(rotation=2.0), 0.0),
     ],
-    ids=["darker", "brighter", "white balance", "noise 5", "shift 1", "shift 2"],
+    ids=[
+        "darker",
+        "brighter",
+        "white balance",
+        "noise 5",
+        "shift 1",
+        "shift 2",
+        "shift 5",
+        "turn 2",
+    ],
 )
 def test_query_under_a_changed_camera_is_as_good_as_clean(arm_irep, imaging, noise):
     scene, irep = arm_irep

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import vcs
-from vcs.sense.steady_sightings import steady_sightings
+from vcs.irep.steady_sightings import steady_sightings
 from vcs.world import Imaging, demo_scene, sample
 
 

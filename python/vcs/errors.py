@@ -152,5 +152,5 @@ class DofWarning(UserWarning):
 class SightingsWarning(UserWarning):
     """:func:`vcs.discover` changed the sightings before discovery: their light or camera
     drifted and was corrected, or some frames showed something besides the robot and were
-    dropped (:func:`vcs.sense.steady_sightings`; the count is in the message and in
+    dropped (:func:`vcs.irep.steady_sightings`; the count is in the message and in
     :attr:`vcs.IRepresentation.sightings_note`)."""

@@ -5,6 +5,8 @@
 * :mod:`~vcs.irep.discovery` -- :func:`discover`: algorithm 1 from sightings to the
   i-representation, and :func:`refit`;
 * :mod:`~vcs.irep.settings` -- :class:`DiscoverSettings`, the settings of algorithm 1;
+* :mod:`~vcs.irep.steady_sightings` -- sightings of a drifting camera brought back to one
+  before discovery, the frames with something besides the robot in them dropped;
 * :mod:`~vcs.irep.fidelity` -- :func:`joint_fidelity`: how precisely pictures locate each
   joint, and whether poses look alike;
 * :mod:`~vcs.irep.file_format` -- the i-representation's file, and

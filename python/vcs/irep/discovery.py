@@ -25,6 +25,7 @@ from vcs.irep.fidelity import command_dimension, joint_fidelity
 from vcs.irep.fidelity_report import READING_HIGH, FidelityReport
 from vcs.irep.representation import IRepresentation
 from vcs.irep.settings import DiscoverSettings
+from vcs.irep.steady_sightings import steady_sightings
 from vcs.maps.joint_training import JointEpochCallback, fit_jointly
 from vcs.maps.picture_model import PictureModel
 from vcs.maps.query import VisualQuery
@@ -33,7 +34,6 @@ from vcs.maps.turns import joint_periods
 from vcs.sense.camera_model import CameraModel
 from vcs.sense.features import estimate_noise_std, preprocess_images
 from vcs.sense.segmentation import BackgroundSubtractor
-from vcs.sense.steady_sightings import steady_sightings
 from vcs.space.dimension import (
     DofEstimate,
     NoiseModel,
@@ -148,7 +148,9 @@ def discover(
         stage("one camera")
         note = None
         if s.sightings_camera == "auto" and masks is None:
-            imgs, qa, background, note = _one_camera(imgs, qa, background, s)
+            # Commands that count whole turns compared within one, where the periods are given.
+            given = None if isinstance(periods, str) else joint_periods(periods, qa, names).wrap(qa)
+            imgs, qa, background, note = _one_camera(imgs, qa, given, background, s)
             n = len(imgs)
             if n < k + 2:
                 raise InputError(
@@ -347,16 +349,18 @@ def refit(
 def _one_camera(
     imgs: NDArray[np.uint8],
     q: NDArray[np.float64],
+    wrapped: NDArray[np.float64] | None,
     background: ArrayLike | None,
     s: DiscoverSettings,
 ) -> tuple[NDArray[np.uint8], NDArray[np.float64], ArrayLike | None, str | None]:
-    """The sightings brought back to one camera (:func:`vcs.sense.steady_sightings`), their
-    commands, the background to subtract and a note of what changed (None: nothing did).
-    What was dropped or corrected is said in a :class:`~vcs.errors.SightingsWarning`."""
+    """The sightings brought back to one camera (:func:`vcs.irep.steady_sightings`), their
+    commands (compared as ``wrapped`` where given), the background to subtract and a note
+    of what changed (None: nothing did). What was dropped or corrected is said in a
+    :class:`~vcs.errors.SightingsWarning`."""
     seg = s.segmentation
     steady = steady_sightings(
         imgs,
-        q,
+        q if wrapped is None else wrapped,
         background=background,
         threshold=seg.threshold,
         min_area=seg.min_area,

@@ -100,7 +100,7 @@ class IRepresentation:
         seam), so ``f`` and ``f^-1`` read and give the commands as numbers.
     sightings_note : str or None
         What :func:`discover` corrected in the sightings or dropped from them before
-        discovery (:func:`vcs.sense.steady_sightings`: the light, the camera's nudges, frames
+        discovery (:func:`vcs.irep.steady_sightings`: the light, the camera's nudges, frames
         with something besides the robot in them, with counts); None when it took them as
         they were.
     step_seconds : dict of str to float

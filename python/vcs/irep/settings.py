@@ -136,7 +136,7 @@ class DiscoverSettings:
         Background subtraction of the sightings.
     sightings_camera : {"auto", "never"}, default="auto"
         Whether the sightings are first brought back to one camera
-        (:func:`vcs.sense.steady_sightings`): light that drifts from one to the next corrected,
+        (:func:`vcs.irep.steady_sightings`): light that drifts from one to the next corrected,
         a nudged camera registered where the floor shows texture, and frames with something
         besides the robot in them (a person's arm) dropped and counted. ``"auto"`` leaves
         sightings of one light and one camera as they are, bit for bit; ``"never"`` takes

@@ -368,6 +368,9 @@ def _smooth(views: NDArray[np.uint8]) -> NDArray[np.float32]:
     return np.stack([cv2.GaussianBlur(v.astype(np.float32), (0, 0), 1.0) for v in views])
 
 
+#: Pixels about an obstacle's silhouette painted out with it before a picture is queried.
+_RIM = 2
+
 #: A pixel the robot covers in at least this share of the sightings is the robot's (its base):
 #: an obstacle there blocks every pose.
 _ROBOT_SHARE = 0.5
@@ -586,8 +589,11 @@ class PictureSenses:
         views = self.workspace.correct(self._views(np.asarray(image)))
         robot = self.workspace.segment_robot(views, corrected=True)
         # Paint out the obstacle but not the robot where it passes over it: the sightings
-        # never saw the obstacle, and a robot pixel is what locates the pose.
-        obstacle = self.workspace.obstacle_mask(0)
+        # never saw the obstacle, and a robot pixel is what locates the pose. Grown by the
+        # rim a real camera leaves about its edges, fainter than the segmentation sees: a
+        # nudge's resampling (shift 1.4 px: residual 13 against the threshold 6) and JPEG's
+        # ringing; painting floor over floor changes nothing.
+        obstacle = dilate_masks(self.workspace.obstacle_mask(0)[None], _RIM)[0]
         clean = paint_out(views[0], obstacle & ~robot[0], self.workspace.background(0))
         noise_std = self.workspace.camera(0).measure_noise(clean)
         return np.asarray(self.workspace.irep.querier.preprocess(clean[None])), noise_std

@@ -5,9 +5,7 @@
 * :mod:`~vcs.sense.masks` -- silhouettes packed into bitmasks for the overlap tests;
 * :mod:`~vcs.sense.features` -- the image features the neighbourhood graph, the DOF estimate
   and visual querying compare (algorithm 1, step 1), and the camera's noise;
-* :mod:`~vcs.sense.camera_model` -- a later picture brought back to the sightings' camera;
-* :mod:`~vcs.sense.steady_sightings` -- sightings of a drifting camera brought back to one,
-  frames with something besides the robot dropped.
+* :mod:`~vcs.sense.camera_model` -- a later picture brought back to the sightings' camera.
 """
 
 from vcs.sense.features import estimate_noise_std, preprocess_images
@@ -20,7 +18,6 @@ from vcs.sense.segmentation import (
     segment,
     segment_obstacle,
 )
-from vcs.sense.steady_sightings import SteadiedSightings, steady_sightings
 
 __all__ = [
     "BackgroundSubtractor",
@@ -32,7 +29,5 @@ __all__ = [
     "scene_background",
     "segment",
     "segment_obstacle",
-    "SteadiedSightings",
-    "steady_sightings",
     "unpack_masks",
 ]

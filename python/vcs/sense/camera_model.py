@@ -282,6 +282,7 @@ class CameraModel:
             warp, problem = self._register(pic, gain, offset, keep)
         h, w = img.shape[:2]
         back = pic
+        unseen = np.zeros((h, w), bool)
         if not np.allclose(warp, np.eye(2, 3), atol=1e-3):
             flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
             back = np.asarray(
@@ -293,7 +294,13 @@ class CameraModel:
             seen = cv2.warpAffine(np.ones((h, w), np.uint8), warp, (w, h), flags=flags)
             keep &= cv2.erode(seen, np.ones((3, 3), np.uint8)).astype(bool)
             gain, offset = _fit_light(back, self.background, keep)
+            unseen = seen == 0
         corrected = np.clip(np.rint((back - offset) / gain), 0, 255).astype(np.uint8)
+        # Where the robot never goes, the strip the camera no longer sees is the floor as the
+        # sightings saw it (a 5 px nudge's repeated border read as 8% of the picture new);
+        # where it goes, what is there now is unknown and stays as made up.
+        fill = unseen & self.floor
+        corrected[fill] = self.background[fill]
         # Counter-clockwise on the screen, as cv2.getRotationMatrix2D turns (y points down).
         rotation = math.degrees(math.atan2(float(warp[0, 1]), float(warp[0, 0])))
         # warp maps the background's pixels to the picture's: its content moved by
@@ -363,14 +370,22 @@ class CameraModel:
                 inside = cv2.warpAffine(ones, warp, (w, h), flags=inverse)[ys, xs] > 0.99
                 gx = cv2.Sobel(seen, cv2.CV_32F, 1, 0, ksize=3)[ys, xs] / 8.0
                 gy = cv2.Sobel(seen, cv2.CV_32F, 0, 1, ksize=3)[ys, xs] / 8.0
-                r = seen[ys, xs] - target
+                # The light as it is at this warp (a gain and an offset of the grey picture):
+                # fit on the unaligned picture, regression dilution on a textured floor halves
+                # the gain, and a contrast left unmatched pulls the warp off (5 px read as
+                # 5.24 px and a 0.5 degree turn).
+                sample = seen[ys, xs]
+                a, b = _grey_light(sample, target, inside)
+                r = sample - (a * target + b)
                 # The picture's gradient, turned into the background's frame, by each motion.
                 ix, iy = c * gx + s_ * gy, -s_ * gx + c * gy
                 jac = np.stack([ix, iy, -dys * ix + dxs * iy], axis=1).astype(np.float64)
                 # The robot moves with a moved camera, onto pixels that were still: what
-                # differs by more than three robust deviations is damped (Huber).
+                # differs by more than three robust deviations is damped (Huber), and what
+                # differs by more than eight (a cup put down on the floor) left out.
                 spread = max(1.4826 * float(np.median(np.abs(r))), 1.0)
                 weight = np.minimum(1.0, 3.0 * spread / np.maximum(np.abs(r), 1e-6)) * inside
+                weight[np.abs(r) > 8.0 * spread] = 0.0
                 if not self.turn_registrable:
                     jac = jac[:, :2]
                 normal = (jac * weight[:, None]).T @ jac
@@ -448,6 +463,25 @@ def _warp(theta: float, t: NDArray[np.float64], cx: float, cy: float) -> NDArray
     rot = np.array([[c, -s], [s, c]])
     centre = np.array([cx, cy])
     return np.column_stack([rot, centre - rot @ centre + t]).astype(np.float32)
+
+
+def _grey_light(
+    seen: NDArray[np.float32], target: NDArray[np.float32], inside: NDArray[np.bool_]
+) -> tuple[float, float]:
+    """``seen ~ a * target + b`` by least squares on the pixels within three robust
+    deviations (the robot moved onto some), once refit."""
+    x, y = target[inside].astype(np.float64), seen[inside].astype(np.float64)
+    if x.size < 16 or float(np.std(x)) < 1e-6:
+        return 1.0, 0.0
+    a, b = 1.0, float(np.median(y - x))
+    for _ in range(2):
+        r = y - (a * x + b)
+        spread = max(1.4826 * float(np.median(np.abs(r - np.median(r)))), 1.0)
+        fit = np.abs(r - np.median(r)) <= 3.0 * spread
+        if fit.sum() < 16 or float(np.std(x[fit])) < 1e-6:
+            break
+        a, b = (float(v) for v in np.polyfit(x[fit], y[fit], 1))
+    return a, b
 
 
 def _with_problem(corr: Correction, problem: str) -> Correction:

@@ -48,6 +48,8 @@ REFUSAL_SENTENCES: Mapping[PlanReason, str] = {
     "(out of view, or hidden)",
     PlanReason.ROADMAP_EMPTY: "every roadmap node overlaps an obstacle",
     PlanReason.NO_TARGET: "no free sighted pose touches the target",
+    PlanReason.CAMERA_CHANGED: "a camera changed beyond what vcs corrects (moved too far, "
+    "light changed in part of the scene, or something new in view) since the sightings",
 }
 
 #: Rows that failed before planning (``vcs plan --pairs``: a missing picture, a word for a

@@ -32,7 +32,7 @@ from vcs._joints import joint_span
 from vcs.sense.camera_model import CameraModel
 from vcs.sense.features import preprocess_images
 from vcs.sense.segmentation import BackgroundSubtractor, median_background
-from vcs.space.graph import command_neighbours
+from vcs.space.graph import command_neighbours, exact_neighbours
 
 __all__ = ["SteadiedSightings", "steady_sightings"]
 
@@ -44,12 +44,19 @@ _LIGHT_TOLERANCE = 0.01
 #: one of them must show.
 _JITTER_PROBES = 24
 _JITTER_SEEN = 0.25
+#: ... and undoing it must bring the still pixels this much closer to the background
+#: (a real nudge of a pixel on a mottled floor: to a fifth or less).
+_JITTER_GAIN = 0.6
 #: A sighting is unexplained by its commands when more than this share of its pixels lie
 #: outside what its nearest sightings in the commands show there, by more than the noise and
 #: this many grey levels. Rendered 2- and 3-link arms reach 1.0% at most (1500 sightings,
 #: noise 5, JPEG 70); a forearm reaching in covers 2% to 8% of a 64 x 64 view.
 _UNEXPLAINED_SHARE = 0.015
 _UNEXPLAINED_LEVELS = 6.0
+#: ... and more than twice that share outside what its nearest pictures show: a sparse set's
+#: nearest pictures lie farther (a 3-DOF body from 600 sightings: 1.7% at most), a forearm's
+#: nearest pictures do not hold it (3.3% to 7%, on 2- and 3-link arms).
+_PICTURE_LIMIT = 2.0
 #: The side, in pixels, at which pictures are compared with their neighbours.
 _CHECK_SIDE = 64
 #: Lit pixels sampled per sighting for its light (all of them below this): a gain fit
@@ -240,7 +247,15 @@ def _registered(
     shifts = np.zeros((n, 2))
     probes = np.linspace(0, n - 1, min(n, _JITTER_PROBES)).astype(int)
     seen = [camera.correct(images[i]) for i in probes]
-    if max(float(np.hypot(*c.shift)) for c in seen) < _JITTER_SEEN:
+    nudged = [i for i, c in zip(probes, seen, strict=True) if np.hypot(*c.shift) >= _JITTER_SEEN]
+    # A nudge is real when undoing it lines the still pixels up: something that moves on
+    # pixels the silhouettes missed (a carried box's shadow) reads as one and explains nothing.
+    lined_up = [
+        _still_misfit(c.image, camera) <= _JITTER_GAIN * _still_misfit(images[i], camera)
+        for i, c in zip(probes, seen, strict=True)
+        if i in nudged
+    ]
+    if len(nudged) < 0.25 * len(probes) or np.mean(lined_up) < 0.75:
         return images, shifts, np.zeros(0, np.int64)
     out = images.copy()
     moved = []
@@ -251,6 +266,12 @@ def _registered(
             continue
         out[i], shifts[i] = corr.image, corr.shift
     return out, shifts, np.asarray(moved, np.int64)
+
+
+def _still_misfit(image: NDArray[np.uint8], camera: CameraModel) -> float:
+    """RMS grey-level difference from the background over the still pixels."""
+    diff = image.astype(np.float32) - camera.background.astype(np.float32)
+    return float(np.sqrt(np.mean(diff[camera.still] ** 2)))
 
 
 def _unexplained(
@@ -280,18 +301,29 @@ def _unexplained(
     # of white noise's deviation), four deviations of it, and JPEG's ringing.
     margin = 4.0 * noise_std / (factor * 2.0 * np.sqrt(np.pi)) + _UNEXPLAINED_LEVELS
     features = preprocess_images(images, blur)
-    near = command_neighbours(features, q / joint_span(q), k)
+    # Unexplained by both the nearest commands and the nearest pictures: commands that do not
+    # say everything the pictures show (a joint left out of q, or one the camera does not
+    # see) leave the first unexplained and not the second; a forearm, on no other frame
+    # there, leaves both.
+    by_command = command_neighbours(features, q / joint_span(q), k).indices
+    by_picture = exact_neighbours(features, k).indices
     grow = np.ones((3, 3), np.uint8)
     limit = _UNEXPLAINED_SHARE * size[0] * size[1]
-    hits = []
-    for i in range(n):
-        theirs = small[near.indices[i]]
+
+    def unexplained_pixels(i: int, near: NDArray[np.int64]) -> int:
+        theirs = small[near]
         low = cv2.erode(theirs.min(axis=0), grow) - margin
         high = cv2.dilate(theirs.max(axis=0), grow) + margin
         outside = ((small[i] < low) | (small[i] > high)).any(axis=2).astype(np.uint8)
         # Slivers along a link's edge are the pose between neighbours; a body is wider.
-        if int(cv2.morphologyEx(outside, cv2.MORPH_OPEN, grow).sum()) > limit:
-            hits.append(i)
+        return int(cv2.morphologyEx(outside, cv2.MORPH_OPEN, grow).sum())
+
+    hits = [
+        i
+        for i in range(n)
+        if unexplained_pixels(i, by_command[i]) > limit
+        and unexplained_pixels(i, by_picture[i]) > _PICTURE_LIMIT * limit
+    ]
     return np.asarray(hits, np.int64)
 
 
