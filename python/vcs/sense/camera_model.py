@@ -374,9 +374,9 @@ class CameraModel:
                 # fit on the unaligned picture, regression dilution on a textured floor halves
                 # the gain, and a contrast left unmatched pulls the warp off (5 px read as
                 # 5.24 px and a 0.5 degree turn).
-                sample = seen[ys, xs]
-                a, b = _grey_light(sample, target, inside)
-                r = sample - (a * target + b)
+                sample = np.asarray(seen[ys, xs], np.float32)
+                grey_gain, grey_offset = _grey_light(sample, target, inside)
+                r = sample - (grey_gain * target + grey_offset)
                 # The picture's gradient, turned into the background's frame, by each motion.
                 ix, iy = c * gx + s_ * gy, -s_ * gx + c * gy
                 jac = np.stack([ix, iy, -dys * ix + dxs * iy], axis=1).astype(np.float64)
