@@ -142,6 +142,26 @@ def test_the_strip_a_moved_camera_no_longer_sees_is_the_floor_where_the_robot_ne
     assert np.abs(fix.image[floor].astype(int) - render[floor]).max() <= 2
 
 
+def test_channels_clipped_by_brighter_light_are_read_as_the_sightings_colour():
+    # The built-in arm's red (220) saturates under 20% more light: 255 / 1.2 = 212 is only a
+    # bound; the sightings' palette says what it was.
+    scene = demo_scene("arm2", obstacles=False)
+    s = sample(scene, 300, seed=0, progress=False)
+    model = CameraModel.from_sightings(s.images, segment(s.images), median_background(s.images))
+    q = np.array([0.4, -0.8])
+    render = scene.render(q)
+    bright = scene.seen_with(Imaging(exposure=1.2)).observe(q)
+    clipped = (bright == 255).any(axis=2)
+    assert clipped.sum() > 20
+    fix = model.correct(bright)
+    np.testing.assert_allclose(fix.gain, 1.2, rtol=0.01)
+    error = np.abs(fix.image.astype(int) - render.astype(int))
+    # The bound alone is 8 grey levels short; an antialiased rim pixel may take a neighbour
+    # colour of the palette.
+    assert error[clipped].max() <= 4 and error[clipped].mean() < 0.5, error[clipped]
+    assert np.percentile(error, 99) <= 1
+
+
 def test_correction_measures_the_pictures_own_noise(textured):
     scene, model = textured
     noisy = copy.copy(scene)

@@ -46,7 +46,7 @@ from vcs.maps.picture_model import MISFIT
 from vcs.maps.query import LOCATE_TOLERANCE
 from vcs.plan.roadmap import _NODE_PICTURES, MaskRoadmap, Reach, RoadmapPath
 from vcs.plan.senses import CameraSenses, NearestSightingSenses, Observe, Senses
-from vcs.sense.camera_model import CameraModel
+from vcs.sense.camera_model import REMEDY, CameraModel
 from vcs.sense.masks import dilate_masks
 from vcs.sense.segmentation import (
     BackgroundSubtractor,
@@ -527,9 +527,16 @@ class PictureSenses:
         pose = self._pose_of(features, noise_std)
         irep = self.workspace.irep
         if not pose.known:
+            # Where the still pixels show no texture, a nudged camera shows only here.
+            blind = (
+                ""
+                if self.workspace.camera(0).registrable
+                else "; the floor where the robot never goes shows no texture, so vcs cannot "
+                f"see or correct a nudge of the camera: if it moved, {REMEDY}"
+            )
             raise PlanningError(
                 f"the pictured pose is outside the sighted space: its query residual is "
-                f"{pose.residual:.2f}, above the threshold {irep.querier.threshold_:.2f}",
+                f"{pose.residual:.2f}, above the threshold {irep.querier.threshold_:.2f}" + blind,
                 PlanReason.NOT_LOCATED,
             )
         q, spread = pose.q.copy(), pose.spread.copy()

@@ -58,6 +58,9 @@ _MIN_NOISE = 2.0
 #: before its background is called changed: noise speckle is fewer, a person's arm more.
 _STRAY_SHARE = 0.004
 _STRAY_MIN = 12
+#: Distinct clipped colours a picture's clipped pixels are read back for (the rest keep
+#: their lower bound): a render has a handful, a real camera's highlights a few hundred.
+_UNCLIP_COLOURS = 512
 
 
 @dataclass(frozen=True)
@@ -149,6 +152,9 @@ class CameraModel:
         #: The floor and the fixed base: what registration and the light are fit on.
         self.still: NDArray[np.bool_] = self.floor | (share >= _BASE_SHARE)
         self._grey = cv2.cvtColor(bg, cv2.COLOR_RGB2GRAY).astype(np.float32)
+        #: The colours the sightings show, most common first (:meth:`from_sightings`): what a
+        #: channel the new picture clips at 255 is read as.
+        self.palette: NDArray[np.uint8] = np.unique(bg.reshape(-1, 3), axis=0)
         self._observe()
 
     def _observe(self) -> None:
@@ -172,6 +178,7 @@ class CameraModel:
         imgs = check_images(images, "images")
         share = np.asarray(masks, dtype=bool).mean(axis=0)
         model = cls(background, share, 0.0, threshold=threshold)
+        model.palette = _palette(imgs)
         step = max(1, len(imgs) // 16)
         model.noise_std = float(np.median([model.measure_noise(im) for im in imgs[::step][:16]]))
         model._observe()  # under the noise now known
@@ -296,6 +303,7 @@ class CameraModel:
             gain, offset = _fit_light(back, self.background, keep)
             unseen = seen == 0
         corrected = np.clip(np.rint((back - offset) / gain), 0, 255).astype(np.uint8)
+        self._unclip(corrected, back, gain, offset)
         # Where the robot never goes, the strip the camera no longer sees is the floor as the
         # sightings saw it (a 5 px nudge's repeated border read as 8% of the picture new);
         # where it goes, what is there now is unknown and stays as made up.
@@ -324,6 +332,41 @@ class CameraModel:
         if corr.problem is None and stray > self.stray_limit(keep):
             corr = _with_problem(corr, self._stray_words(corrected, stray_mask))
         return corr
+
+    def _unclip(
+        self,
+        corrected: NDArray[np.uint8],
+        picture: NDArray[np.float32],
+        gain: NDArray[np.float32],
+        offset: NDArray[np.float32],
+    ) -> None:
+        """Read the channels the picture clipped at 255 as the sightings' colour they can
+        be, in place: brighter light saturates a bright part (the built-in arm's red, 220,
+        under 20% more light), whose corrected value is then only a lower bound, 255 / gain,
+        and reads as another colour (known 0.71 of the queries, against 1.00 unclipped).
+        The colour is the most common of the sightings' that agrees with the unclipped
+        channels within a few grey levels and reaches the bound in the clipped ones."""
+        clipped = picture >= 254.5
+        hit = clipped.any(axis=2)
+        if not hit.any() or len(self.palette) == 0:
+            return
+        bound = (255.0 - offset) / gain - 1.5
+        pal = self.palette.astype(np.float32)
+        tolerance = 3.0 + 2.0 * max(self.noise_std, 1.0)
+        colours, inverse = np.unique(
+            np.concatenate([corrected[hit], clipped[hit].astype(np.uint8)], axis=1),
+            axis=0,
+            return_inverse=True,
+        )
+        fixed = colours[:, :3].copy()
+        for i, row in enumerate(colours[:_UNCLIP_COLOURS]):
+            mask = row[3:].astype(bool)
+            ok = np.all(np.abs(pal[:, ~mask] - row[:3][~mask]) <= tolerance, axis=1)
+            ok &= np.all(pal[:, mask] >= bound[mask], axis=1)
+            if ok.any():
+                # The palette is most common first: the first that fits.
+                fixed[i, mask] = self.palette[int(np.argmax(ok)), mask]
+        corrected[hit] = fixed[inverse.ravel()]
 
     def _register(
         self,
@@ -455,6 +498,17 @@ class CameraModel:
             f"sightings' background ({total} px in all). Take it out of view, picture it as an "
             f"obstacle, or {REMEDY}"
         )
+
+
+def _palette(images: NDArray[np.uint8], pixels: int = 200_000) -> NDArray[np.uint8]:
+    """The colours of a sample of the pictures' pixels, most common first (those seen once
+    left out: noise)."""
+    flat = images.reshape(-1, 3)
+    step = max(1, len(flat) // pixels)
+    colours, counts = np.unique(flat[::step], axis=0, return_counts=True)
+    order = np.argsort(-counts, kind="stable")
+    keep = order[counts[order] > 1]
+    return np.ascontiguousarray(colours[keep if keep.size else order])
 
 
 def _warp(theta: float, t: NDArray[np.float64], cx: float, cy: float) -> NDArray[np.float32]:
