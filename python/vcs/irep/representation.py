@@ -254,7 +254,7 @@ class IRepresentation:
         self, residual: ArrayLike, noise_std: ArrayLike
     ) -> NDArray[np.float64]:
         """Normalised query residuals with the part that the pictures' own sensor noise
-        (``noise_std`` grey levels, beyond the sightings'; at least :data:`UNSEEN_NOISE` where
+        (``noise_std`` grey levels, beyond the sightings'; with :data:`UNSEEN_NOISE` more where
         the camera model can see a nudge, :attr:`CameraModel.registrable`)
         adds taken out: what the acceptance threshold, calibrated on the sightings' noise, is
         compared with. Pixel noise of standard deviation ``s`` adds ``s^2`` times
@@ -266,7 +266,8 @@ class IRepresentation:
         # Only where the camera model sees a nudge: on a plain floor a camera moved by a
         # pixel shows only in the residual, which must then stay as strict as it was.
         floor = UNSEEN_NOISE if self.camera.registrable else 0.0
-        seen = np.maximum(np.asarray(noise_std, dtype=np.float64), floor)
+        # Independent of the sensor's: their variances add.
+        seen = np.hypot(np.asarray(noise_std, dtype=np.float64), floor)
         extra = np.maximum(seen**2 - self.camera.noise_std**2, 0.0)
         # The 99th percentile of what the noise adds: the threshold is a high quantile too.
         energy = feature_noise_energy(self.image_shape, float(self.querier.blur), quantile=0.99)

@@ -260,8 +260,11 @@ class CameraModel:
             r = (img.astype(np.float32) - bg) * still[..., None]
             blurred = cv2.GaussianBlur(r, (0, 0), scale)[inside] / weight[inside][:, None]
             values.append(blurred - np.median(blurred, axis=0))
-        # A Gaussian of sigma s keeps 1 / (2 sqrt(pi) s) of white noise's deviation.
-        return robust_std(np.concatenate(values)) * 2.0 * math.sqrt(math.pi) * scale
+        # A Gaussian keeps sum(k^2) of white noise's deviation per axis, for OpenCV's
+        # kernel k of that sigma (1 / (2 sqrt(pi) s) in the continuum; 10% less at 2 px).
+        size = int(round(scale * 8 + 1)) | 1
+        kernel = cv2.getGaussianKernel(size, scale, cv2.CV_64F).ravel()
+        return robust_std(np.concatenate(values)) / float(kernel @ kernel)
 
     # -- bringing a picture back ------------------------------------------------------------
 
@@ -323,7 +326,7 @@ class CameraModel:
             offset=offset.astype(np.float64),
             shift=shift,
             rotation=rotation,
-            noise_std=self.measure_noise(corrected, keep),
+            noise_std=self._noise_of(corrected, keep),
             stray=stray,
             problem=problem,
         )
@@ -332,6 +335,16 @@ class CameraModel:
         if corr.problem is None and stray > self.stray_limit(keep):
             corr = _with_problem(corr, self._stray_words(corrected, stray_mask))
         return corr
+
+    def _noise_of(self, corrected: NDArray[np.uint8], keep: NDArray[np.bool_]) -> float:
+        """A corrected picture's noise: its still pixels' spread, unless blurred they show
+        half as much again, the mark of compressed noise (JPEG hides a sensor's noise from
+        the pixel-to-pixel spread, 5 at quality 70 reading 2.1, and keeps it where the
+        features look). One picture's blurred floor is only a few independent samples
+        (white noise 5 reads 5.6 to 6.6 at 64 x 64), so it is taken only then."""
+        pixelwise = self.measure_noise(corrected, keep)
+        smooth = self.smooth_noise(corrected[None])
+        return smooth if smooth > 1.5 * pixelwise else pixelwise
 
     def _unclip(
         self,
