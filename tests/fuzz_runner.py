@@ -57,6 +57,10 @@ class Result:
         return self.outcome in ESCAPES
 
 
+#: Seconds a new child may take to start before it counts as stalled.
+_STARTUP_S = 120.0
+
+
 def label(recipe: fm.Recipe) -> str:
     """A short description of a mutant, for tables and failure messages."""
     skip = {"format", "index", "op"}
@@ -355,7 +359,10 @@ def _one_child(
             seen = len(lines)
             if exited:
                 break
-            if time.monotonic() - last > timeout_s:
+            # A child still starting (importing numpy, torch-free vcs) is not a stalled
+            # mutant: on a loaded machine its start alone has taken more than 3 s.
+            limit = timeout_s if ready else max(timeout_s, _STARTUP_S)
+            if time.monotonic() - last > limit:
                 proc.kill()
                 proc.wait()
                 if current is None:
