@@ -31,7 +31,7 @@ from vcs.maps.picture_model import PictureModel
 from vcs.maps.query import VisualQuery
 from vcs.maps.sensorimotor import SensorimotorMap
 from vcs.maps.turns import joint_periods
-from vcs.sense.camera_model import CameraModel
+from vcs.sense.camera_model import CameraModel, features_noise
 from vcs.sense.features import estimate_noise_std, preprocess_images
 from vcs.sense.segmentation import BackgroundSubtractor
 from vcs.space.dimension import (
@@ -384,8 +384,7 @@ def _noise_std(
     estimate 6 for a 2-link arm)."""
     pixelwise = estimate_noise_std(imgs)
     camera = CameraModel(background, masks.mean(axis=0), pixelwise)
-    smooth = camera.smooth_noise(imgs)
-    return smooth if smooth > 1.5 * pixelwise else pixelwise
+    return features_noise(pixelwise, camera.smooth_noise(imgs))
 
 
 class _Lap:

@@ -32,7 +32,7 @@ from vcs._validation import check_images
 from vcs.errors import InputError
 from vcs.sense.features import robust_std
 
-__all__ = ["CameraModel", "Correction", "REMEDY", "UNSEEN_NOISE"]
+__all__ = ["CameraModel", "Correction", "REMEDY", "UNSEEN_NOISE", "features_noise"]
 
 #: Grey levels of noise a real camera's picture is taken to carry at least, beyond the
 #: sightings', when its acceptance is judged: JPEG's blocks and chroma at the robot's edges
@@ -342,9 +342,9 @@ class CameraModel:
         the pixel-to-pixel spread, 5 at quality 70 reading 2.1, and keeps it where the
         features look). One picture's blurred floor is only a few independent samples
         (white noise 5 reads 5.6 to 6.6 at 64 x 64), so it is taken only then."""
-        pixelwise = self.measure_noise(corrected, keep)
-        smooth = self.smooth_noise(corrected[None])
-        return smooth if smooth > 1.5 * pixelwise else pixelwise
+        return features_noise(
+            self.measure_noise(corrected, keep), self.smooth_noise(corrected[None])
+        )
 
     def _unclip(
         self,
@@ -530,6 +530,14 @@ def _warp(theta: float, t: NDArray[np.float64], cx: float, cy: float) -> NDArray
     rot = np.array([[c, -s], [s, c]])
     centre = np.array([cx, cy])
     return np.column_stack([rot, centre - rot @ centre + t]).astype(np.float32)
+
+
+def features_noise(pixelwise: float, smooth: float) -> float:
+    """The noise a picture's features hold, from a pixel-to-pixel estimate and
+    :meth:`CameraModel.smooth_noise`: the pixel-to-pixel one, unless the blurred one reads
+    half as much again, the mark of compressed noise (JPEG keeps a sensor's low frequencies
+    and quantises away the high ones a pixel-to-pixel estimate reads)."""
+    return smooth if smooth > 1.5 * pixelwise else pixelwise
 
 
 def _grey_light(
