@@ -146,11 +146,11 @@ def discover(
         lap = _Lap(seconds)
 
         stage("one camera")
-        note = None
+        note, features = None, None
         if s.sightings_camera == "auto" and masks is None:
             # Commands that count whole turns compared within one, where the periods are given.
             given = None if isinstance(periods, str) else joint_periods(periods, qa, names).wrap(qa)
-            imgs, qa, background, note = _one_camera(imgs, qa, given, background, s)
+            imgs, qa, features, background, note = _one_camera(imgs, qa, given, background, s)
             n = len(imgs)
             if n < k + 2:
                 raise InputError(
@@ -171,7 +171,8 @@ def discover(
 
         # Step 1: the features and their neighbourhood graph, once for everything after.
         stage("features")
-        features = preprocess_images(imgs, s.blur)
+        if features is None:
+            features = preprocess_images(imgs, s.blur)
         stage("noise")
         noise = noise_model(imgs, _noise_std(imgs, mask_arr, sub.background_), s.blur)
         stage("nearest neighbours")
@@ -352,11 +353,13 @@ def _one_camera(
     wrapped: NDArray[np.float64] | None,
     background: ArrayLike | None,
     s: DiscoverSettings,
-) -> tuple[NDArray[np.uint8], NDArray[np.float64], ArrayLike | None, str | None]:
+) -> tuple[
+    NDArray[np.uint8], NDArray[np.float64], NDArray[np.float32], ArrayLike | None, str | None
+]:
     """The sightings brought back to one camera (:func:`vcs.irep.steady_sightings`), their
-    commands (compared as ``wrapped`` where given), the background to subtract and a note
-    of what changed (None: nothing did). What was dropped or corrected is said in a
-    :class:`~vcs.errors.SightingsWarning`."""
+    commands (compared as ``wrapped`` where given), their features, the background to
+    subtract and a note of what changed (None: nothing did). What was dropped or corrected
+    is said in a :class:`~vcs.errors.SightingsWarning`."""
     seg = s.segmentation
     steady = steady_sightings(
         imgs,
@@ -368,10 +371,10 @@ def _one_camera(
         n_neighbors=s.n_neighbors,
     )
     if not steady.changed:
-        return imgs, q, background, None
+        return imgs, q, steady.features, background, None
     note = steady.summary()
     warnings.warn(note, SightingsWarning, stacklevel=3)
-    return steady.images, q[steady.kept], steady.background, note
+    return steady.images, q[steady.kept], steady.features, steady.background, note
 
 
 def _noise_std(

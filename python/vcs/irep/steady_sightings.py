@@ -32,7 +32,7 @@ from vcs._joints import joint_span
 from vcs.sense.camera_model import CameraModel
 from vcs.sense.features import preprocess_images
 from vcs.sense.segmentation import BackgroundSubtractor, median_background
-from vcs.space.graph import command_neighbours, exact_neighbours
+from vcs.space.graph import command_neighbours
 
 __all__ = ["SteadiedSightings", "steady_sightings"]
 
@@ -82,6 +82,9 @@ class SteadiedSightings:
     shifts : ndarray of shape (N, 2)
         ``(dx, dy)`` pixels each sighting's camera pointed off the others' (0 where the
         still pixels show no nudge, or none was corrected).
+    features : ndarray of shape (M, n_features), float32
+        The kept sightings' image features (:func:`~vcs.sense.preprocess_images`), which
+        discovery goes on with.
     dropped : dict of str to ndarray of int64
         The indices of the sightings set aside, by why.
     """
@@ -91,6 +94,7 @@ class SteadiedSightings:
     background: NDArray[np.uint8]
     gains: NDArray[np.float64]
     shifts: NDArray[np.float64]
+    features: NDArray[np.float32]
     dropped: dict[str, NDArray[np.int64]] = field(default_factory=dict)
 
     @property
@@ -177,17 +181,23 @@ def steady_sightings(
             sub = BackgroundSubtractor(threshold=threshold, min_area=min_area).fit(bg)
 
     keep = np.setdiff1d(np.arange(n), np.concatenate([np.zeros(0, np.int64), *dropped.values()]))
-    unexplained = keep[_unexplained(out[keep], qa[keep], camera.noise_std, blur, n_neighbors)]
-    if unexplained.size:
-        dropped["something besides the robot moves in them"] = unexplained
-        keep = np.setdiff1d(keep, unexplained)
+    # The features discovery compares, made once here and handed on (of the pictures as
+    # given, not a copy, when none was set aside).
+    kept_images = out if len(keep) == n else out[keep]
+    features = preprocess_images(kept_images, blur)
+    rows = np.arange(len(keep))
+    found = _unexplained(kept_images, features, qa[keep], camera.noise_std, n_neighbors)
+    if found.size:
+        dropped["something besides the robot moves in them"] = keep[found]
+        keep, rows = np.delete(keep, found), np.delete(rows, found)
     masks = sub.transform(out[keep])
     camera = CameraModel.from_sightings(out[keep], masks, bg, threshold=threshold)
-    strays = keep[_with_strays(out[keep], camera)]
+    strays = _with_strays(out[keep], camera)
     if strays.size:
-        dropped["something is in view where the robot never goes"] = strays
-        keep = np.setdiff1d(keep, strays)
+        dropped["something is in view where the robot never goes"] = keep[strays]
+        keep, rows = np.delete(keep, strays), np.delete(rows, strays)
     return SteadiedSightings(
+        features=features if len(rows) == len(features) else features[rows],
         images=np.ascontiguousarray(out[keep]),
         kept=keep.astype(np.int64),
         background=bg,
@@ -275,7 +285,11 @@ def _still_misfit(image: NDArray[np.uint8], camera: CameraModel) -> float:
 
 
 def _unexplained(
-    images: NDArray[np.uint8], q: NDArray[np.float64], noise_std: float, blur: float, k: int
+    images: NDArray[np.uint8],
+    features: NDArray[np.float32],
+    q: NDArray[np.float64],
+    noise_std: float,
+    k: int,
 ) -> NDArray[np.int64]:
     """The pictures with a region that none of the sightings of their nearest commands
     explains: each pixel is compared with the range the neighbours' pictures span there
@@ -300,13 +314,11 @@ def _unexplained(
     # Noise after the area average and the blur (a Gaussian of sigma 1 keeps 1 / (2 sqrt(pi))
     # of white noise's deviation), four deviations of it, and JPEG's ringing.
     margin = 4.0 * noise_std / (factor * 2.0 * np.sqrt(np.pi)) + _UNEXPLAINED_LEVELS
-    features = preprocess_images(images, blur)
     # Unexplained by both the nearest commands and the nearest pictures: commands that do not
     # say everything the pictures show (a joint left out of q, or one the camera does not
     # see) leave the first unexplained and not the second; a forearm, on no other frame
     # there, leaves both.
     by_command = command_neighbours(features, q / joint_span(q), k).indices
-    by_picture = exact_neighbours(features, k).indices
     grow = np.ones((3, 3), np.uint8)
     limit = _UNEXPLAINED_SHARE * size[0] * size[1]
 
@@ -318,13 +330,29 @@ def _unexplained(
         # Slivers along a link's edge are the pose between neighbours; a body is wider.
         return int(cv2.morphologyEx(outside, cv2.MORPH_OPEN, grow).sum())
 
+    suspects = np.array([i for i in range(n) if unexplained_pixels(i, by_command[i]) > limit])
+    if suspects.size == 0:
+        return np.zeros(0, np.int64)
+    # The nearest pictures of the few suspects only, by brute force: discovery's one k-NN
+    # search comes later, on the sightings kept.
+    by_picture = _nearest_pictures(features, suspects, k)
     hits = [
         i
-        for i in range(n)
-        if unexplained_pixels(i, by_command[i]) > limit
-        and unexplained_pixels(i, by_picture[i]) > _PICTURE_LIMIT * limit
+        for i, near in zip(suspects, by_picture, strict=True)
+        if unexplained_pixels(int(i), near) > _PICTURE_LIMIT * limit
     ]
     return np.asarray(hits, np.int64)
+
+
+def _nearest_pictures(
+    features: NDArray[np.float32], rows: NDArray[np.int64], k: int
+) -> NDArray[np.int64]:
+    """The ``k`` nearest other sightings in the features of each of ``rows``."""
+    f = features.astype(np.float64)
+    norms = np.einsum("ij,ij->i", f, f)
+    d = norms[rows, None] + norms[None, :] - 2.0 * (f[rows] @ f.T)
+    d[np.arange(len(rows)), rows] = np.inf
+    return np.argsort(d, axis=1, kind="stable")[:, :k]
 
 
 def _with_strays(images: NDArray[np.uint8], camera: CameraModel) -> NDArray[np.int64]:
