@@ -7,15 +7,17 @@ picture farther than a joint's whole range does. Before the features are made, e
 is brought back to the camera of the others:
 
 1. **the light**: a gain per channel against the sightings' median picture, fit robustly on
-   all pixels (the robot covers a minority of them, and the fit sets them aside);
+   a sample of the lit pixels (the robot covers a minority of them, and the fit sets them
+   aside);
 2. **where the camera points**: where the still pixels (the floor the robot never covers and
-   its fixed base) show texture, each sighting is registered to the background
+   its fixed base) show texture, and undoing a few sightings' nudges lines those pixels up,
+   each sighting is registered to the background
    (:class:`~vcs.sense.camera_model.CameraModel`);
-3. **frames with something else in them**: a sighting that differs from the sightings whose
-   commands are nearest to its own far more than its neighbours differ from theirs shows
-   something the commands do not explain (a person's arm over the robot), and one that differs
-   from the background where the robot never goes shows something new in view; both are
-   dropped and counted.
+3. **frames with something else in them**: a sighting with a region that lies outside what
+   both its nearest sightings in the commands and its nearest in the pictures show there (a
+   person's arm, on no other frame at that place), or that differs from the background where
+   the robot never goes, is dropped and counted. Commands that leave out a joint the
+   pictures show make the first neighbours disagree but not the second: such frames stay.
 
 Sightings a simulator rendered (one light, one camera, nothing else in view) pass unchanged.
 """
