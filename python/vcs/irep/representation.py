@@ -260,13 +260,12 @@ class IRepresentation:
         compared with. Pixel noise of standard deviation ``s`` adds ``s^2`` times
         :func:`~vcs.sense.features.feature_noise_energy` to a residual's square."""
         r = np.asarray(residual, dtype=np.float64) * self.querier.residual_scale_
-        # At least UNSEEN_NOISE: what a real camera adds that the still pixels cannot show
-        # (JPEG's blocks and chroma at the robot's edges, demosaicing); a plain floor shows
-        # no JPEG at all.
-        # Only where the camera model sees a nudge: on a plain floor a camera moved by a
-        # pixel shows only in the residual, which must then stay as strict as it was.
+        # UNSEEN_NOISE more: what a real camera adds that the still pixels cannot show
+        # (JPEG's blocks and chroma at the robot's edges, demosaicing), independent of the
+        # sensor's noise, so their variances add. Only where the camera model sees a nudge:
+        # on a plain floor a camera moved by a pixel shows only in the residual, which must
+        # then stay as strict as it was.
         floor = UNSEEN_NOISE if self.camera.registrable else 0.0
-        # Independent of the sensor's: their variances add.
         seen = np.hypot(np.asarray(noise_std, dtype=np.float64), floor)
         extra = np.maximum(seen**2 - self.camera.noise_std**2, 0.0)
         # The 99th percentile of what the noise adds: the threshold is a high quantile too.

@@ -5,12 +5,14 @@ tripod is nudged, the sensor is noisy. The sightings fix one camera; a picture t
 is compared with them only after it is brought back to that camera:
 
 * **where it points**: the picture is registered to the sightings' background (translation
-  and a small rotation, OpenCV's ECC from a phase-correlation start) on the *still* pixels,
-  those whose appearance no pose changes: the floor the robot never covers and the base it
-  always covers;
+  and a small rotation, coarse-to-fine Gauss-Newton with the light refit at each step) on
+  the *still* pixels, those whose appearance no pose changes: the floor the robot never
+  covers and the base it always covers; the strip the moved camera no longer sees is the
+  background there;
 * **the light**: a gain and an offset per channel, fit robustly on the same pixels, undone;
+* **clipped channels**: read as the sightings' colour they can be;
 * **the noise**: the picture's own, measured on them against the background (not assumed to
-  be the sightings').
+  be the sightings'), where the features look when it is compressed.
 
 Where the still pixels show no texture (a plain floor), a nudge cannot be seen and none is
 corrected; :attr:`CameraModel.registrable` says which. When the background still differs
