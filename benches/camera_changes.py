@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import re
 import time
 from collections import Counter
 from dataclasses import dataclass
@@ -142,7 +143,10 @@ def evaluate(name: str, args: argparse.Namespace) -> list[dict]:
         after = irep.query_many(pictures)
         err_b = 100 * np.sqrt(np.mean((before.q - test_q) ** 2, axis=0)) / span
         err_a = 100 * np.sqrt(np.mean((after.q - test_q) ** 2, axis=0)) / span
-        problems = Counter(p.split(":")[0] for p in after.camera if p)
+        # By kind: the first clause, its figures left out (each picture's noise differs).
+        problems = Counter(
+            re.sub(r"\d+(\.\d+)?", "#", p.split(":")[0].split(",")[0]) for p in after.camera if p
+        )
         planned = colliding = 0
         reasons: Counter[str] = Counter()
         first_camera_line = None

@@ -258,6 +258,8 @@ def arm_irep():
         (Imaging(shift=(1.4, 1.4)), 0.0),
         (Imaging(shift=(5.0, 0.0)), 0.0),
         (Imaging(rotation=2.0), 0.0),
+        (Imaging(jpeg_quality=70), 0.0),
+        (Imaging(exposure=0.85, jpeg_quality=75), 4.0),
     ],
     ids=[
         "darker",
@@ -268,6 +270,8 @@ def arm_irep():
         "shift 2",
         "shift 5",
         "turn 2",
+        "jpeg 70",
+        "darker, noise 4, jpeg 75",
     ],
 )
 def test_query_under_a_changed_camera_is_as_good_as_clean(arm_irep, imaging, noise):

@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 from vcs._joints import JointPeriods, joint_span
 from vcs._validation import check_images, check_q
 from vcs.errors import FileFormatError, InputError
+from vcs.irep.compressed_query import CompressedQuery
 from vcs.irep.fidelity_report import FidelityReport
 from vcs.irep.file_format import MAP_NAMES, PICTURE_MODEL, read_members, write_members
 from vcs.irep.file_header import stored_periods
@@ -39,7 +40,7 @@ from vcs.maps.query import (
     reconstruction_weights,
 )
 from vcs.maps.sensorimotor import SensorimotorMap
-from vcs.sense.camera_model import UNSEEN_NOISE, CameraModel
+from vcs.sense.camera_model import UNSEEN_NOISE, CameraModel, Compression
 from vcs.sense.features import feature_noise_energy
 from vcs.sense.masks import pack_masks, unpack_masks
 from vcs.sense.segmentation import BackgroundSubtractor
@@ -233,6 +234,7 @@ class IRepresentation:
             tolerance=tolerance,
             noise_std=np.array([f.noise_std for f in fixes]),
             camera=tuple(f.problem for f in fixes),
+            compression=[f.compression for f in fixes],
         )
 
     @property
@@ -250,6 +252,14 @@ class IRepresentation:
             )
         return self._camera
 
+    @property
+    def compressed_query(self) -> CompressedQuery:
+        """How JPEG pictures' query residuals are judged: against the sightings compressed
+        alike (:class:`~vcs.irep.compressed_query.CompressedQuery`); built on first use."""
+        if getattr(self, "_compressed_query", None) is None:
+            self._compressed_query = CompressedQuery(self)
+        return self._compressed_query
+
     def discounted_residuals(
         self, residual: ArrayLike, noise_std: ArrayLike
     ) -> NDArray[np.float64]:
@@ -261,7 +271,7 @@ class IRepresentation:
         :func:`~vcs.sense.features.feature_noise_energy` to a residual's square."""
         r = np.asarray(residual, dtype=np.float64) * self.querier.residual_scale_
         # UNSEEN_NOISE more: what a real camera adds that the still pixels cannot show
-        # (JPEG's blocks and chroma at the robot's edges, demosaicing), independent of the
+        # (demosaicing, a JPEG vcs does not find: judged_residuals), independent of the
         # sensor's noise, so their variances add. Only where the camera model sees a nudge:
         # on a plain floor a camera moved by a pixel shows only in the residual, which must
         # then stay as strict as it was.
@@ -280,19 +290,47 @@ class IRepresentation:
         tolerance: float = LOCATE_TOLERANCE,
         noise_std: ArrayLike | None = None,
         camera: tuple[str | None, ...] | None = None,
+        compression: Sequence[Compression | None] | None = None,
     ) -> QueryBatch:
         """Visual querying of pictures already turned into features
         (``self.querier.preprocess``); see :meth:`query`. ``exclude`` (one sighting index
         per row) leaves a sighting out of its own row's neighbours; ``noise_std`` (per row)
         is the pictures' own sensor noise, discounted before the residual is judged
         (:meth:`discounted_residuals`); ``camera`` (per row) what the camera model found
-        changed beyond repair, which makes a row unknown."""
+        changed beyond repair, which makes a row unknown; ``compression`` (per row) how a
+        JPEG picture was taken, or None: its residual is judged against its neighbours
+        taken alike (:class:`~vcs.irep.compressed_query.CompressedQuery`)."""
         feats = np.asarray(features)
         v, residual, idx, w = self.querier.locate_features(feats, exclude=exclude)
         q, v, q_local = self.place(feats, v, idx, w)
         spread = self.locate_spread(feats, q, idx)
+        judged, problems = self.judged_residuals(feats, idx, residual, noise_std, compression)
+        if camera is not None:
+            problems = [c if c is not None else p for c, p in zip(camera, problems, strict=True)]
+        return self._batch(
+            v, q, residual, idx, w, q_local, spread, tolerance, judged, tuple(problems)
+        )
+
+    def judged_residuals(
+        self,
+        features: NDArray[np.floating],
+        neighbours: NDArray[np.int64],
+        residual: NDArray[np.float64],
+        noise_std: ArrayLike | None = None,
+        compression: Sequence[Compression | None] | None = None,
+    ) -> tuple[NDArray[np.float64], list[str | None]]:
+        """The query residuals of pictures (their ``features``, ``neighbours`` and raw
+        ``residual``) as the acceptance threshold judges them: their sensor noise taken out
+        (:meth:`discounted_residuals`), a JPEG picture's against its neighbours compressed
+        alike (:class:`~vcs.irep.compressed_query.CompressedQuery`); and per row a line
+        naming why it is refused whatever its residual, or None."""
         judged = residual if noise_std is None else self.discounted_residuals(residual, noise_std)
-        return self._batch(v, q, residual, idx, w, q_local, spread, tolerance, judged, camera)
+        if compression is None or all(c is None for c in compression):
+            return np.asarray(judged, dtype=np.float64), [None] * len(judged)
+        noise = None if noise_std is None else np.asarray(noise_std, dtype=np.float64)
+        return self.compressed_query.judged(
+            features, neighbours, list(compression), noise, np.asarray(judged)
+        )
 
     def _batch(
         self,

@@ -46,14 +46,14 @@ from vcs.maps.picture_model import MISFIT
 from vcs.maps.query import LOCATE_TOLERANCE
 from vcs.plan.roadmap import _NODE_PICTURES, MaskRoadmap, Reach, RoadmapPath
 from vcs.plan.senses import CameraSenses, NearestSightingSenses, Observe, Senses
-from vcs.sense.camera_model import REMEDY, CameraModel
+from vcs.sense.camera_model import REMEDY, CameraModel, Correction
+from vcs.sense.jpeg import drop_colour_bleed
 from vcs.sense.masks import dilate_masks
 from vcs.sense.segmentation import (
     BackgroundSubtractor,
     median_background,
     paint_out,
     scene_background,
-    segment_obstacle,
 )
 
 if TYPE_CHECKING:
@@ -241,14 +241,24 @@ class Workspace:
             it corrects, the light changed in part of the scene, or, unless ``expect_new``
             (pictures of a new obstacle), something new is in view. The message names it.
         """
-        return np.stack(
-            [self.correct_view(image, c, expect_new=expect_new) for c, image in enumerate(images)]
-        )
+        return np.stack([f.image for f in self.corrections(images, expect_new=expect_new)])
+
+    def corrections(
+        self, images: NDArray[np.uint8], *, expect_new: bool = False
+    ) -> list[Correction]:
+        """:meth:`correct`, with all each camera's model found (its light, its nudge, its
+        noise, its compression: :class:`~vcs.sense.camera_model.Correction`)."""
+        return [self._correction(image, c, expect_new=expect_new) for c, image in enumerate(images)]
 
     def correct_view(
         self, image: NDArray[np.uint8], camera: int, *, expect_new: bool = False
     ) -> NDArray[np.uint8]:
         """One camera's picture brought back to the sightings' camera; see :meth:`correct`."""
+        return self._correction(image, camera, expect_new=expect_new).image
+
+    def _correction(
+        self, image: NDArray[np.uint8], camera: int, *, expect_new: bool = False
+    ) -> Correction:
         known = self.obstacle_mask(camera)
         ignore = dilate_masks(known[None], 2)[0] if known.any() else None
         model = self.camera(camera)
@@ -256,7 +266,7 @@ class Workspace:
         if fix.problem is not None and not (expect_new and fix.moved <= model.max_shift):
             where = f"camera {camera}: " if self.n_cameras > 1 else ""
             raise PlanningError(where + fix.problem, PlanReason.CAMERA_CHANGED)
-        return fix.image
+        return fix
 
     def correct_obstacle_pictures(
         self, pictures: Sequence[NDArray[np.uint8]]
@@ -272,7 +282,10 @@ class Workspace:
         return tuple(out)
 
     def _segment_obstacle(self, pictures: NDArray[np.uint8], camera: int) -> NDArray[np.bool_]:
-        stays = segment_obstacle(pictures, self._empty[camera])
+        # segment_obstacle's rule (foreground in every picture), on silhouettes without the
+        # colour a JPEG bleeds about the obstacle.
+        stack = pictures if pictures.ndim == 4 else pictures[None]
+        stays = self._foreground(self._empty[camera], stack, camera).all(axis=0)
         if pictures.ndim == 3:
             return stays  # one picture, taken without the robot
         nearest = _nearest_outside(pictures, self.images[camera], stays)
@@ -348,7 +361,26 @@ class Workspace:
         the pictures are brought back to the sightings' cameras (:meth:`correct`; skipped
         when ``corrected``)."""
         views = images if corrected else self.correct(images)
-        return np.stack([s.transform(i) for s, i in zip(self._scene, views, strict=False)])
+        return np.stack(
+            [
+                self._foreground(scene, view[None], c)[0]
+                for c, (scene, view) in enumerate(zip(self._scene, views, strict=False))
+            ]
+        )
+
+    def _foreground(
+        self, subtractor: BackgroundSubtractor, pictures: NDArray[np.uint8], camera: int
+    ) -> NDArray[np.bool_]:
+        """``camera``'s pictures ``(M, H, W, 3)`` taken now against ``subtractor``, ``(M, H,
+        W)``: where one bleeds colour as the sightings did not (a JPEG's), less the bleed, so
+        that neither the robot's silhouette nor an obstacle's grows by the rim."""
+        masks = subtractor.transform(pictures)
+        bleeds = np.array([self.camera(camera).bleeds_colour(p) for p in pictures])
+        if bleeds.any():
+            masks[bleeds] = drop_colour_bleed(
+                masks[bleeds], pictures[bleeds], subtractor.background_, subtractor.threshold
+            )
+        return masks
 
 
 #: :meth:`PictureSenses.look_closer`: Levenberg-Marquardt iterations a round at most, rounds
@@ -400,7 +432,11 @@ class LocatedPose:
     residual : float
         The query's normalised reconstruction residual.
     known : bool
-        The picture is like the sightings (residual within the query's threshold).
+        The picture is like the sightings (residual within the query's threshold), and
+        nothing below stands against it.
+    problem : str or None
+        Why the picture cannot be trusted whatever its residual (a JPEG that would hide a
+        nudge of the camera: :meth:`IRepresentation.judged_residuals`), or None.
     """
 
     q: NDArray[np.float64]
@@ -408,6 +444,7 @@ class LocatedPose:
     spread: NDArray[np.float64]
     residual: float
     known: bool
+    problem: str | None = None
 
 
 class PictureSenses:
@@ -491,20 +528,27 @@ class PictureSenses:
         sightings never saw them), with how sure that is."""
         return self._pose_of(*self._features(image))
 
-    def _pose_of(self, features: NDArray[np.float32], noise_std: float) -> LocatedPose:
-        """:meth:`locate_pose` of a picture already turned into features, with its sensor
-        noise (:meth:`_features`)."""
+    def _pose_of(self, features: NDArray[np.float32], seen: Correction) -> LocatedPose:
+        """:meth:`locate_pose` of a picture already turned into features, with how the
+        camera took it (its noise, its compression: :meth:`_features`)."""
         irep = self.workspace.irep
         found = irep.locate_features(features)[0]
-        judged = float(irep.discounted_residuals([found.residual], [noise_std])[0])
-        familiar = judged <= irep.querier.threshold_
+        judged, problems = irep.judged_residuals(
+            features,
+            found.neighbours[None],
+            np.array([found.residual]),
+            [seen.noise_std],
+            [seen.compression],
+        )
+        problem = problems[0]
+        familiar = bool(judged[0] <= irep.querier.threshold_) and problem is None
         if irep.picture_model is not None:
-            return LocatedPose(found.q, found.v, found.spread, found.residual, familiar)
+            return LocatedPose(found.q, found.v, found.spread, found.residual, familiar, problem)
         # Without a picture model, the neighbours' commands under the query weights rather
         # than f^-1(v): as accurate where the VCS is good, and still right where the
         # embedding folds a joint away; their own spread, not the inverse map's error.
         spread = irep.jackknife_spread(features, found.neighbours[None])[0]
-        return LocatedPose(found.q_local, found.v, spread, found.residual, familiar)
+        return LocatedPose(found.q_local, found.v, spread, found.residual, familiar, problem)
 
     def locate(
         self, image: NDArray[np.uint8], given: Mapping[int, float] | None = None
@@ -523,9 +567,11 @@ class PictureSenses:
             or a joint not given stays uncertain beyond ``locate_tolerance`` of its range:
             the message names the joints.
         """
-        features, noise_std = self._features(image)
-        pose = self._pose_of(features, noise_std)
+        features, seen = self._features(image)
+        pose = self._pose_of(features, seen)
         irep = self.workspace.irep
+        if pose.problem is not None:
+            raise PlanningError(pose.problem, PlanReason.CAMERA_CHANGED)
         if not pose.known:
             # Where the still pixels show no texture, a nudged camera shows only here.
             blind = (
@@ -590,10 +636,12 @@ class PictureSenses:
             )
         return found[0]
 
-    def _features(self, image: ArrayLike) -> tuple[NDArray[np.float32], float]:
+    def _features(self, image: ArrayLike) -> tuple[NDArray[np.float32], Correction]:
         """The first camera's picture as the sightings' features, ``(1, n_features)``, once
-        brought back to the sightings' camera, and its sensor noise in grey levels."""
-        views = self.workspace.correct(self._views(np.asarray(image)))
+        brought back to the sightings' camera, and how that camera took it (its correction,
+        with the noise measured once the obstacle is painted out)."""
+        fixes = self.workspace.corrections(self._views(np.asarray(image)))
+        views = np.stack([f.image for f in fixes])
         robot = self.workspace.segment_robot(views, corrected=True)
         # Paint out the obstacle but not the robot where it passes over it: the sightings
         # never saw the obstacle, and a robot pixel is what locates the pose. Grown by the
@@ -602,8 +650,10 @@ class PictureSenses:
         # ringing; painting floor over floor changes nothing.
         obstacle = dilate_masks(self.workspace.obstacle_mask(0)[None], _RIM)[0]
         clean = paint_out(views[0], obstacle & ~robot[0], self.workspace.background(0))
-        noise_std = self.workspace.camera(0).measure_noise(clean)
-        return np.asarray(self.workspace.irep.querier.preprocess(clean[None])), noise_std
+        seen = dataclasses.replace(
+            fixes[0], noise_std=self.workspace.camera(0).measure_noise(clean)
+        )
+        return np.asarray(self.workspace.irep.querier.preprocess(clean[None])), seen
 
     def look_closer(
         self, image: ArrayLike, q: ArrayLike, spread: ArrayLike

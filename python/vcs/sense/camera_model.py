@@ -33,13 +33,15 @@ from numpy.typing import ArrayLike, NDArray
 from vcs._validation import check_images
 from vcs.errors import InputError
 from vcs.sense.features import robust_std
+from vcs.sense.jpeg import chroma_sharpness, compress, jpeg_quality
 
-__all__ = ["CameraModel", "Correction", "REMEDY", "UNSEEN_NOISE", "features_noise"]
+__all__ = ["CameraModel", "Compression", "Correction", "REMEDY", "UNSEEN_NOISE", "features_noise"]
 
 #: Grey levels of noise a real camera's picture is taken to carry at least, beyond the
-#: sightings', when its acceptance is judged: JPEG's blocks and chroma at the robot's edges
-#: and demosaicing, which the still pixels of a plain floor do not show. JPEG at quality 70
-#: of a 64 x 64 render reads as about 3.5 (benches/camera_changes.py).
+#: sightings', when its acceptance is judged: what the still pixels of a plain floor do not
+#: show and vcs does not model (demosaicing, a JPEG that keeps its colour at full resolution;
+#: a JPEG that subsamples it is found and judged apart, vcs.irep.compressed_query). JPEG at
+#: quality 70 of a 64 x 64 render read as about 3.5 (benches/camera_changes.py).
 UNSEEN_NOISE = 4.0
 
 #: What to do when the camera changed beyond repair.
@@ -60,9 +62,30 @@ _MIN_NOISE = 2.0
 #: before its background is called changed: noise speckle is fewer, a person's arm more.
 _STRAY_SHARE = 0.004
 _STRAY_MIN = 12
+#: A picture bleeds colour when its colour edges are less than this share as sharp as the
+#: sightings' (JPEG 4:2:0 at quality 95 to 50: 0.40 to 0.55 of them; sensor noise: above 1).
+_BLEED_SHARPNESS = 0.7
 #: Distinct clipped colours a picture's clipped pixels are read back for (the rest keep
 #: their lower bound): a render has a handful, a real camera's highlights a few hundred.
 _UNCLIP_COLOURS = 512
+
+
+@dataclass(frozen=True)
+class Compression:
+    """How a JPEG picture was taken: compressed at ``quality`` after the light fell as
+    ``gain * sightings' + offset`` per channel (:attr:`Correction.compression`)."""
+
+    quality: int
+    gain: NDArray[np.float64]
+    offset: NDArray[np.float64]
+
+    def imitate(self, images: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        """Sightings ``(N, H, W, 3)`` as this camera would have taken them and
+        :meth:`CameraModel.correct` brought them back: lit, compressed, the light undone."""
+        if np.allclose(self.gain, 1.0) and np.allclose(self.offset, 0.0):
+            return compress(images, self.quality)
+        taken = compress(relit(images, self.gain, self.offset), self.quality)
+        return unlit(taken, self.gain, self.offset)
 
 
 @dataclass(frozen=True)
@@ -83,6 +106,9 @@ class Correction:
         The picture's sensor noise in grey levels, measured on the still pixels.
     stray : int
         Pixels where the robot never goes that still differ like foreground.
+    jpeg_quality : int or None
+        The quality the picture was JPEG-compressed at, where it bleeds colour as the
+        sightings did not (:meth:`CameraModel.bleeds_colour`); None otherwise.
     problem : str or None
         One line naming a change the correction cannot repair, and what to do.
     """
@@ -94,7 +120,16 @@ class Correction:
     rotation: float
     noise_std: float
     stray: int
+    jpeg_quality: int | None
     problem: str | None
+
+    @property
+    def compression(self) -> Compression | None:
+        """How the picture was compressed, where it was: its JPEG quality and the light it
+        was taken under (:class:`Compression`)."""
+        if self.jpeg_quality is None:
+            return None
+        return Compression(self.jpeg_quality, self.gain, self.offset)
 
     @property
     def moved(self) -> float:
@@ -157,6 +192,10 @@ class CameraModel:
         #: The colours the sightings show, most common first (:meth:`from_sightings`): what a
         #: channel the new picture clips at 255 is read as.
         self.palette: NDArray[np.uint8] = np.unique(bg.reshape(-1, 3), axis=0)
+        #: How sharp the sightings' colour edges are beside their brightness edges
+        #: (:func:`~vcs.sense.jpeg.chroma_sharpness`; NaN: unknown, as without
+        #: sightings): a picture far blurrier in colour bleeds it (:meth:`bleeds_colour`).
+        self.chroma_sharpness = float("nan")
         self._observe()
 
     def _observe(self) -> None:
@@ -183,6 +222,9 @@ class CameraModel:
         model.palette = _palette(imgs)
         step = max(1, len(imgs) // 16)
         model.noise_std = float(np.median([model.measure_noise(im) for im in imgs[::step][:16]]))
+        sharpness = [chroma_sharpness(im) for im in imgs[::step][:16]]
+        if np.isfinite(sharpness).any():
+            model.chroma_sharpness = float(np.nanmedian(sharpness))
         model._observe()  # under the noise now known
         return model
 
@@ -212,6 +254,15 @@ class CameraModel:
         turn_info = float(info[2, 2] - info[2, :2] @ np.linalg.pinv(info[:2, :2]) @ info[:2, 2])
         turn = shift and turn_info >= (sigma * arm / _PRECISION) ** 2
         return shift, bool(turn)
+
+    def bleeds_colour(self, image: ArrayLike) -> bool:
+        """Whether a picture ``(H, W, 3)`` keeps its colour at a coarser resolution than the
+        sightings did (JPEG's subsampled chroma): its colour edges are less than
+        :data:`_BLEED_SHARPNESS` as sharp as theirs beside its brightness edges. Its
+        silhouettes then lose the bleed (:func:`~vcs.sense.jpeg.drop_colour_bleed`).
+        Sightings compressed as the picture is bleed as much: nothing to take out."""
+        sharpness = chroma_sharpness(check_images(image, "image", single=True)[0])
+        return bool(sharpness < _BLEED_SHARPNESS * self.chroma_sharpness)
 
     def measure_noise(
         self, image: NDArray[np.uint8], where: NDArray[np.bool_] | None = None
@@ -287,7 +338,8 @@ class CameraModel:
         if ignore is not None:
             keep &= ~np.asarray(ignore, dtype=bool)
         pic = img.astype(np.float32)
-        gain, offset = _fit_light(pic, self.background, keep)
+        quality = jpeg_quality(img) if self.bleeds_colour(img) else None
+        gain, offset = self._light(pic, self.background, keep, quality)
         warp = np.eye(2, 3, dtype=np.float32)
         problem = None
         if self.registrable:
@@ -305,7 +357,7 @@ class CameraModel:
             # and the noise are read off the rest.
             seen = cv2.warpAffine(np.ones((h, w), np.uint8), warp, (w, h), flags=flags)
             keep &= cv2.erode(seen, np.ones((3, 3), np.uint8)).astype(bool)
-            gain, offset = _fit_light(back, self.background, keep)
+            gain, offset = self._light(back, self.background, keep, quality)
             unseen = seen == 0
         corrected = np.clip(np.rint((back - offset) / gain), 0, 255).astype(np.uint8)
         self._unclip(corrected, back, gain, offset)
@@ -330,6 +382,7 @@ class CameraModel:
             rotation=rotation,
             noise_std=self._noise_of(corrected, keep),
             stray=stray,
+            jpeg_quality=quality,
             problem=problem,
         )
         if corr.problem is None and corr.moved > self.max_shift:
@@ -337,6 +390,24 @@ class CameraModel:
         if corr.problem is None and stray > self.stray_limit(keep):
             corr = _with_problem(corr, self._stray_words(corrected, stray_mask))
         return corr
+
+    def _light(
+        self,
+        pic: NDArray[np.float32],
+        background: NDArray[np.uint8],
+        keep: NDArray[np.bool_],
+        quality: int | None,
+    ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        """:func:`_fit_light` of a picture, JPEG-compressed at ``quality`` after the light
+        fell: a JPEG moves the floor's colour too (a flat block's colour is quantised), so
+        the light is refit against the background lit as first found and compressed alike (a
+        1% gain on blue read at quality 75 was 30 times the query's residual unit)."""
+        gain, offset = _fit_light(pic, background, keep)
+        if quality is None:
+            return gain, offset
+        lit = compress(relit(background, gain, offset), quality)
+        more_gain, more_offset = _fit_light(pic, lit, keep)
+        return more_gain * gain, more_gain * offset + more_offset
 
     def _noise_of(self, corrected: NDArray[np.uint8], keep: NDArray[np.bool_]) -> float:
         """A corrected picture's noise: its still pixels' spread, unless blurred they show
@@ -563,6 +634,25 @@ def _grey_light(
 
 def _with_problem(corr: Correction, problem: str) -> Correction:
     return Correction(**{**corr.__dict__, "problem": problem})
+
+
+def relit(
+    images: NDArray[np.uint8], gain: NDArray[np.floating], offset: NDArray[np.floating]
+) -> NDArray[np.uint8]:
+    """``images`` under the light :meth:`CameraModel.correct` found, ``gain * images +
+    offset`` per channel, as a camera writes it (rounded, clipped to 0..255)."""
+    lit = images.astype(np.float32) * np.asarray(gain, np.float32) + np.asarray(offset, np.float32)
+    return np.clip(np.rint(lit), 0, 255).astype(np.uint8)
+
+
+def unlit(
+    images: NDArray[np.uint8], gain: NDArray[np.floating], offset: NDArray[np.floating]
+) -> NDArray[np.uint8]:
+    """:func:`relit` undone: the light :meth:`CameraModel.correct` takes out of a picture."""
+    back = (images.astype(np.float32) - np.asarray(offset, np.float32)) / np.asarray(
+        gain, np.float32
+    )
+    return np.clip(np.rint(back), 0, 255).astype(np.uint8)
 
 
 def _fit_light(
