@@ -109,6 +109,20 @@ def test_obstacle_segmentation():
         assert _iou(again, obstacle) > 0.95
 
 
+def test_what_stays_in_every_obstacle_picture_loses_its_own_speckle():
+    # Two pictures with one obstacle; beside it, each shows a blob of its own (the robot
+    # standing elsewhere) that the other's blob meets in a single pixel.
+    background = np.full((32, 32, 3), 100, np.uint8)
+    pictures = np.stack([background, background])
+    pictures[:, 4:10, 4:12] = 200  # the obstacle, in both
+    pictures[0, 20:26, 20:23] = 30
+    pictures[1, 25:28, 22:28] = 30  # meets the first blob only at (25, 22)
+    obstacle = segment_obstacle(pictures, background)
+    expected = np.zeros((32, 32), bool)
+    expected[4:10, 4:12] = True
+    np.testing.assert_array_equal(obstacle, expected)
+
+
 def test_single_image_and_errors():
     scene = demo_scene("arm2")
     sub = BackgroundSubtractor()
@@ -182,13 +196,13 @@ def test_speckle_is_judged_per_mask_as_opencv_labels_each():
     alone keeps: regions on a mask's last row and the next mask's first do not merge."""
     import cv2
 
-    from vcs.sense.segmentation import _drop_speckle
+    from vcs.sense.segmentation import drop_speckle
 
     rng = np.random.default_rng(0)
     masks = rng.random((30, 9, 11)) < 0.3
     masks[::2, -1, :3] = True  # a region on the last row ...
     masks[1::2, 0, :3] = True  # ... over one on the next mask's first row
-    got = _drop_speckle(masks, 4)
+    got = drop_speckle(masks, 4)
     for m, g in zip(masks, got, strict=True):
         _, labels, stats, _ = cv2.connectedComponentsWithStats(m.astype(np.uint8), connectivity=8)
         keep = stats[:, cv2.CC_STAT_AREA] >= 4

@@ -51,6 +51,7 @@ from vcs.sense.jpeg import drop_colour_bleed
 from vcs.sense.masks import dilate_masks
 from vcs.sense.segmentation import (
     BackgroundSubtractor,
+    drop_speckle,
     median_background,
     paint_out,
     scene_background,
@@ -285,12 +286,16 @@ class Workspace:
         # segment_obstacle's rule (foreground in every picture), on silhouettes without the
         # colour a JPEG bleeds about the obstacle.
         stack = pictures if pictures.ndim == 4 else pictures[None]
-        stays = self._foreground(self._empty[camera], stack, camera).all(axis=0)
+        subtractor = self._empty[camera]
+        stays = np.asarray(self._foreground(subtractor, stack, camera).all(axis=0))
         if pictures.ndim == 3:
             return stays  # one picture, taken without the robot
         nearest = _nearest_outside(pictures, self.images[camera], stays)
         robot = dilate_masks(self.masks[nearest, camera], 1)
-        return stays & ~robot.all(axis=0)
+        # Less the speckle what the robot leaves behind: where a JPEG's rim about its fixed
+        # base stays in every picture, one pixel alone beside it was read as an obstacle
+        # (a made-up arm at 96 x 96: every start near the base refused).
+        return drop_speckle((stays & ~robot.all(axis=0))[None], subtractor.min_area)[0]
 
     def robot_share(self, camera: int = 0) -> NDArray[np.float64]:
         """The share of the sightings whose robot silhouette covers each pixel of
@@ -638,8 +643,8 @@ class PictureSenses:
 
     def _features(self, image: ArrayLike) -> tuple[NDArray[np.float32], Correction]:
         """The first camera's picture as the sightings' features, ``(1, n_features)``, once
-        brought back to the sightings' camera, and how that camera took it (its correction,
-        with the noise measured once the obstacle is painted out)."""
+        brought back to the sightings' camera, and how that camera took it (its correction:
+        its noise, its compression)."""
         fixes = self.workspace.corrections(self._views(np.asarray(image)))
         views = np.stack([f.image for f in fixes])
         robot = self.workspace.segment_robot(views, corrected=True)
@@ -650,10 +655,9 @@ class PictureSenses:
         # ringing; painting floor over floor changes nothing.
         obstacle = dilate_masks(self.workspace.obstacle_mask(0)[None], _RIM)[0]
         clean = paint_out(views[0], obstacle & ~robot[0], self.workspace.background(0))
-        seen = dataclasses.replace(
-            fixes[0], noise_std=self.workspace.camera(0).measure_noise(clean)
-        )
-        return np.asarray(self.workspace.irep.querier.preprocess(clean[None])), seen
+        # The correction's noise is read on the still pixels less the obstacle's, where the
+        # features look as well as pixel to pixel (which a JPEG hides noise from).
+        return np.asarray(self.workspace.irep.querier.preprocess(clean[None])), fixes[0]
 
     def look_closer(
         self, image: ArrayLike, q: ArrayLike, spread: ArrayLike

@@ -52,7 +52,7 @@ def compress(images: NDArray[np.uint8], quality: int) -> NDArray[np.uint8]:
         )
         if not ok:  # pragma: no cover - OpenCV encodes every uint8 RGB image
             raise RuntimeError("OpenCV could not JPEG-encode a picture")
-        out[i] = cv2.imdecode(data, cv2.IMREAD_COLOR)[..., ::-1]
+        out[i] = np.asarray(cv2.imdecode(data, cv2.IMREAD_COLOR), dtype=np.uint8)[..., ::-1]
     return out if images.ndim == 4 else out[0]
 
 

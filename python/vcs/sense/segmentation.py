@@ -21,6 +21,7 @@ from vcs.errors import InputError, NotFittedError
 
 __all__ = [
     "BackgroundSubtractor",
+    "drop_speckle",
     "median_background",
     "segment",
     "segment_obstacle",
@@ -49,7 +50,7 @@ def median_background(images: ArrayLike) -> NDArray[np.uint8]:
     return _core.median_u8(np.ascontiguousarray(arr))
 
 
-def _drop_speckle(masks: NDArray[np.bool_], min_area: int) -> NDArray[np.bool_]:
+def drop_speckle(masks: NDArray[np.bool_], min_area: int) -> NDArray[np.bool_]:
     """Drop the 8-connected foreground regions of fewer than ``min_area`` pixels.
 
     Not a morphological opening: an opening erases every structure thinner than its element,
@@ -78,7 +79,7 @@ def _drop_speckle(masks: NDArray[np.bool_], min_area: int) -> NDArray[np.bool_]:
     return out
 
 
-#: Masks labelled per call of :func:`_drop_speckle`.
+#: Masks labelled per call of :func:`drop_speckle`.
 _SPECKLE_CHUNK = 1024
 
 
@@ -172,7 +173,7 @@ class BackgroundSubtractor:
             )
         else:
             fg = np.stack([self._mog.apply(img, learningRate=0) > 0 for img in arr])
-        fg = _drop_speckle(np.ascontiguousarray(fg), int(self.min_area))
+        fg = drop_speckle(np.ascontiguousarray(fg), int(self.min_area))
         return fg[0] if single else fg
 
     def fit_transform(self, images: ArrayLike) -> NDArray[np.bool_]:
@@ -242,7 +243,10 @@ def segment_obstacle(
         sub = background
     else:
         sub = BackgroundSubtractor(threshold=threshold, min_area=min_area).fit(background)
-    return np.asarray(sub.transform(imgs).all(axis=0), dtype=bool)
+    # What stays in every picture, less its own speckle: the pictures' speckle differs, and
+    # where their silhouettes only just meet (a JPEG's rim) a pixel or two can stay alone.
+    stays = np.asarray(sub.transform(imgs).all(axis=0), dtype=bool)
+    return drop_speckle(stays[None], int(sub.min_area))[0]
 
 
 def scene_background(
