@@ -2,7 +2,7 @@
 
 A JPEG's blocks and ringing add to a picture's difference from every sighting, which was not
 compressed, and on a floor without texture that difference is all the query's acceptance
-has to go by: at quality 70 on the built-in 2-link arm, 80% of the pictures were called
+has to go by: at quality 70 on the built-in 2-link arm, 99% of the pictures were called
 unfamiliar. Compressing the picture's neighbours alike puts the artefacts on both sides; what
 is left (the artefacts of one pose against another's) is measured once per quality on the
 sightings themselves, left out one at a time as the query threshold is, and taken out of
@@ -42,7 +42,7 @@ _NOISE_BIN = 1.0
 #: The nudge, in pixels, a JPEG picture must leave visible where the camera model cannot
 #: register one, and the share of sightings so nudged that may pass the query threshold.
 _NUDGE = 1.0
-_NUDGE_QUANTILE = 0.05
+_NUDGE_SHARE = 0.05
 
 
 class CompressedQuery:
@@ -92,7 +92,7 @@ class CompressedQuery:
 
     def hides_nudge(self, quality: int, noise_std: float = 0.0) -> bool:
         """Whether pictures so compressed and noised (:meth:`floor`) would hide a nudge of
-        the camera by :data:`_NUDGE` pixel: more than :data:`_NUDGE_QUANTILE` of the
+        the camera by :data:`_NUDGE` pixel: more than :data:`_NUDGE_SHARE` of the
         sightings, nudged down and right and so taken, would pass the query threshold."""
         return self._calibration(quality, noise_std)[1]
 
@@ -133,7 +133,7 @@ class CompressedQuery:
                 )
                 judged = np.sqrt(np.maximum(left_out(nudged) ** 2 - floor**2, 0.0))
                 passed.append(float(np.mean(judged <= querier.threshold_)))
-            self._floors[key] = (floor, float(np.mean(passed)) > _NUDGE_QUANTILE)
+            self._floors[key] = (floor, float(np.mean(passed)) > _NUDGE_SHARE)
         return self._floors[key]
 
     def judged(

@@ -247,7 +247,7 @@ class Workspace:
     def corrections(
         self, images: NDArray[np.uint8], *, expect_new: bool = False
     ) -> list[Correction]:
-        """:meth:`correct`, with all each camera's model found (its light, its nudge, its
+        """:meth:`correct`, with what each camera's model found (its light, its nudge, its
         noise, its compression: :class:`~vcs.sense.camera_model.Correction`)."""
         return [self._correction(image, c, expect_new=expect_new) for c, image in enumerate(images)]
 
@@ -437,8 +437,8 @@ class LocatedPose:
     residual : float
         The query's normalised reconstruction residual.
     known : bool
-        The picture is like the sightings (residual within the query's threshold), and
-        nothing below stands against it.
+        The picture is like the sightings (residual within the query's threshold), and no
+        ``problem`` stands against it.
     problem : str or None
         Why the picture cannot be trusted whatever its residual (a JPEG that would hide a
         nudge of the camera: :meth:`IRepresentation.judged_residuals`), or None.
