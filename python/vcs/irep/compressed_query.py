@@ -17,18 +17,32 @@ with a line that says why (:meth:`CompressedQuery.judged`).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from vcs.maps.query import reconstruction_weights
-from vcs.sense.camera_model import REMEDY, Compression
-
-if TYPE_CHECKING:
-    from vcs.irep.representation import IRepresentation
+from vcs.maps.query import VisualQuery, reconstruction_weights
+from vcs.sense.camera_model import REMEDY, CameraModel, Compression
 
 __all__ = ["CompressedQuery"]
+
+
+class Sighted(Protocol):
+    """What :class:`CompressedQuery` reads of an i-representation: its sightings, their
+    query and their camera (an :class:`~vcs.irep.representation.IRepresentation` is one)."""
+
+    @property
+    def images(self) -> NDArray[np.uint8]: ...
+    @property
+    def image_shape(self) -> tuple[int, ...]: ...
+    @property
+    def n_fitted(self) -> int: ...
+    @property
+    def querier(self) -> VisualQuery: ...
+    @property
+    def camera(self) -> CameraModel: ...
+
 
 #: Sightings the floor of a quality is measured on (fewer for larger pictures, down to a
 #: sixth of this: each costs a dozen JPEG round trips), and its quantile (the threshold's).
@@ -49,7 +63,7 @@ class CompressedQuery:
     """The query residuals of JPEG pictures of one i-representation, judged against its
     sightings compressed alike; what the JPEG alone leaves is measured once per quality."""
 
-    def __init__(self, irep: IRepresentation) -> None:
+    def __init__(self, irep: Sighted) -> None:
         self.irep = irep
         self._floors: dict[tuple[int, int], tuple[float, bool]] = {}
 
