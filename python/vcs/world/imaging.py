@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vcs.errors import InputError
+from vcs.sense.jpeg import compress
 
 __all__ = ["Imaging"]
 
@@ -153,14 +154,7 @@ class Imaging:
         """The picture after JPEG compression at :attr:`jpeg_quality` (unchanged without)."""
         if self.jpeg_quality is None:
             return image
-        # OpenCV's codec takes BGR: its chroma subsampling must see the real colours.
-        ok, data = cv2.imencode(
-            ".jpg", image[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, int(self.jpeg_quality)]
-        )
-        if not ok:  # pragma: no cover - OpenCV encodes every uint8 RGB image
-            raise RuntimeError("OpenCV could not JPEG-encode a picture")
-        decoded = np.asarray(cv2.imdecode(data, cv2.IMREAD_COLOR), dtype=np.uint8)
-        return np.ascontiguousarray(decoded[..., ::-1])
+        return np.ascontiguousarray(compress(image, int(self.jpeg_quality)))
 
     def take(
         self,
