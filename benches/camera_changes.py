@@ -67,6 +67,9 @@ ROWS = [
     Row("wb", "white balance 1.1/1.0/0.85", Imaging(white_balance=(1.1, 1.0, 0.85))),
     Row("dark_noisy", "x0.85, noise 4, JPEG 75", Imaging(exposure=0.85, jpeg_quality=75), 4.0),
     Row("shift5", "camera shifted 5 px", Imaging(shift=(5.0, 0.0))),
+    # A nudge under noise or a JPEG: what a plain floor could hide it behind.
+    Row("noise5_shift1", "noise 5, shifted 1 px", Imaging(shift=(1.0, 0.0)), 5.0),
+    Row("jpeg70_shift1", "JPEG 70, shifted 1 px", Imaging(jpeg_quality=70, shift=(1.0, 0.0))),
     Row("rot2", "camera turned 2 degrees", Imaging(rotation=2.0)),
 ]
 

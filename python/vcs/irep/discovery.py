@@ -33,6 +33,7 @@ from vcs.maps.sensorimotor import SensorimotorMap
 from vcs.maps.turns import joint_periods
 from vcs.sense.camera_model import CameraModel, features_noise
 from vcs.sense.features import estimate_noise_std, preprocess_images
+from vcs.sense.quiet import quiet_floor
 from vcs.sense.segmentation import BackgroundSubtractor
 from vcs.space.dimension import (
     DofEstimate,
@@ -171,10 +172,15 @@ def discover(
 
         # Step 1: the features and their neighbourhood graph, once for everything after.
         stage("features")
-        if features is None:
-            features = preprocess_images(imgs, s.blur)
         stage("noise")
-        noise = noise_model(imgs, _noise_std(imgs, mask_arr, sub.background_), s.blur)
+        pixel_noise = _noise_std(imgs, mask_arr, sub.background_)
+        # The floor's noise out of the features (vcs.sense.quiet); what is left is the noise
+        # of the pixels something is on, which the DOF estimate then discounts.
+        never_covered = np.logical_not(np.any(mask_arr, axis=0))
+        quieted, kept = quiet_floor(imgs, sub.background_, never_covered)
+        if features is None or kept is not None:
+            features = preprocess_images(quieted, s.blur)
+        noise = noise_model(imgs, pixel_noise, s.blur, mask=kept)
         stage("nearest neighbours")
         neighbours = exact_neighbours(
             features, neighbours_needed(n, k, noise) if s.dof is None else k

@@ -43,6 +43,7 @@ from vcs.maps.sensorimotor import SensorimotorMap
 from vcs.sense.camera_model import UNSEEN_NOISE, CameraModel, Compression
 from vcs.sense.features import feature_noise_energy
 from vcs.sense.masks import pack_masks, unpack_masks
+from vcs.sense.quiet import quiet_floor
 from vcs.sense.segmentation import BackgroundSubtractor
 from vcs.space.graph import NeighbourhoodGraph
 
@@ -228,14 +229,27 @@ class IRepresentation:
         if not correct:
             return self.locate_features(self.querier.preprocess(imgs), tolerance=tolerance)
         fixes = [self.camera.correct(im) for im in imgs]
-        feats = self.querier.preprocess(np.stack([f.image for f in fixes]))
+        feats, noisy = self.picture_features(np.stack([f.image for f in fixes]))
         return self.locate_features(
             feats,
             tolerance=tolerance,
             noise_std=np.array([f.noise_std for f in fixes]),
+            noisy_share=noisy,
             camera=tuple(f.problem for f in fixes),
             compression=[f.compression for f in fixes],
         )
+
+    def picture_features(
+        self, images: NDArray[np.uint8]
+    ) -> tuple[NDArray[np.float32], NDArray[np.float64]]:
+        """The features of pictures ``(n, H, W, 3)`` in the sightings' light and camera
+        (:meth:`CameraModel.correct`): their floor quieted as the sightings' was
+        (:func:`~vcs.sense.quiet.quiet_floor`), then :meth:`VisualQuery.preprocess`; and per
+        picture the share of its pixels that keep their noise (1 where none was quieted),
+        which :meth:`discounted_residuals` scales the noise's energy by."""
+        quieted, kept = quiet_floor(images, self.background, self.camera.floor)
+        share = np.ones(len(images)) if kept is None else kept.mean(axis=(1, 2))
+        return np.asarray(self.querier.preprocess(quieted)), share
 
     @property
     def camera(self) -> CameraModel:
@@ -261,14 +275,16 @@ class IRepresentation:
         return self._compressed_query
 
     def discounted_residuals(
-        self, residual: ArrayLike, noise_std: ArrayLike
+        self, residual: ArrayLike, noise_std: ArrayLike, noisy_share: ArrayLike = 1.0
     ) -> NDArray[np.float64]:
         """Normalised query residuals with the part that the pictures' own sensor noise
         (``noise_std`` grey levels, beyond the sightings'; with :data:`UNSEEN_NOISE` more where
         the camera model can see a nudge, :attr:`CameraModel.registrable`)
         adds taken out: what the acceptance threshold, calibrated on the sightings' noise, is
         compared with. Pixel noise of standard deviation ``s`` adds ``s^2`` times
-        :func:`~vcs.sense.features.feature_noise_energy` to a residual's square."""
+        :func:`~vcs.sense.features.feature_noise_energy` to a residual's square, of which
+        a picture whose floor was quieted (:meth:`picture_features`) keeps ``noisy_share``
+        (per row; the blur weighs the frame's pixels nearly alike)."""
         r = np.asarray(residual, dtype=np.float64) * self.querier.residual_scale_
         # UNSEEN_NOISE more: what a real camera adds that the still pixels cannot show
         # (demosaicing, a JPEG vcs does not find: judged_residuals), independent of the
@@ -280,7 +296,8 @@ class IRepresentation:
         extra = np.maximum(seen**2 - self.camera.noise_std**2, 0.0)
         # The 99th percentile of what the noise adds: the threshold is a high quantile too.
         energy = feature_noise_energy(self.image_shape, float(self.querier.blur), quantile=0.99)
-        return np.sqrt(np.maximum(r * r - extra * energy, 0.0)) / self.querier.residual_scale_
+        kept = energy * np.asarray(noisy_share, dtype=np.float64)
+        return np.sqrt(np.maximum(r * r - extra * kept, 0.0)) / self.querier.residual_scale_
 
     def locate_features(
         self,
@@ -289,6 +306,7 @@ class IRepresentation:
         exclude: ArrayLike | None = None,
         tolerance: float = LOCATE_TOLERANCE,
         noise_std: ArrayLike | None = None,
+        noisy_share: ArrayLike = 1.0,
         camera: tuple[str | None, ...] | None = None,
         compression: Sequence[Compression | None] | None = None,
     ) -> QueryBatch:
@@ -296,7 +314,8 @@ class IRepresentation:
         (``self.querier.preprocess``); see :meth:`query`. ``exclude`` (one sighting index
         per row) leaves a sighting out of its own row's neighbours; ``noise_std`` (per row)
         is the pictures' own sensor noise, discounted before the residual is judged
-        (:meth:`discounted_residuals`); ``camera`` (per row) what the camera model found
+        (:meth:`discounted_residuals`), of which ``noisy_share`` is left after the floor is
+        quieted (:meth:`picture_features`); ``camera`` (per row) what the camera model found
         changed beyond repair, which makes a row unknown; ``compression`` (per row) how a
         JPEG picture was taken, or None: its residual is judged against its neighbours
         taken alike (:class:`~vcs.irep.compressed_query.CompressedQuery`)."""
@@ -304,7 +323,9 @@ class IRepresentation:
         v, residual, idx, w = self.querier.locate_features(feats, exclude=exclude)
         q, v, q_local = self.place(feats, v, idx, w)
         spread = self.locate_spread(feats, q, idx)
-        judged, problems = self.judged_residuals(feats, idx, residual, noise_std, compression)
+        judged, problems = self.judged_residuals(
+            feats, idx, residual, noise_std, compression, noisy_share
+        )
         if camera is not None:
             problems = [c if c is not None else p for c, p in zip(camera, problems, strict=True)]
         return self._batch(
@@ -318,13 +339,18 @@ class IRepresentation:
         residual: NDArray[np.float64],
         noise_std: ArrayLike | None = None,
         compression: Sequence[Compression | None] | None = None,
+        noisy_share: ArrayLike = 1.0,
     ) -> tuple[NDArray[np.float64], list[str | None]]:
         """The query residuals of pictures (their ``features``, ``neighbours`` and raw
         ``residual``) as the acceptance threshold judges them: their sensor noise taken out
         (:meth:`discounted_residuals`), a JPEG picture's against its neighbours compressed
         alike (:class:`~vcs.irep.compressed_query.CompressedQuery`); and per row a line
         naming why it is refused whatever its residual, or None."""
-        judged = residual if noise_std is None else self.discounted_residuals(residual, noise_std)
+        judged = (
+            residual
+            if noise_std is None
+            else self.discounted_residuals(residual, noise_std, noisy_share)
+        )
         if compression is None or all(c is None for c in compression):
             return np.asarray(judged, dtype=np.float64), [None] * len(judged)
         noise = None if noise_std is None else np.asarray(noise_std, dtype=np.float64)
@@ -521,7 +547,7 @@ class IRepresentation:
         imgs = self._query_images(images, "images")
         # Within one turn of each joint that turns full circles, as discover keeps them.
         qa = self.periods.wrap(check_q(q, len(imgs), len(self.joint_names)))
-        feats = self.querier.preprocess(imgs)
+        feats, _ = self.picture_features(imgs)
         # Check before changing anything: a refusal must leave the representation as it was.
         _, residual, _, _ = self.querier.locate_features(feats)
         unknown = np.flatnonzero(residual > self.querier.threshold_)

@@ -533,9 +533,12 @@ class PictureSenses:
         sightings never saw them), with how sure that is."""
         return self._pose_of(*self._features(image))
 
-    def _pose_of(self, features: NDArray[np.float32], seen: Correction) -> LocatedPose:
-        """:meth:`locate_pose` of a picture already turned into features, with how the
-        camera took it (its noise, its compression: :meth:`_features`)."""
+    def _pose_of(
+        self, features: NDArray[np.float32], noisy: NDArray[np.float64], seen: Correction
+    ) -> LocatedPose:
+        """:meth:`locate_pose` of a picture already turned into features, with the share
+        of its pixels that keep their noise and how the camera took it (its noise, its
+        compression: :meth:`_features`)."""
         irep = self.workspace.irep
         found = irep.locate_features(features)[0]
         judged, problems = irep.judged_residuals(
@@ -544,6 +547,7 @@ class PictureSenses:
             np.array([found.residual]),
             [seen.noise_std],
             [seen.compression],
+            noisy,
         )
         problem = problems[0]
         familiar = bool(judged[0] <= irep.querier.threshold_) and problem is None
@@ -572,8 +576,8 @@ class PictureSenses:
             or a joint not given stays uncertain beyond ``locate_tolerance`` of its range:
             the message names the joints.
         """
-        features, seen = self._features(image)
-        pose = self._pose_of(features, seen)
+        features, noisy, seen = self._features(image)
+        pose = self._pose_of(features, noisy, seen)
         irep = self.workspace.irep
         if pose.problem is not None:
             raise PlanningError(pose.problem, PlanReason.CAMERA_CHANGED)
@@ -641,10 +645,13 @@ class PictureSenses:
             )
         return found[0]
 
-    def _features(self, image: ArrayLike) -> tuple[NDArray[np.float32], Correction]:
+    def _features(
+        self, image: ArrayLike
+    ) -> tuple[NDArray[np.float32], NDArray[np.float64], Correction]:
         """The first camera's picture as the sightings' features, ``(1, n_features)``, once
-        brought back to the sightings' camera, and how that camera took it (its correction:
-        its noise, its compression)."""
+        brought back to the sightings' camera, the share of its pixels that keep their noise
+        (:meth:`IRepresentation.picture_features`), and how that camera took it (its
+        correction: its noise, its compression)."""
         fixes = self.workspace.corrections(self._views(np.asarray(image)))
         views = np.stack([f.image for f in fixes])
         robot = self.workspace.segment_robot(views, corrected=True)
@@ -657,7 +664,9 @@ class PictureSenses:
         clean = paint_out(views[0], obstacle & ~robot[0], self.workspace.background(0))
         # The correction's noise is read on the still pixels less the obstacle's, where the
         # features look as well as pixel to pixel (which a JPEG hides noise from).
-        return np.asarray(self.workspace.irep.querier.preprocess(clean[None])), fixes[0]
+        irep = self.workspace.irep
+        features, noisy = irep.picture_features(clean[None])
+        return features, noisy, fixes[0]
 
     def look_closer(
         self, image: ArrayLike, q: ArrayLike, spread: ArrayLike

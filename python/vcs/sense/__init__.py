@@ -5,7 +5,9 @@
 * :mod:`~vcs.sense.masks` -- silhouettes packed into bitmasks for the overlap tests;
 * :mod:`~vcs.sense.features` -- the image features the neighbourhood graph, the DOF estimate
   and visual querying compare (algorithm 1, step 1), and the camera's noise;
-* :mod:`~vcs.sense.camera_model` -- a later picture brought back to the sightings' camera.
+* :mod:`~vcs.sense.camera_model` -- a later picture brought back to the sightings' camera;
+* :mod:`~vcs.sense.jpeg` -- a JPEG's quality read back, and the colour it bleeds;
+* :mod:`~vcs.sense.quiet` -- the floor's noise kept out of the features.
 """
 
 from vcs.sense.features import estimate_noise_std, preprocess_images
