@@ -8,6 +8,7 @@ poses the pictures were rendered at.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import warnings
 
 import cv2
@@ -92,3 +93,13 @@ def test_noisy_sightings_locate_every_joint_of_the_three_link_arm():
     assert res.known.mean() >= 0.95
     err = 100 * np.sqrt(np.mean((res.q - test_q) ** 2, axis=0)) / np.ptp(s.q, axis=0)
     assert np.all(err < 2.0), err
+
+
+def test_files_fitted_before_the_quiet_floor_query_as_they_were_fitted():
+    # A file's features were made without quieting: its later pictures must be too.
+    assert vcs.DiscoverSettings().quiet_floor is True
+    assert vcs.DiscoverSettings.from_dict({}).quiet_floor is False
+    stored = dataclasses.asdict(vcs.DiscoverSettings())
+    assert vcs.DiscoverSettings.from_dict(stored).quiet_floor is True
+    with pytest.raises(vcs.InputError, match="quiet_floor"):
+        vcs.DiscoverSettings(quiet_floor="yes")  # type: ignore[arg-type]

@@ -8,9 +8,11 @@ import json
 import numpy as np
 import psutil
 import pytest
+from kill_store_rewrites import kill_rewrites
 
 from vcs.errors import FileFormatError, InputError
 from vcs.io.store import STORE_VERSION, SightingStore
+from vcs.io.store_journal import JOURNAL, save_undo
 from vcs.sense.segmentation import BackgroundSubtractor
 from vcs.space.approx_knn import approximate_knn
 from vcs.world import Scene, Sightings, demo_scene, sample
@@ -468,3 +470,62 @@ def test_a_file_in_place_of_the_folder_or_of_an_array_is_refused(tmp_path):
     (tmp_path / "s" / "q.npy").mkdir()
     with pytest.raises(FileFormatError, match="q.npy: is a folder"):
         SightingStore.open(tmp_path / "s")
+
+
+# -- rewrites of committed rows cut short (issue 37) --------------------------------------
+
+
+def _rewritten_but_not_committed(folder, old, new):
+    """A store holding ``old``, whose rewrite with ``new`` stopped after its rows were on
+    disk and before the metadata counting them: what a kill at that moment leaves."""
+    store = _small(folder)
+    store.write(0, *old)
+    store._put(0, *new, None)
+    store.flush()
+    del store
+
+
+def test_a_rewrite_cut_short_before_its_commit_is_rolled_back(tmp_path):
+    rng = np.random.default_rng(0)
+    old, new = _chunk(rng, 10), _chunk(rng, 10)
+    _rewritten_but_not_committed(tmp_path / "s", old, (new[0][:4], new[1][:4]))
+    assert (tmp_path / "s" / JOURNAL).exists()
+    back = SightingStore.open(tmp_path / "s")
+    back.verify()
+    assert np.array_equal(back.images[:], old[0]) and np.array_equal(back.q[:], old[1])
+    assert not (tmp_path / "s" / JOURNAL).exists()
+
+
+def test_a_committed_rewrite_keeps_its_rows_and_drops_its_journal(tmp_path):
+    rng = np.random.default_rng(1)
+    old, new = _chunk(rng, 10), _chunk(rng, 10)
+    store = _small(tmp_path / "s")
+    store.write(0, *old)
+    stale = json.loads((tmp_path / "s" / "meta.json").read_text())["meta_crc32"]
+    store.write(2, new[0][:5], new[1][:5])
+    assert not (tmp_path / "s" / JOURNAL).exists()
+    # A kill between the commit and the journal's deletion leaves a journal of the old
+    # metadata: the rewrite stands.
+    save_undo(tmp_path / "s", stale, 2, {"images": old[0][2:7], "q": old[1][2:7]})
+    store.close()
+    back = SightingStore.open(tmp_path / "s")
+    back.verify()
+    assert np.array_equal(back.images[2:7], new[0][:5]) and np.array_equal(back.q[:2], old[1][:2])
+    assert not (tmp_path / "s" / JOURNAL).exists()
+
+
+def test_a_damaged_journal_is_named(tmp_path):
+    rng = np.random.default_rng(2)
+    old, new = _chunk(rng, 10), _chunk(rng, 10)
+    _rewritten_but_not_committed(tmp_path / "s", old, (new[0][:4], new[1][:4]))
+    journal = tmp_path / "s" / JOURNAL
+    raw = bytearray(journal.read_bytes())
+    raw[len(raw) // 2] ^= 0xFF
+    journal.write_bytes(bytes(raw))
+    with pytest.raises(FileFormatError, match="undo journal|rewrite-undo"):
+        SightingStore.open(tmp_path / "s")
+
+
+def test_rewrites_killed_at_random_moments_leave_the_store_whole(tmp_path):
+    report = kill_rewrites(tmp_path / "s", rounds=6, seed=3)
+    assert report.lost == 0 and report.intact == 6, report.line()

@@ -23,7 +23,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import BinaryIO
 
-__all__ = ["atomic_write", "sweep_temporaries"]
+__all__ = ["atomic_write", "fsync_dir", "sweep_temporaries"]
 
 # A temporary's name says who writes it: ".<destination>.<host>-<pid>.<random>.tmp".
 _HOST = hashlib.blake2b(socket.gethostname().encode(), digest_size=4).hexdigest()
@@ -35,7 +35,7 @@ _UNNAMED = re.compile(r"\..+\.[a-z0-9_]{8}\.tmp")
 _ABANDONED_S = 3600.0
 
 
-def _fsync_dir(folder: Path) -> None:
+def fsync_dir(folder: Path) -> None:
     # Not every platform lets a folder be opened for syncing; the rename is still atomic there.
     try:
         fd = os.open(folder, os.O_RDONLY)
@@ -173,5 +173,5 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], None]
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-    _fsync_dir(path.parent)
+    fsync_dir(path.parent)
     return path

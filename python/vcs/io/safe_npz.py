@@ -342,12 +342,17 @@ class SafeArchive:
         return int(self.read(name, head.dtype.str, ())[()])
 
 
-def write_npz(path: str | os.PathLike[str], members: Mapping[str, NDArray[Any]]) -> Path:
+def write_npz(
+    path: str | os.PathLike[str], members: Mapping[str, NDArray[Any]], *, deflate: bool = True
+) -> Path:
     """Write ``members`` as a deflated ``.npz`` (readable by ``numpy.load`` with
-    ``allow_pickle=False``), atomically; member order is kept."""
+    ``allow_pickle=False``), atomically; member order is kept. ``deflate=False`` stores
+    them as they are (a file written to be read back soon, where deflate costs more time
+    than the bytes it saves)."""
+    method = zipfile.ZIP_DEFLATED if deflate else zipfile.ZIP_STORED
 
     def write(fh: BinaryIO) -> None:
-        with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        with zipfile.ZipFile(fh, "w", compression=method) as zf:
             for name, arr in members.items():
                 buf = io.BytesIO()
                 np.lib.format.write_array(buf, np.ascontiguousarray(arr), allow_pickle=False)

@@ -37,6 +37,9 @@ complete row and makes it version 2.
 Rows are committed in order: a chunk's arrays are flushed to disk before ``meta.json`` is
 replaced (atomically, :func:`vcs.io.atomic.atomic_write`) with the larger ``complete``, so a crash
 can leave unwritten rows beyond ``complete`` but never a ``complete`` that claims them.
+Committed rows written again keep their old bytes in an undo journal until the rewrite
+commits (``rewrite-undo.npz``, :mod:`vcs.io.store_journal`); a store opened after a rewrite
+was cut short gets them back.
 """
 
 from __future__ import annotations
@@ -54,6 +57,7 @@ from vcs.errors import FileFormatError, InputError
 from vcs.io.safe_npz import read_npy_header
 from vcs.io.sightings import Sightings
 from vcs.io.store_checksums import BlockChecksums, block_rows_for
+from vcs.io.store_journal import discard_undo, roll_back, save_undo
 from vcs.io.store_meta import META as _META
 from vcs.io.store_meta import (
     STORE_FORMAT,
@@ -61,6 +65,7 @@ from vcs.io.store_meta import (
     check_image_shape,
     check_meta_crc32,
     mask_words,
+    meta_crc32,
     read_meta,
     write_meta,
 )
@@ -287,6 +292,12 @@ class SightingStore:
                 )
             offsets[name] = offset
         check_meta_crc32(meta, folder / _META)
+        # A rewrite of committed rows cut short before its commit: its old rows back first.
+        arrays = {
+            name: (folder / _FILES[name], dtype, shape, offsets[name])
+            for name, (dtype, shape) in cls._expected(meta).items()
+        }
+        roll_back(folder, meta, arrays)
         return cls(folder, meta, mode, offsets)
 
     @staticmethod
@@ -505,6 +516,16 @@ class SightingStore:
                 if k * size < done and (k * size < start or min((k + 1) * size, done) > start + b)
             ]
             self._sums.verify(self._arrays(), blocks, done)
+        if start < self.complete:
+            # Committed rows are about to change: their old bytes first, to undo a rewrite
+            # cut short (vcs.io.store_journal).
+            end = min(start + b, self.complete)
+            save_undo(
+                self.folder,
+                meta_crc32(self._meta),
+                start,
+                {name: arr[start:end] for name, arr in self._arrays().items()},
+            )
         lo, hi = self._dirty or (start, start + b)
         self._dirty = (min(lo, start), max(hi, start + b))
         self.images[start : start + b] = imgs
@@ -552,6 +573,7 @@ class SightingStore:
             self._dirty = None
         meta["checksums"] = self._sums.to_meta()
         self._meta = write_meta(self.folder, meta)
+        discard_undo(self.folder)
 
     def flush(self) -> None:
         """Write the maps' dirty pages to disk (``msync``)."""

@@ -177,7 +177,9 @@ def discover(
         # The floor's noise out of the features (vcs.sense.quiet); what is left is the noise
         # of the pixels something is on, which the DOF estimate then discounts.
         never_covered = np.logical_not(np.any(mask_arr, axis=0))
-        quieted, kept = quiet_floor(imgs, sub.background_, never_covered)
+        quieted, kept = (
+            quiet_floor(imgs, sub.background_, never_covered) if s.quiet_floor else (imgs, None)
+        )
         if features is None or kept is not None:
             features = preprocess_images(quieted, s.blur)
         noise = noise_model(imgs, pixel_noise, s.blur, mask=kept)

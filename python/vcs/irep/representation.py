@@ -244,9 +244,12 @@ class IRepresentation:
     ) -> tuple[NDArray[np.float32], NDArray[np.float64]]:
         """The features of pictures ``(n, H, W, 3)`` in the sightings' light and camera
         (:meth:`CameraModel.correct`): their floor quieted as the sightings' was
-        (:func:`~vcs.sense.quiet.quiet_floor`), then :meth:`VisualQuery.preprocess`; and per
+        (:func:`~vcs.sense.quiet.quiet_floor`, where :attr:`DiscoverSettings.quiet_floor`),
+        then :meth:`VisualQuery.preprocess`; and per
         picture the share of its pixels that keep their noise (1 where none was quieted),
         which :meth:`discounted_residuals` scales the noise's energy by."""
+        if not self.settings.quiet_floor:
+            return np.asarray(self.querier.preprocess(images)), np.ones(len(images))
         quieted, kept = quiet_floor(images, self.background, self.camera.floor)
         share = np.ones(len(images)) if kept is None else kept.mean(axis=(1, 2))
         return np.asarray(self.querier.preprocess(quieted)), share

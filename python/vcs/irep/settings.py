@@ -141,6 +141,11 @@ class DiscoverSettings:
         besides the robot in them (a person's arm) dropped and counted. ``"auto"`` leaves
         sightings of one light and one camera as they are, bit for bit; ``"never"`` takes
         them as given (and is what files written before it were fitted with).
+    quiet_floor : bool, default=True
+        Whether the floor's sensor noise is kept out of the features
+        (:func:`vcs.sense.quiet.quiet_floor`): pixels the empty workspace explains within a
+        picture's own noise set to the background before blurring, in the sightings and in
+        every picture queried later. Files written before it were fitted without (False).
     """
 
     n_neighbors: int = 10
@@ -163,6 +168,7 @@ class DiscoverSettings:
     learning_rate: float = 3e-2
     segmentation: Segmentation = dataclasses.field(default_factory=Segmentation)
     sightings_camera: SightingCorrection = "auto"
+    quiet_floor: bool = True
 
     def __post_init__(self) -> None:
         def put(name: str, value: object) -> None:
@@ -182,6 +188,9 @@ class DiscoverSettings:
         check_choice("geodesics", self.geodesics, ("triangles", "edges"))
         check_choice("disconnected", self.disconnected, ("raise", "connect"))
         check_choice("sightings_camera", self.sightings_camera, ("auto", "never"))
+        if not isinstance(self.quiet_floor, (bool, np.bool_)):
+            raise InputError(f"quiet_floor must be True or False, got {self.quiet_floor!r}")
+        put("quiet_floor", bool(self.quiet_floor))
         put("smoothing", check_number("smoothing", self.smoothing, minimum=0.0))
         try:
             hidden = tuple(self.hidden)
@@ -237,6 +246,7 @@ class DiscoverSettings:
         values.setdefault("max_epochs", 600)
         values.setdefault("picture_epochs", 200)
         values.setdefault("sightings_camera", "never")
+        values.setdefault("quiet_floor", False)
         if isinstance(values.get("segmentation"), Mapping):
             seg = values["segmentation"]
             values["segmentation"] = Segmentation(
