@@ -103,3 +103,14 @@ def test_files_fitted_before_the_quiet_floor_query_as_they_were_fitted():
     assert vcs.DiscoverSettings.from_dict(stored).quiet_floor is True
     with pytest.raises(vcs.InputError, match="quiet_floor"):
         vcs.DiscoverSettings(quiet_floor="yes")  # type: ignore[arg-type]
+
+
+def test_a_floor_lit_otherwise_than_the_background_is_left_as_taken():
+    # Sightings taken as given under drifting light: no pixel is the background within its
+    # noise, so none may be set to it (patches of a darker floor set back to the background
+    # would be features no pose makes).
+    scene = demo_scene("arm3", obstacles=False)
+    q = scene.robot.sample_q(np.random.default_rng(0), 8)
+    darker = _taken(scene, q, 5.0, Imaging(exposure=0.8))
+    quieted, kept = quiet_floor(darker, scene.background())
+    assert kept is None and quieted is darker

@@ -42,9 +42,6 @@ class Sighted(Protocol):
     def querier(self) -> VisualQuery: ...
     @property
     def camera(self) -> CameraModel: ...
-    def picture_features(
-        self, images: NDArray[np.uint8]
-    ) -> tuple[NDArray[np.float32], NDArray[np.float64]]: ...
 
 
 #: Sightings the floor of a quality is measured on (fewer for larger pictures, down to a
@@ -78,19 +75,18 @@ class CompressedQuery:
     ) -> NDArray[np.float64]:
         """Normalised residuals of JPEG pictures (their ``features``, one row each)
         reconstructed from their ``neighbours``' sightings taken as each picture was
-        (:meth:`Compression.imitate`, the floor quieted as the picture's was), with weights
-        solved afresh for those."""
-        irep, querier = self.irep, self.irep.querier
+        (:meth:`Compression.imitate`), with weights solved afresh for those."""
+        querier = self.irep.querier
         n, k = neighbours.shape
         if all(c is compressions[0] for c in compressions):
             # One camera for every row (the calibration's): each sighting taken once.
             used, where = np.unique(neighbours, return_inverse=True)
-            taken, _ = irep.picture_features(compressions[0].imitate(irep.images[used]))
+            taken = querier.preprocess(compressions[0].imitate(self.irep.images[used]))
             nb_features = np.asarray(taken, dtype=np.float64)[where.reshape(n, k)]
         else:
             pairs = zip(compressions, neighbours, strict=True)
-            alike = np.concatenate([c.imitate(irep.images[nb]) for c, nb in pairs])
-            nb_features = np.asarray(irep.picture_features(alike)[0], dtype=np.float64)
+            alike = np.concatenate([c.imitate(self.irep.images[nb]) for c, nb in pairs])
+            nb_features = np.asarray(querier.preprocess(alike), dtype=np.float64)
             nb_features = nb_features.reshape(n, k, -1)
         x = np.asarray(features, dtype=np.float64)
         ones = np.asarray(querier.preprocess(np.full((1, *self.irep.image_shape), 255, np.uint8)))
@@ -136,7 +132,7 @@ class CompressedQuery:
                 noisy = pictures.astype(np.float32)
                 noisy += rng.normal(0.0, key[1] * _NOISE_BIN, noisy.shape).astype(np.float32)
                 taken = as_taken.imitate(np.clip(np.rint(noisy), 0, 255).astype(np.uint8))
-                features, _ = irep.picture_features(taken)
+                features = querier.preprocess(taken)
                 _, _, neighbours, _ = querier.locate_features(features, exclude=rows)
                 return self.residuals(features, neighbours, [as_taken] * len(rows))
 

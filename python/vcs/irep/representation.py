@@ -229,7 +229,9 @@ class IRepresentation:
         if not correct:
             return self.locate_features(self.querier.preprocess(imgs), tolerance=tolerance)
         fixes = [self.camera.correct(im) for im in imgs]
-        feats, noisy = self.picture_features(np.stack([f.image for f in fixes]))
+        feats, noisy = self.picture_features(
+            np.stack([f.image for f in fixes]), [f.compression is not None for f in fixes]
+        )
         return self.locate_features(
             feats,
             tolerance=tolerance,
@@ -240,19 +242,27 @@ class IRepresentation:
         )
 
     def picture_features(
-        self, images: NDArray[np.uint8]
+        self, images: NDArray[np.uint8], compressed: ArrayLike = False
     ) -> tuple[NDArray[np.float32], NDArray[np.float64]]:
         """The features of pictures ``(n, H, W, 3)`` in the sightings' light and camera
         (:meth:`CameraModel.correct`): their floor quieted as the sightings' was
         (:func:`~vcs.sense.quiet.quiet_floor`, where :attr:`DiscoverSettings.quiet_floor`),
-        then :meth:`VisualQuery.preprocess`; and per
-        picture the share of its pixels that keep their noise (1 where none was quieted),
-        which :meth:`discounted_residuals` scales the noise's energy by."""
-        if not self.settings.quiet_floor:
-            return np.asarray(self.querier.preprocess(images)), np.ones(len(images))
-        quieted, kept = quiet_floor(images, self.background, self.camera.floor)
-        share = np.ones(len(images)) if kept is None else kept.mean(axis=(1, 2))
-        return np.asarray(self.querier.preprocess(quieted)), share
+        then :meth:`VisualQuery.preprocess`; and per picture the share of its pixels that
+        keep their noise (1 where none was quieted), which :meth:`discounted_residuals`
+        scales the noise's energy by. The pictures found ``compressed`` (one flag for all or
+        per picture: a JPEG the sightings were not) are left as taken: they are judged
+        against the sightings compressed alike (:class:`CompressedQuery`), which were not
+        quieted either."""
+        share = np.ones(len(images))
+        quiet = ~np.broadcast_to(np.asarray(compressed, dtype=bool), (len(images),))
+        if not self.settings.quiet_floor or not quiet.any():
+            return np.asarray(self.querier.preprocess(images)), share
+        out = images.copy()
+        quieted, kept = quiet_floor(images[quiet], self.background, self.camera.floor)
+        out[quiet] = quieted
+        if kept is not None:
+            share[quiet] = kept.mean(axis=(1, 2))
+        return np.asarray(self.querier.preprocess(out)), share
 
     @property
     def camera(self) -> CameraModel:

@@ -665,7 +665,7 @@ class PictureSenses:
         # The correction's noise is read on the still pixels less the obstacle's, where the
         # features look as well as pixel to pixel (which a JPEG hides noise from).
         irep = self.workspace.irep
-        features, noisy = irep.picture_features(clean[None])
+        features, noisy = irep.picture_features(clean[None], fixes[0].compression is not None)
         return features, noisy, fixes[0]
 
     def look_closer(

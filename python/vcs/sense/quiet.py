@@ -71,14 +71,21 @@ def quiet_floor(
 
 def _threshold(diff: NDArray[np.float32], still: NDArray[np.bool_] | None) -> float:
     """How far from the floor (grey levels, any channel, blurred) a pixel of one picture's
-    difference ``diff`` ``(H, W, 3)`` stands to be something there: :data:`QUIET_SIGMAS`
+    difference ``diff`` ``(H, W, 3)`` stands to be something there (0: leave the picture as
+    it is): :data:`QUIET_SIGMAS`
     robust standard deviations of the floor's pixels, and where the ``still`` pixels are
     known (so only floor is sampled) and noisy, past all but :data:`_FLOOR_QUANTILE` of
     them."""
     known = still is not None and bool(still.any())
     sample = (diff[still] if known else diff).reshape(-1, 3)
-    spread = np.median(np.abs(sample - np.median(sample, axis=0)), axis=0)
+    centre = np.median(sample, axis=0)
+    spread = np.median(np.abs(sample - centre), axis=0)
     threshold = QUIET_SIGMAS * _MAD_TO_STD * float(spread.max())
+    # A floor lit otherwise than the background (sightings taken as given under drifting
+    # light) is not the background within its noise anywhere: left alone, not quieted in
+    # patches (which turned a 20% drift's 1.9% error into 18.7%).
+    if float(np.abs(centre).max()) > threshold / 2:
+        return 0.0
     # A floor without noise (a render, a JPEG of one: its blocks flat) is left alone; the
     # quantile only lifts the threshold over a noisy floor's tails.
     if known and threshold >= _LEAST_THRESHOLD:
