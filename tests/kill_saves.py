@@ -64,30 +64,34 @@ def _same(a: Sightings, b: Sightings) -> bool:
     return bool(np.array_equal(a.images, b.images) and np.array_equal(a.q, b.q))
 
 
-def kill_rounds(folder: Path, rounds: int, seed: int = 0, max_delay_s: float = 0.4) -> KillReport:
-    """``rounds`` saves killed at random moments in ``folder``."""
+def kill_after(script: str, args: list[str], delay_s: float) -> None:
+    """Run ``script`` with ``args`` in a child that can import vcs and these helpers, wait
+    for it to print ``ready``, and SIGKILL it ``delay_s`` seconds later."""
     import vcs
 
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / "sightings.npz"
-    versions = _versions(seed)
-    versions[0].save(path)
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(
         [str(Path(vcs.__file__).resolve().parent.parent), str(Path(__file__).resolve().parent)]
     )
+    child = subprocess.Popen([sys.executable, script, *args], stdout=subprocess.PIPE, env=env)
+    assert child.stdout is not None
+    assert child.stdout.readline().strip() == b"ready"
+    time.sleep(delay_s)
+    child.send_signal(signal.SIGKILL)
+    child.wait()
+    child.stdout.close()
+
+
+def kill_rounds(folder: Path, rounds: int, seed: int = 0, max_delay_s: float = 0.4) -> KillReport:
+    """``rounds`` saves killed at random moments in ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "sightings.npz"
+    versions = _versions(seed)
+    versions[0].save(path)
     rng = random.Random(seed)
     report = KillReport()
     for _ in range(rounds):
-        child = subprocess.Popen(
-            [sys.executable, __file__, str(path), str(seed)], stdout=subprocess.PIPE, env=env
-        )
-        assert child.stdout is not None
-        assert child.stdout.readline().strip() == b"ready"
-        time.sleep(rng.uniform(0.0, max_delay_s))
-        child.send_signal(signal.SIGKILL)
-        child.wait()
-        child.stdout.close()
+        kill_after(__file__, [str(path), str(seed)], rng.uniform(0.0, max_delay_s))
         report.rounds += 1
         try:
             got = Sightings.load(path)

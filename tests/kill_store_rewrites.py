@@ -13,16 +13,13 @@ compares the rows with both versions.
 
 from __future__ import annotations
 
-import os
 import random
-import signal
-import subprocess
 import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from kill_saves import kill_after
 
 from vcs.errors import FileFormatError
 from vcs.io.store import SightingStore
@@ -73,30 +70,15 @@ def kill_rewrites(
     """``rounds`` rewrites of a store of ``rows`` 64 x 64 sightings in ``folder`` killed at
     random moments; with ``drop_journal``, the undo journal a kill leaves is deleted before
     the store reopens."""
-    import vcs
-
     versions = _versions(seed, rows)
     store = SightingStore.create(folder, rows, _SHAPE, 2, joint_names=("a", "b"))
     store.write(0, *versions[0])
     store.close()
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(
-        [str(Path(vcs.__file__).resolve().parent.parent), str(Path(__file__).resolve().parent)]
-    )
     rng = random.Random(seed)
     report = RewriteReport()
     for _ in range(rounds):
-        child = subprocess.Popen(
-            [sys.executable, __file__, "--child", str(folder), str(seed), str(rows)],
-            stdout=subprocess.PIPE,
-            env=env,
-        )
-        assert child.stdout is not None
-        assert child.stdout.readline().strip() == b"ready"
-        time.sleep(rng.uniform(0.0, max_delay_s))
-        child.send_signal(signal.SIGKILL)
-        child.wait()
-        child.stdout.close()
+        args = ["--child", str(folder), str(seed), str(rows)]
+        kill_after(__file__, args, rng.uniform(0.0, max_delay_s))
         report.rounds += 1
         journal = (folder / JOURNAL).exists()
         if journal and drop_journal:
