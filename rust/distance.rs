@@ -10,6 +10,7 @@ use faer::linalg::matmul::triangular::{self, BlockStructure};
 use faer::{Accum, MatMut, MatRef, Par};
 use rayon::prelude::*;
 
+use crate::alloc::filled;
 use crate::error::{check_len, Error, Result};
 
 /// Below this many output entries the kernels run serially: rayon's overhead would dominate.
@@ -101,7 +102,7 @@ pub(crate) fn gram_block(a: &[f32], m: usize, b: &[f32], n: usize, d: usize, dst
 pub fn pairwise_sq_distances(x: &[f32], n: usize, d: usize) -> Result<Vec<f32>> {
     check_data("x", x, n, d)?;
     let norms = row_sq_norms(x, n, d);
-    let mut out = vec![0.0f32; n * n];
+    let mut out = filled(n, n, 0.0f32, "pairwise distances")?;
     {
         let xm = MatRef::from_row_major_slice(x, n, d);
         let dst = MatMut::from_column_major_slice_mut(&mut out, n, n);

@@ -19,6 +19,8 @@ pub enum Error {
     Eigen(String),
     /// Any other argument out of its domain.
     InvalidArgument(String),
+    /// A buffer the input asks for is larger than can be allocated.
+    TooLarge { what: String, bytes: u128 },
 }
 
 /// Shorthand used throughout the crate.
@@ -46,6 +48,9 @@ impl fmt::Display for Error {
             }
             Error::Eigen(m) => write!(f, "eigendecomposition failed: {m}"),
             Error::InvalidArgument(m) => write!(f, "invalid argument: {m}"),
+            Error::TooLarge { what, bytes } => {
+                write!(f, "{what} needs {:.3} GB, more than this process can allocate", *bytes as f64 / 1e9)
+            }
         }
     }
 }

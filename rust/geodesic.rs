@@ -10,6 +10,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rayon::prelude::*;
 
+use crate::alloc::filled;
 use crate::error::{Error, Result};
 use crate::graph::Graph;
 
@@ -231,7 +232,7 @@ pub fn shortest_paths(graph: &Graph, sources: &[usize]) -> Result<Vec<f64>> {
 pub fn shortest_paths_counted(graph: &Graph, sources: &[usize], done: &AtomicUsize) -> Result<Vec<f64>> {
     check_sources(graph, sources)?;
     let n = graph.n;
-    let mut out = vec![0.0f64; sources.len() * n];
+    let mut out = filled(sources.len(), n, 0.0f64, "geodesic distances")?;
     if n == 0 {
         return Ok(out);
     }

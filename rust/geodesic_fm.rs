@@ -15,6 +15,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rayon::prelude::*;
 
+use crate::alloc::filled;
 use crate::error::{Error, Result};
 use crate::geodesic::{check_connected, check_sources, IndexedHeap, Relabelled};
 use crate::graph::Graph;
@@ -298,7 +299,7 @@ pub fn shortest_paths_fast_marching_counted(
 ) -> Result<Vec<f64>> {
     check_sources(graph, sources)?;
     let n = graph.n;
-    let mut out = vec![0.0f64; sources.len() * n];
+    let mut out = filled(sources.len(), n, 0.0f64, "geodesic distances")?;
     if n == 0 {
         return Ok(out);
     }

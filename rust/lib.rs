@@ -7,6 +7,7 @@
 // than zipped iterators.
 #![allow(clippy::needless_range_loop)]
 
+mod alloc;
 pub mod distance;
 pub mod error;
 pub mod geodesic;
@@ -17,6 +18,7 @@ pub mod knn;
 pub mod mds;
 pub mod overlap;
 pub mod pixels;
+pub mod pool;
 pub mod prepare;
 pub mod residual;
 pub mod rng;

@@ -12,6 +12,7 @@ use faer::{Accum, MatMut, MatRef, Par, Side};
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 
+use crate::alloc::filled;
 use crate::error::{check_len, Error, Result};
 use crate::rng::SplitMix64;
 
@@ -65,7 +66,7 @@ pub fn centring(g: &[f64], n: usize) -> Result<Centring> {
 /// As [`centring`].
 pub fn double_centre(g: &[f64], n: usize) -> Result<Centred> {
     let c = centring(g, n)?;
-    let mut b = vec![0.0; n * n];
+    let mut b = filled(n, n, 0.0, "double-centred distances")?;
     b.par_chunks_mut(n).zip(g.par_chunks(n)).enumerate().for_each(|(i, (brow, grow))| {
         for j in 0..n {
             brow[j] = -0.5 * grow[j] * grow[j] - c.col_means[i] - c.col_means[j] + c.grand_mean;

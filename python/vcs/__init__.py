@@ -43,6 +43,7 @@ from vcs.errors import (
     PlanningError,
     PlanReason,
     SightingsWarning,
+    TooLargeError,
     VcsError,
 )
 from vcs.io import Sightings
@@ -118,6 +119,7 @@ __all__ = [
     "DisconnectedGraphError",
     "FileFormatError",
     "KernelError",
+    "TooLargeError",
     "MissingDependencyError",
     "NotFittedError",
     "PlanningError",

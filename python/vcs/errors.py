@@ -22,6 +22,7 @@ __all__ = [
     "PlanningError",
     "PlanReason",
     "KernelError",
+    "TooLargeError",
     "MissingDependencyError",
     "ObstaclePictureWarning",
     "DofWarning",
@@ -128,6 +129,12 @@ class PlanningError(VcsError):
 class KernelError(VcsError, RuntimeError):
     """A Rust kernel failed in a way the input checks did not foresee (for example an eigen
     solver that did not converge)."""
+
+
+class TooLargeError(VcsError, MemoryError):
+    """The work asked for needs more memory than this process can have: the message says how
+    much, and what would fit. Raised before the allocation, so the process goes on; also a
+    :class:`MemoryError`."""
 
 
 class MissingDependencyError(VcsError, ImportError):

@@ -17,6 +17,7 @@ pyo3::import_exception!(vcs.errors, InputError);
 pyo3::import_exception!(vcs.errors, InputTypeError);
 pyo3::import_exception!(vcs.errors, DisconnectedGraphError);
 pyo3::import_exception!(vcs.errors, KernelError);
+pyo3::import_exception!(vcs.errors, TooLargeError);
 
 /// Each kernel error as the matching exception of the `vcs.errors` family, with the kernel's
 /// message; a disconnected graph also carries its component sizes (`component_sizes`).
@@ -32,17 +33,20 @@ impl From<Error> for PyErr {
                 DisconnectedGraphError::new_err((msg, component_sizes))
             }
             Error::Eigen(_) => KernelError::new_err(msg),
+            Error::TooLarge { .. } => TooLargeError::new_err(msg),
         }
     }
 }
 
-/// Runs `kernel` with the GIL released, turning its errors into Python exceptions and any
-/// panic into `vcs.KernelError` (a `RuntimeError`): PyO3's own `PanicException` derives from
+/// Runs `kernel` with the GIL released on this process's thread pool ([`crate::pool`], which
+/// survives `fork`), turning its errors into Python exceptions and any panic into
+/// `vcs.KernelError` (a `RuntimeError`): PyO3's own `PanicException` derives from
 /// `BaseException`, which `except Exception` would not catch.
 pub(crate) fn run<T: Send>(py: Python<'_>, kernel: impl FnOnce() -> Result<T, Error> + Send) -> PyResult<T> {
-    match py.detach(|| catch_unwind(AssertUnwindSafe(kernel))) {
-        Ok(result) => Ok(result?),
-        Err(panic) => {
+    match py.detach(|| crate::pool::install(|| catch_unwind(AssertUnwindSafe(kernel)))) {
+        Err(e) => Err(e.into()),
+        Ok(Ok(result)) => Ok(result?),
+        Ok(Err(panic)) => {
             let what = panic
                 .downcast_ref::<&str>()
                 .map(|s| s.to_string())

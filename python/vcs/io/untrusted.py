@@ -13,18 +13,13 @@ from __future__ import annotations
 import json
 import os
 import stat
-import sys
 from pathlib import Path
 from typing import Any, BinaryIO
 
+from vcs._memory import memory_budget
 from vcs.errors import FileFormatError
 
 __all__ = ["memory_budget", "open_regular", "parse_json", "read_capped"]
-
-# Where neither the machine's free memory nor an address-space limit can be read (not
-# Linux), arrays are bounded by the file's own consistency checks and this much in total.
-_FALLBACK_BUDGET = 1 << 36
-
 
 def open_regular(path: str | os.PathLike[str], kind: str) -> BinaryIO:
     """``path`` opened for reading, refused unless it is a regular file.
@@ -94,48 +89,3 @@ def parse_json(raw: bytes, what: str) -> Any:
         raise FileFormatError(f"{what}: JSON nested too deeply") from None
     except ValueError as exc:  # json.JSONDecodeError, or an integer too long to convert
         raise FileFormatError(f"{what}: is not valid JSON ({exc})") from None
-
-
-def _meminfo_available() -> int | None:
-    try:
-        with open("/proc/meminfo", "rb") as fh:
-            for line in fh:
-                if line.startswith(b"MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    return None
-
-
-def _address_space_left() -> int | None:
-    """What ``RLIMIT_AS`` leaves this process (Linux: the limit less ``VmSize``)."""
-    try:
-        import resource
-
-        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
-        if soft == resource.RLIM_INFINITY:
-            return None
-        with open("/proc/self/statm", "rb") as fh:
-            used = int(fh.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
-        return max(0, soft - used)
-    except (ImportError, OSError, ValueError, IndexError):
-        return None
-
-
-def memory_budget() -> int:
-    """Bytes the arrays of one file may take together: half of what this process can still
-    allocate (the machine's available memory, or what an address-space limit leaves, the
-    smaller).
-
-    Why half: the loaders build objects beside the arrays (unpacked masks, torch copies of
-    the map weights), and a file that would take all the memory there is can only end in a
-    ``MemoryError`` or the kernel's out-of-memory killer. Refusing it before allocating
-    anything turns both into a :class:`FileFormatError` that says how much it wanted.
-    """
-    known = [b for b in (_meminfo_available(), _address_space_left()) if b is not None]
-    if not known and sys.platform != "linux" and hasattr(os, "sysconf"):
-        try:
-            known = [os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")]
-        except (ValueError, OSError):
-            known = []
-    return min(known) // 2 if known else _FALLBACK_BUDGET

@@ -46,6 +46,7 @@ from vcs.space.graph import (
     KnnGraph,
     Neighbours,
     centre_varying,
+    check_geodesics_fit,
     command_neighbours,
     exact_neighbours,
     graph_from_neighbours,
@@ -142,6 +143,8 @@ def discover(
     k = s.n_neighbors
     if n < k + 2:
         raise InputError(f"{n} sightings; discover needs at least n_neighbors + 2 = {k + 2}")
+    # Before minutes of silhouettes and neighbours: the geodesics between all sightings.
+    check_geodesics_fit(n, n)
     with stage_bar(_STEPS, desc="discover", enabled=progress) as stage:
         seconds: dict[str, float] = {}
         lap = _Lap(seconds)

@@ -17,6 +17,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from vcs import _core
+from vcs._memory import memory_budget, require_memory
 from vcs._progress import counted_run
 from vcs._validation import check_choice
 from vcs.errors import DisconnectedGraphError
@@ -49,6 +50,20 @@ Geodesics = Literal["edges", "triangles"]
 
 #: Centred varying columns, the mean of all columns, the kept columns (None: all).
 Frame = tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.int64] | None]
+
+
+def check_geodesics_fit(n_sources: int, n_nodes: int) -> None:
+    """Refuse (:class:`~vcs.errors.TooLargeError`) geodesics from ``n_sources`` to
+    ``n_nodes`` sightings whose float64 matrix would not fit in memory, saying how many
+    sightings would: the exact path keeps all of them at once."""
+    fits = int(np.sqrt(memory_budget() / 8.0))
+    require_memory(
+        8.0 * n_sources * n_nodes,
+        f"geodesic distances from {n_sources} to {n_nodes} sightings ({n_sources} x "
+        f"{n_nodes} float64)",
+        remedy=f"about {fits} sightings fit all pairs; take fewer, or embed them with "
+        "vcs.LandmarkIsomap, whose geodesics run from a few landmarks only",
+    )
 
 
 def centre_varying(data: NDArray) -> Frame:
@@ -141,6 +156,7 @@ class NeighbourhoodGraph:
         """
         check_choice("paths", paths, ("edges", "triangles"))
         src = None if sources is None else np.ascontiguousarray(sources, dtype=np.int64)
+        check_geodesics_fit(self.n_nodes if src is None else len(src), self.n_nodes)
         args = (self.indptr, self.indices, self.weights, src, paths == "triangles")
         return counted_run(
             _core.shortest_paths,
