@@ -51,21 +51,22 @@ _TABLE_DIMS = 6
 
 def _output_file(path: str | None, option: str) -> None:
     """Refuse, before any work, a file the command could not write at its end: a run of
-    minutes should not fail on a typo in its destination."""
+    minutes should not fail on a typo in its destination, nor replace a FIFO or a link."""
     import os
 
     from vcs.errors import InputError
+    from vcs.io.atomic import check_destination
 
     if path is None:
         return
-    out = Path(path)
-    folder = out.parent
-    if out.is_dir():
-        raise InputError(f"{option} {out}: is a folder; give a file name")
-    if not folder.is_dir():
-        raise InputError(f"{option} {out}: the folder {folder} does not exist")
+    try:
+        folder = check_destination(path).parent
+    except IsADirectoryError:
+        raise InputError(f"{option} {path}: is a folder; give a file name") from None
+    except (FileNotFoundError, InputError) as exc:
+        raise InputError(f"{option} {exc}") from None
     if not os.access(folder, os.W_OK):
-        raise InputError(f"{option} {out}: the folder {folder} is not writable")
+        raise InputError(f"{option} {path}: the folder {folder} is not writable")
 
 
 def _positive_int(text: str) -> int:

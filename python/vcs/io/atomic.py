@@ -16,6 +16,7 @@ import hashlib
 import os
 import re
 import socket
+import stat
 import sys
 import tempfile
 import time
@@ -23,7 +24,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import BinaryIO
 
-__all__ = ["atomic_write", "fsync_dir", "sweep_temporaries"]
+from vcs.errors import InputError
+
+__all__ = ["atomic_write", "check_destination", "fsync_dir", "sweep_temporaries"]
 
 # A temporary's name says who writes it: ".<destination>.<host>-<pid>.<random>.tmp".
 _HOST = hashlib.blake2b(socket.gethostname().encode(), digest_size=4).hexdigest()
@@ -126,6 +129,51 @@ def sweep_temporaries(folder: str | os.PathLike[str]) -> list[Path]:
     return removed
 
 
+def check_destination(path: str | os.PathLike[str]) -> Path:
+    """``path`` as a destination a save may rename a new file onto: a new name in a folder
+    that exists, or a regular file.
+
+    A rename replaces whatever is at the destination. Over a FIFO, a device or a socket
+    that would swap the channel a user pointed vcs at for a file (as root, ``/dev/full`` was
+    replaced so); over a symlink it would cut the link instead of writing where it leads.
+    Both are refused, as is a name ending in a separator (``out/``), which ``Path`` would
+    read as the file ``out``.
+
+    Raises
+    ------
+    FileNotFoundError, IsADirectoryError, InputError
+        As :func:`atomic_write`.
+    """
+    raw = os.fspath(path)
+    if raw.endswith(os.sep) or (os.altsep is not None and raw.endswith(os.altsep)):
+        if os.path.isdir(raw):
+            raise IsADirectoryError(f"{raw}: is a folder, it cannot be written as a file")
+        raise InputError(f"{raw}: names a folder (it ends in {raw[-1]!r}); give a file name")
+    dest = Path(raw)
+    folder = dest.parent
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{dest}: cannot be written, the folder {folder} does not exist")
+    try:
+        mode = os.lstat(dest).st_mode
+    except FileNotFoundError:
+        return dest
+    except OSError as exc:  # a name too long, a folder that may not be searched
+        raise InputError(f"{dest}: cannot be written ({exc.strerror})") from None
+    if stat.S_ISDIR(mode):
+        raise IsADirectoryError(f"{dest}: is a folder, it cannot be written as a file")
+    if stat.S_ISLNK(mode):
+        raise InputError(
+            f"{dest}: is a symlink; saving would replace the link by a file. Give the path "
+            "it points to, or remove the link"
+        )
+    if not stat.S_ISREG(mode):
+        raise InputError(
+            f"{dest}: is not a regular file (a FIFO, device or socket); saving would replace "
+            "it by a file. Give a file name"
+        )
+    return dest
+
+
 def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], None]) -> Path:
     """Call ``write(file)`` on a temporary file, then move it to ``path`` atomically.
 
@@ -150,13 +198,13 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[BinaryIO], None]
         The destination's folder does not exist.
     IsADirectoryError
         ``path`` is a folder.
+    InputError
+        ``path`` names a folder that is not there (it ends in a separator), or something
+        other than a regular file is there: a FIFO, a device, a socket or a symlink, which
+        the rename would replace by a file (:func:`check_destination`).
     """
-    path = Path(path)
+    path = check_destination(path)
     folder = path.parent
-    if not folder.is_dir():
-        raise FileNotFoundError(f"{path}: cannot be written, the folder {folder} does not exist")
-    if path.is_dir():
-        raise IsADirectoryError(f"{path}: is a folder, it cannot be written as a file")
     sweep_temporaries(folder)
     fd, tmp = tempfile.mkstemp(
         dir=folder, prefix=f".{path.name}.{_HOST}-{os.getpid()}.", suffix=".tmp"
