@@ -30,6 +30,11 @@ any mutant from its recipe alone. The families:
 ``path``
     A folder, a FIFO, a symlink to ``/dev/zero`` or a symlink loop in place of the file; a
     missing path; an empty file.
+``numbers``
+    A number of the i-representation's JSON header or the store's ``meta.json`` (signed
+    again) replaced by one JSON cannot hold as a float: ``10**400``, ``Infinity``,
+    ``-Infinity``, ``NaN``, ``1e308``, ``2**63``; each leaf once, its value drawn, or every
+    value at every leaf (``plan(..., numbers="all")``).
 
 A mutant may be harmless (a flipped byte in a zip field Python ignores): then loading it must
 give back exactly the original content. :func:`plan` never draws an edit that makes another
@@ -697,16 +702,74 @@ def _store_random(folder: Path, rng: random.Random, n: int) -> list[Recipe]:
     return out
 
 
-def plan(fmt: str, original: Path, n: int, seed: int) -> list[Recipe]:
+#: Numbers no field of either format holds: beyond a float or 64 bits, infinite, or NaN
+#: (drawn only where NaN is not a value: the maps' held-out errors are NaN when nothing was
+#: held out). A finite float such as 1e308 is not drawn: where a field takes any float it
+#: would make another valid file.
+HOSTILE_NUMBERS: tuple[Any, ...] = ("big_int", "Infinity", "-Infinity", "NaN", 2**63)
+_NAN_IS_A_VALUE = ("validation_rmse", "inverse_error")
+#: ... and infinity, a joint's resolution where it changes no pixel.
+_INF_IS_A_VALUE = ("resolution",)
+
+
+def _number_paths(obj: Any, prefix: str = "") -> list[str]:
+    """The dotted paths of the numbers in a JSON value; of a list of numbers only its first
+    and last (a training history of hundreds reads the same)."""
+    if isinstance(obj, bool):
+        return []
+    if isinstance(obj, int | float):
+        return [prefix]
+    out: list[str] = []
+    if isinstance(obj, dict):
+        for key, value in obj.items():
+            out += _number_paths(value, f"{prefix}.{key}" if prefix else key)
+    elif isinstance(obj, list):
+        keep = {0, len(obj) - 1} if all(isinstance(v, int | float) for v in obj) else None
+        for i, value in enumerate(obj):
+            if keep is None or i in keep:
+                out += _number_paths(value, f"{prefix}.{i}")
+    return out
+
+
+def _under(path: str, keys: tuple[str, ...]) -> bool:
+    return any(f".{key}." in f".{path}." for key in keys)
+
+
+def _number_recipes(doc: Any, rng: random.Random, numbers: str) -> list[Recipe]:
+    out = []
+    for path in _number_paths(doc):
+        values = [
+            v
+            for v in HOSTILE_NUMBERS
+            if not (v == "NaN" and _under(path, _NAN_IS_A_VALUE))
+            and not (v == "Infinity" and _under(path, _INF_IS_A_VALUE))
+        ]
+        drawn = values if numbers == "all" else [rng.choice(values)]
+        out += [{"path": path, "value": v} for v in drawn]
+    return out
+
+
+def plan(fmt: str, original: Path, n: int, seed: int, numbers: str = "one") -> list[Recipe]:
     """Mutants of ``original``, drawn from ``seed``: every fixed edit of the format, then
     random truncations and flips, a third of ``n`` at least and as many as make ``n``; each
     recipe carries its format and index."""
     rng = random.Random(f"{fmt}-{seed}")
     if fmt == "store":
         fixed = _store_fixed()
+        meta = json.loads((original / "meta.json").read_text())
+        fixed += [
+            {"op": "meta", "signed": True, "family": "numbers", **r}
+            for r in _number_recipes(meta, rng, numbers)
+        ]
     else:
         data = original.read_bytes()
         fixed = _zip_recipes(fmt, data, rng)
+        if fmt == "irep":
+            header = _json_header(_members(data))
+            fixed += [
+                {"op": "member", "action": "header", "family": "numbers", **r}
+                for r in _number_recipes(header, rng, numbers)
+            ]
     n_random = max(n - len(fixed), n // 3)
     if fmt == "store":
         rand = _store_random(original, rng, n_random)
@@ -716,6 +779,8 @@ def plan(fmt: str, original: Path, n: int, seed: int) -> list[Recipe]:
 
 
 def family(recipe: Recipe) -> str:
+    if "family" in recipe:
+        return str(recipe["family"])
     return {"meta_raw": "meta", "swap_files": "member"}.get(recipe["op"], recipe["op"])
 
 
@@ -766,8 +831,11 @@ def _set_json_header(
     members[i] = ("header.npy", _npy(np.frombuffer(blob, np.uint8)))
 
 
+_SPECIAL = {"NaN": math.nan, "Infinity": math.inf, "-Infinity": -math.inf, "big_int": 10**400}
+
+
 def _value(v: Any) -> Any:
-    return {"NaN": math.nan, "Infinity": math.inf}.get(v, v) if isinstance(v, str) else v
+    return _SPECIAL.get(v, v) if isinstance(v, str) else v
 
 
 def _set_path(obj: Any, dotted: str, value: Any) -> None:
@@ -781,7 +849,7 @@ def _set_path(obj: Any, dotted: str, value: Any) -> None:
     elif value == "flip":
         value = old ^ 1
     if isinstance(obj, list):
-        obj[int(last)] = value
+        obj[int(last)] = _value(value)
     else:
         obj[last] = _value(value)
 

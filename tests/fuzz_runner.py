@@ -11,11 +11,11 @@ next one. Whatever the child prints between a mutant's two marks (a library's wa
 is that mutant's too.
 
 Outcomes: ``refused`` (a FileFormatError naming the path, or FileNotFoundError where the
-path is missing), ``equal`` (loaded, every array and field the same as the original's) and
-the escapes: ``escaped`` (any other exception, or an error that does not name the file),
-``changed`` (loaded with other content), ``warned`` (a Python warning), ``printed`` (a
-line on stderr), ``crashed``, ``hung``, ``engine`` (the mutant could not be built: a bug
-here, not in vcs).
+path is missing), ``equal`` (loaded, every array and field the same as the original's, and
+saved again the same) and the escapes: ``escaped`` (any other exception, or an error that
+does not name the file), ``changed`` (loaded with other content, or saved again with
+other), ``warned`` (a Python warning), ``printed`` (a line on stderr), ``crashed``,
+``hung``, ``engine`` (the mutant could not be built: a bug here, not in vcs).
 """
 
 from __future__ import annotations
@@ -166,8 +166,16 @@ def _judge(fmt: str, recipe: fm.Recipe, path: Path, reference: dict[str, Any]) -
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            got = _content(fmt, _load(fmt, path))
+            loaded = _load(fmt, path)
+            got = _content(fmt, loaded)
             outcome, detail = ("equal", "") if got == reference else ("changed", "")
+            if outcome == "equal" and fmt != "store":
+                # What loads must save again as it was (a number no float holds once loaded
+                # and failed only there).
+                again = path.with_name("resaved" + path.suffix)
+                loaded.save(again)
+                if _content(fmt, _load(fmt, again)) != reference:
+                    outcome, detail = "changed", "saved again with other content"
         except FileFormatError as exc:
             named = str(path) in str(exc)
             outcome, detail = ("refused" if named else "escaped"), str(exc)[:300]

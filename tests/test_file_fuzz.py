@@ -56,6 +56,8 @@ def test_every_mutant_is_refused_or_loads_unchanged(originals, tmp_path):
             "path",
         ):
             assert (fmt, family) in families
+    # Numbers no float or 64 bits hold, at every number of the JSON headers.
+    assert {("irep", "numbers"), ("store", "numbers")} <= families
     bombs = [r for r in results if r.family == "bomb"]
     assert bombs and all(r.outcome == "refused" and r.peak_mb < 64 for r in bombs), bombs
 

@@ -4,6 +4,7 @@ the commands."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -66,13 +67,37 @@ class JointFidelity:
         """A joint read from a file, its fields checked for type."""
         return cls(
             name=str(record["name"]),
-            span=float(record["span"]),
-            query_error=float(record["query_error"]),
-            inverse_error=float(record["inverse_error"]),
-            image_change=float(record["image_change"]),
-            resolution=float(record["resolution"]),
+            span=_measure(record, "span", positive=True),
+            query_error=_measure(record, "query_error"),
+            # NaN where the inverse map held nothing out; infinite where the joint changes
+            # no pixel.
+            inverse_error=_measure(record, "inverse_error", nan=True),
+            image_change=_measure(record, "image_change"),
+            resolution=_measure(record, "resolution", infinite=True),
             resolved=_flag(record["resolved"]),
         )
+
+
+def _measure(
+    record: Mapping[str, Any],
+    key: str,
+    *,
+    positive: bool = False,
+    nan: bool = False,
+    infinite: bool = False,
+) -> float:
+    """A non-negative number of a record read from a file (ValueError otherwise)."""
+    value = record[key]
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TypeError(f"{key} is {value!r}, not a number")
+    x = float(value)
+    if math.isnan(x) and nan:
+        return x
+    if not (x > 0 if positive else x >= 0) or (math.isinf(x) and not infinite):
+        raise ValueError(
+            f"{key} is {value!r}, not a {'positive' if positive else 'non-negative'} measure"
+        )
+    return x
 
 
 @dataclass(frozen=True)
@@ -167,7 +192,7 @@ class FidelityReport:
         return cls(
             joints=tuple(JointFidelity.from_record(j) for j in joints),
             distinguishability=distinguishability,
-            tolerance=float(record["tolerance"]),
+            tolerance=_measure(record, "tolerance", positive=True),
             n_probes=int(record["n_probes"]),
             dof=int(record["dof"]),
             command_dof=int(record["command_dof"]),

@@ -145,6 +145,14 @@ def _net_config(header: dict[str, Any], dotted: str, sizes: tuple[int, int], wha
         raise _Bad(f"{dotted}.activation is not a name")
     if not isinstance(config.get("params", {}), dict):
         raise _Bad(f"{dotted}.params is not a table")
+    for count in ("best_epoch", "n_epochs"):  # absent from the oldest files
+        if count in config:
+            _int(header, f"{dotted}.{count}", 0)
+    rmse = config.get("validation_rmse", [])
+    if not isinstance(rmse, list) or not all(
+        isinstance(x, int | float) and not isinstance(x, bool) and not x < 0 for x in rmse
+    ):  # NaN where nothing was held out
+        raise _Bad(f"{dotted}.validation_rmse is {rmse!r}, not held-out errors")
     if (n_in, n_out) != sizes:
         raise _Bad(f"the {what} is {n_in} -> {n_out}, {sizes[0]} -> {sizes[1]} are needed")
     return config
@@ -240,6 +248,41 @@ def _expected_shapes(
     return shapes
 
 
+#: No field of the header is an integer beyond 64 bits (JSON has no limit, numpy and torch do).
+_INT64 = (-(1 << 63), (1 << 63) - 1)
+
+
+def _check_numbers(value: Any, where: str) -> None:
+    """Refuse, anywhere in the header, the numbers vcs never writes and Python cannot use
+    as it reads them: infinities (a float's conversion to an integer overflows) and integers
+    beyond 64 bits (``10**400`` overflows a float). NaN is a value some fields hold (the
+    maps' held-out error, where nothing was held out), infinity one (a joint's resolution,
+    where it changes no pixel); the fields check those."""
+    if isinstance(value, dict):
+        for key, item in value.items():
+            _check_numbers(item, f"{where}.{key}" if where else str(key))
+    elif isinstance(value, list):
+        for i, item in enumerate(value):
+            _check_numbers(item, f"{where}.{i}")
+    elif isinstance(value, bool):
+        return
+    elif isinstance(value, int) and not _INT64[0] <= value <= _INT64[1]:
+        shown = (
+            f"{value:.3e}"
+            if abs(value) < 10**300
+            else f"an integer of {len(str(abs(value)))} digits"
+        )
+        raise _Bad(f"{where} is {shown}, beyond the 64 bits any field holds")
+    elif isinstance(value, float) and math.isinf(value) and not _may_be_infinite(where):
+        raise _Bad(f"{where} is {value!r}; only a joint's resolution may be infinite")
+
+
+def _may_be_infinite(where: str) -> bool:
+    # A joint that changes no pixel is resolved to no finer than infinity (vcs.irep.fidelity).
+    parts = where.split(".")
+    return len(parts) == 4 and parts[:2] == ["fidelity", "joints"] and parts[3] == "resolution"
+
+
 def check_header(
     header: dict[str, Any], what: str
 ) -> dict[str, tuple[str, tuple[int, ...], int | None]]:
@@ -253,6 +296,7 @@ def check_header(
         that are not exactly those the other sizes need, of the right dtype and shape.
     """
     try:
+        _check_numbers(header, "")
         if not isinstance(_field(header, "dof_evidence"), str):
             raise _Bad("dof_evidence is not text")
         if not isinstance(header.get("sightings_note", ""), str | None):

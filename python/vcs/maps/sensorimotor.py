@@ -314,6 +314,13 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
             raise InputError(
                 f"validation_fraction must be in [0, 1), got {self.validation_fraction!r}"
             )
+        seed = self.random_state
+        if (
+            isinstance(seed, bool)
+            or not isinstance(seed, int | np.integer)
+            or not 0 <= seed < 2**63
+        ):
+            raise InputError(f"random_state must be an integer in [0, 2**63), got {seed!r}")
         check_number("learning_rate", self.learning_rate, minimum=0.0, inclusive=False)
         check_number("weight_decay", self.weight_decay, minimum=0.0)
         check_choice("input_scale", self.input_scale, get_args(InputScale))
