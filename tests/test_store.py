@@ -441,6 +441,44 @@ def test_a_version_1_store_is_read_unverified_and_upgraded_by_a_write(tmp_path, 
     new.verify()
 
 
+def _version_1_store(folder, rng):
+    """A store as vcs wrote it before checksums: six of ten rows written, version 1."""
+    store = _small(folder)
+    imgs, q = _chunk(rng, 10)
+    store.write(0, imgs[:6], q[:6])
+    store.close()
+    meta = json.loads((folder / "meta.json").read_text())
+    del meta["checksums"], meta["meta_crc32"]
+    (folder / "meta.json").write_text(json.dumps({**meta, "version": 1}))
+    return imgs, q
+
+
+def test_a_version_1_store_holding_nan_is_a_damaged_file(tmp_path):
+    """write() never stores a NaN, so one in q.npy is damage (no checksum says so in a
+    version-1 store): FileFormatError naming the file and the row, not the InputError that
+    Sightings raises for a caller's NaN; and a write does not bless it with checksums."""
+    rng = np.random.default_rng(7)
+    folder = tmp_path / "s"
+    imgs, _ = _version_1_store(folder, rng)
+    q = np.load(folder / "q.npy", mmap_mode="r+")
+    q[4, 1] = np.nan
+    q.flush()
+    del q
+    old = SightingStore.open(folder)
+    with pytest.raises(FileFormatError, match=r"s/q.npy: row 4 of q is \[.*nan\], not finite") as e:
+        old.to_sightings()
+    assert not isinstance(e.value, InputError)
+    np.testing.assert_array_equal(old.to_sightings(slice(0, 4)).images, imgs[:4])  # rows before
+    with pytest.raises(FileFormatError, match="row 4 of q"):
+        old.to_sightings([5, 4])
+    old.close()
+    rw = SightingStore.open(folder, "r+")
+    with pytest.raises(FileFormatError, match="row 4 of q"):
+        rw.write(6, imgs[6:], rng.standard_normal((4, 2)))
+    rw.close()
+    assert json.loads((folder / "meta.json").read_text())["version"] == 1
+
+
 def test_sizes_that_overflow_int64_are_refused(tmp_path):
     """n * H * W * 3 of a store claiming 2**62 rows wraps around in numpy's int64; the check
     is done in Python integers."""

@@ -63,7 +63,10 @@ def _output_file(path: str | None, option: str) -> None:
         folder = check_destination(path).parent
     except IsADirectoryError:
         raise InputError(f"{option} {path}: is a folder; give a file name") from None
-    except (FileNotFoundError, InputError) as exc:
+    except FileNotFoundError:
+        where = Path(path).parent
+        raise InputError(f"{option} {path}: the folder {where} does not exist") from None
+    except InputError as exc:
         raise InputError(f"{option} {exc}") from None
     if not os.access(folder, os.W_OK):
         raise InputError(f"{option} {path}: the folder {folder} is not writable")

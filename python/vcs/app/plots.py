@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
+from vcs._names import plot_text
 from vcs.io.figures import plt, save_figure
 
 __all__ = ["save_figure", "scree_plot", "vcs_scatter"]
@@ -26,6 +27,9 @@ def scree_plot(
         The estimated degrees of freedom, drawn as a vertical marker.
     path : str or Path
         PNG file to write.
+    title : str, optional
+        Drawn as given (a file name in it is not read as mathtext); default "Residual
+        variance (scree plot)".
     """
     rv = np.asarray(residual_variance, dtype=float)
     dims = np.arange(1, len(rv) + 1)
@@ -45,7 +49,7 @@ def scree_plot(
     ax.set_xlabel("embedding dimension")
     ax.set_ylabel("residual variance")
     ax.set_xticks(dims)
-    ax.set_title(title or "Residual variance (scree plot)")
+    ax.set_title(plot_text(title) if title else "Residual variance (scree plot)")
     ax.grid(alpha=0.3)
     return save_figure(fig, path)
 
@@ -58,14 +62,15 @@ def vcs_scatter(
     label: str = "q",
     title: str = "Visual Configuration Space",
 ) -> Path:
-    """The first two VCS coordinates, coloured by a joint value."""
+    """The first two VCS coordinates, coloured by a joint value; ``label`` (the joint's name)
+    and ``title`` are drawn as given, never as mathtext."""
     emb = np.asarray(embedding, dtype=float)
     fig, ax = plt.subplots(figsize=(4.2, 3.6))
     second = emb[:, 1] if emb.shape[1] > 1 else np.zeros(len(emb))
     sc = ax.scatter(emb[:, 0], second, c=np.asarray(colour), s=4, cmap="viridis")
-    fig.colorbar(sc, ax=ax, label=label)
+    fig.colorbar(sc, ax=ax, label=plot_text(label))
     ax.set_xlabel("$v_1$")
     ax.set_ylabel("$v_2$")
-    ax.set_title(title)
+    ax.set_title(plot_text(title))
     ax.set_aspect("equal", adjustable="datalim")
     return save_figure(fig, path)

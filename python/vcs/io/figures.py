@@ -1,4 +1,9 @@
-"""Figures written to disk: matplotlib without a display, PNGs written atomically."""
+"""Figures written to disk: matplotlib without a display, PNGs written atomically.
+
+A name a user gave (a joint, a camera, a file) goes into a figure's text through
+:func:`vcs._names.plot_text`, so that matplotlib draws it as given: unescaped, ``$\\foo$`` is
+mathtext that fails when the figure is drawn, and a lone surrogate cannot be drawn at all.
+"""
 
 from __future__ import annotations
 

@@ -13,7 +13,6 @@ and ``joint_names`` (unicode string arrays).
 
 from __future__ import annotations
 
-import csv
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -27,6 +26,7 @@ from vcs._joints import still_joints
 from vcs.errors import FileFormatError, InputError
 from vcs.io.atomic import atomic_write
 from vcs.io.bags import BagFrames, read_bag_frames
+from vcs.io.command_csv import read_q_csv
 from vcs.io.images import read_image
 from vcs.io.safe_npz import NpyHeader, SafeArchive
 from vcs.io.untrusted import memory_budget, open_regular
@@ -283,7 +283,8 @@ class Sightings:
         # open_regular refuses a missing path, a folder or a FIFO before OpenCV sees it (a
         # missing file would print a warning of OpenCV's own and look like a bad video).
         open_regular(video, "video").close()
-        cap = cv2.VideoCapture(str(video))
+        # OpenCV's stubs say str, but its binding takes bytes too (the name's own bytes).
+        cap = cv2.VideoCapture(_opencv_path(video))  # type: ignore[arg-type]
         try:
             if not cap.isOpened():
                 raise FileFormatError(f"{video}: cannot be opened as a video")
@@ -358,68 +359,23 @@ class Sightings:
         return cls(np.stack(frames), q, (camera_name,), names)
 
 
+def _opencv_path(path: str | os.PathLike[str]) -> str | bytes:
+    """``path`` as OpenCV can take it: text, or the file system's own bytes for a name that
+    is not UTF-8 (Python holds its undecodable bytes as lone surrogates, and OpenCV's
+    conversion of those to UTF-8 crashes the process)."""
+    text = os.fspath(path)
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return os.fsencode(text)
+    return text
+
+
 def _take(room: int, n_bytes: int, what: str) -> int:
     """What is left of a memory budget once ``n_bytes`` more are held, or FileFormatError."""
     if n_bytes > room:
         raise FileFormatError(f"{what} would take more memory than this process can give them")
     return room - n_bytes
-
-
-# A command row is a few numbers; a CSV of this size is not one of commands.
-_MAX_CSV_BYTES = 1 << 30
-
-
-def read_q_csv(path: str | os.PathLike[str]) -> tuple[NDArray[np.float64], tuple[str, ...] | None]:
-    """Read a CSV of motor commands, one row per image; the header row is optional.
-
-    Returns
-    -------
-    q : ndarray of shape (n_rows, n_dof)
-    joint_names : tuple of str or None
-        The header, when the first row is not numbers.
-
-    Raises
-    ------
-    FileNotFoundError
-        ``path`` does not exist.
-    FileFormatError
-        Not a regular UTF-8 text file, ragged rows, a value that is not a finite number (line
-        number given), or no rows.
-    """
-    with open_regular(path, "CSV of commands") as fh:
-        raw = fh.read(_MAX_CSV_BYTES + 1)
-    if len(raw) > _MAX_CSV_BYTES:
-        raise FileFormatError(f"{path}: more than {_MAX_CSV_BYTES} bytes, not a CSV of commands")
-    try:
-        text = raw.decode("utf-8-sig")
-        lines = csv.reader(text.splitlines())
-        rows = [(i + 1, r) for i, r in enumerate(lines) if r and any(c.strip() for c in r)]
-    except UnicodeDecodeError as e:
-        raise FileFormatError(f"{path}: not UTF-8 text ({e})") from None
-    except csv.Error as e:
-        raise FileFormatError(f"{path}: not a CSV ({e})") from None
-    if not rows:
-        raise FileFormatError(f"{path} has no rows")
-    header = None
-    try:
-        [float(c) for c in rows[0][1]]
-    except ValueError:
-        header = tuple(c.strip() for c in rows[0][1])
-        rows = rows[1:]
-    if not rows:
-        raise FileFormatError(f"{path} has a header but no rows")
-    width = len(header) if header is not None else len(rows[0][1])
-    q = np.empty((len(rows), width))
-    for k, (line, row) in enumerate(rows):
-        if len(row) != width:
-            raise FileFormatError(f"{path}, line {line}: {len(row)} values, expected {width}")
-        try:
-            q[k] = [float(c) for c in row]
-        except ValueError as e:
-            raise FileFormatError(f"{path}, line {line}: {e}") from None
-        if not np.all(np.isfinite(q[k])):
-            raise FileFormatError(f"{path}, line {line}: values must be finite")
-    return q, header
 
 
 _MEMBERS = ("images", "q", "camera_names", "joint_names")

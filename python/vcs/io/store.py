@@ -396,14 +396,29 @@ class SightingStore:
         ------
         InputError
             A row that is not complete.
+        FileFormatError
+            A row that does not match its checksum, or (a version-1 store has none) whose
+            commands are not finite: :meth:`write` never stores such, so the file is damaged.
         """
         sel = self._rows(rows)
         self._verify(sel, ("images", "q"))
         # np.array copies: the Sightings must not keep the store's files mapped (or be
         # read-only because the store is).
-        return Sightings(
-            np.array(self.images[sel]), np.array(self.q[sel]), self.camera_names, self.joint_names
-        )
+        q = np.array(self.q[sel])
+        self._refuse_non_finite(q, np.arange(len(self))[sel])
+        return Sightings(np.array(self.images[sel]), q, self.camera_names, self.joint_names)
+
+    def _refuse_non_finite(self, q: NDArray[np.float64], rows: NDArray[np.int64]) -> None:
+        """FileFormatError naming ``q.npy`` and the first row of ``q`` (rows ``rows`` of the
+        store) that is not finite: damage, not a caller's mistake, whatever Sightings would
+        say of it."""
+        bad = ~np.isfinite(q).all(axis=1)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise FileFormatError(
+                f"{self.folder / _FILES['q']}: row {int(rows[k])} of q is {q[k].tolist()}, "
+                "not finite: the store is damaged"
+            )
 
     def silhouettes(self, rows: slice | ArrayLike | None = None) -> NDArray[np.bool_]:
         """Unpacked robot silhouettes of some complete rows: ``(b, H, W)`` or
@@ -565,6 +580,9 @@ class SightingStore:
             meta["sampling"] = sampling
         files = {name: self.folder / _FILES[name] for name in self._arrays()}
         if self._sums is None:  # a version-1 store: checksum every complete row
+            # ...but not damage: a checksum would make it look written.
+            done = np.arange(int(complete))
+            self._refuse_non_finite(np.asarray(self.q[: int(complete)]), done)
             rows = block_rows_for(int(np.prod(self.image_shape)))
             self._sums = BlockChecksums(rows, {}, files)
             self._dirty = (0, int(complete))

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.neighbors import NearestNeighbors
 
+from vcs._names import plot_text
 from vcs._progress import progress_bar
 from vcs._validation import check_choice, check_number
 from vcs.errors import InputError
@@ -350,7 +351,8 @@ def plot_figure6(
     Parameters
     ----------
     results : mapping of str to Figure6Result
-        Robot name to its result.
+        Robot name to its result; the names (and units) are drawn as given, never as
+        mathtext.
     path : str or Path
         PNG to write (atomically).
     units : mapping of str to str, optional
@@ -367,10 +369,10 @@ def plot_figure6(
             epochs, r.image_curve, color="tab:red", label=f"from images: {r.image_rmse:.3g}"
         )
         ax.semilogy(epochs, r.vcs_curve, color="tab:blue", label=f"from VCS v: {r.vcs_rmse:.3g}")
-        ax.set_title(f"{name}: {r.ratio:.1f}x lower error from v")
+        ax.set_title(f"{plot_text(name)}: {r.ratio:.1f}x lower error from v")
         ax.set_xlabel("epoch")
         unit = (units or {}).get(name, "q units")
-        ax.set_ylabel(f"held-out RMS error of q ({unit})")
+        ax.set_ylabel(f"held-out RMS error of q ({plot_text(unit)})")
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=8)
     fig.suptitle(

@@ -13,6 +13,7 @@ from urllib.parse import quote
 
 import numpy as np
 
+from vcs._names import encodable
 from vcs.errors import InputError
 
 __all__ = ["CSS", "IMAGE_SUFFIXES", "html_page", "relative_src", "table"]
@@ -87,26 +88,32 @@ def relative_src(folder: Path, figure: str | os.PathLike[str], caption: str) -> 
             f"figure {caption!r}: {os.fspath(p)!r} lies outside the report folder "
             f"{os.fspath(folder)!r} (a relative path is read from the current directory)"
         ) from None
-    # Percent-encode: a '#', '?' or space in a file name would otherwise cut the URL.
-    return quote(rel.as_posix())
+    # Percent-encode: a '#', '?' or space in a file name would otherwise cut the URL. A byte
+    # of the name that is not UTF-8 (a surrogateescape surrogate) goes as itself, %80, so that
+    # the link finds the file the file system holds.
+    return quote(rel.as_posix(), errors="surrogateescape")
 
 
 def html_page(title: str, body: Sequence[str]) -> str:
-    """A whole HTML document: ``title`` (escaped here) and the ``body``'s HTML lines."""
-    return "\n".join(
-        [
-            "<!DOCTYPE html>",
-            '<html lang="en">',
-            "<head>",
-            '<meta charset="utf-8">',
-            '<meta name="viewport" content="width=device-width, initial-scale=1">',
-            f"<title>{html.escape(title)}</title>",
-            f"<style>{CSS}</style>",
-            "</head>",
-            "<body>",
-            *body,
-            "</body>",
-            "</html>",
-            "",
-        ]
+    """A whole HTML document: ``title`` (escaped here) and the ``body``'s HTML lines, with
+    every lone surrogate of a name in them spelled out (:func:`vcs._names.encodable`), so that
+    the page always encodes as UTF-8."""
+    return encodable(
+        "\n".join(
+            [
+                "<!DOCTYPE html>",
+                '<html lang="en">',
+                "<head>",
+                '<meta charset="utf-8">',
+                '<meta name="viewport" content="width=device-width, initial-scale=1">',
+                f"<title>{html.escape(title)}</title>",
+                f"<style>{CSS}</style>",
+                "</head>",
+                "<body>",
+                *body,
+                "</body>",
+                "</html>",
+                "",
+            ]
+        )
     )

@@ -12,6 +12,7 @@ import numpy as np
 from matplotlib.ticker import MaxNLocator
 from numpy.typing import ArrayLike, NDArray
 
+from vcs._names import plot_text
 from vcs._validation import check_images
 from vcs.app.report.words import q_text
 from vcs.errors import InputError
@@ -141,14 +142,21 @@ def obstacle_figure(
     return save_figure(fig, Path(path))
 
 
+def _literal_lines(text: str) -> str:
+    """A caller's title drawn as given, its ``"\\n"`` still breaking lines: it may hold a
+    picture's file name, which must not be read as mathtext."""
+    return "\n".join(plot_text(line) for line in str(text).split("\n"))
+
+
 def pictures_figure(panels: Sequence[tuple[ArrayLike, str]], path: str | os.PathLike[str]) -> Path:
     """Pictures side by side, each titled (a start or goal as given beside the sighting
-    nearest to it); ``panels`` are ``(picture (H, W, 3) uint8, title)``."""
+    nearest to it); ``panels`` are ``(picture (H, W, 3) uint8, title)``, each title drawn as
+    given (``"\\n"`` breaks a line; ``$`` is no mathtext)."""
     if not panels:
         raise InputError("no pictures to draw")
     fig, axes = plt.subplots(1, len(panels), figsize=(2.4 * len(panels), 2.9), squeeze=False)
     for ax, (picture, title) in zip(axes[0], panels, strict=True):
-        _panel(ax, np.asarray(picture, dtype=np.uint8), title)
+        _panel(ax, np.asarray(picture, dtype=np.uint8), _literal_lines(title))
     return save_figure(fig, Path(path))
 
 
@@ -217,7 +225,8 @@ def outcomes_figure(
 ) -> Path:
     """A horizontal bar per outcome of the planning trials (``{"planned, collision-free":
     18, "refused: start_blocked": 2}``), the count at the end of each bar; the ``good``
-    outcomes green (default: those that start with "planned, collision"), the others red."""
+    outcomes green (default: those that start with "planned, collision"), the others red.
+    The outcomes are drawn as given, never as mathtext."""
     labels = [str(k) for k in outcomes]
     counts = [int(v) for v in outcomes.values()]
     if not labels:
@@ -230,7 +239,7 @@ def outcomes_figure(
     ax.barh(y, counts, color=colours)
     for yi, n in zip(y, counts, strict=True):
         ax.text(n, yi, f" {n}", va="center", fontsize=9)
-    ax.set_yticks(y, labels, fontsize=9)
+    ax.set_yticks(y, [plot_text(lab) for lab in labels], fontsize=9)
     ax.set_xlabel("start/goal pairs")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlim(0, max(counts) * 1.15 + 0.5)

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from vcs._names import plot_text
 from vcs.app.report.words import clearance_words, q_text
 from vcs.errors import InputError
 from vcs.io.figures import plt, save_figure
@@ -45,8 +46,12 @@ def joint_space_figure(
     q : array-like of shape (n_sightings, n_joints)
     node_free : array-like of bool, shape (n_sightings,)
     routes : sequence of ndarray of shape (n_points, n_joints)
+    joint_names : sequence of str
+        One per column of ``q``, the axes' labels.
     labels, clearances : one per route, optional
         A route's name, and its :attr:`RoadmapPath.clearance`.
+
+    The names and labels are drawn as given, never as mathtext.
     """
     qs = np.asarray(q, dtype=np.float64)
     free = np.asarray(node_free, dtype=bool)
@@ -65,14 +70,14 @@ def joint_space_figure(
         for k, route in enumerate(routes):
             r = np.asarray(route, dtype=np.float64)
             colour = colours(k % 10)
-            name = labels[k] if k < len(labels) else f"route {k + 1}"
+            name = plot_text(labels[k]) if k < len(labels) else f"route {k + 1}"
             if k < len(clearances):
                 name += f": {clearance_words(clearances[k])}"
             ax.plot(r[:, a], r[:, b], "-", color=colour, lw=1.5, label=name)
             ax.plot(r[0, a], r[0, b], "o", color=colour, ms=5)
             ax.plot(r[-1, a], r[-1, b], "*", color=colour, ms=9)
-        ax.set_xlabel(joint_names[a])
-        ax.set_ylabel(joint_names[b])
+        ax.set_xlabel(plot_text(joint_names[a]))
+        ax.set_ylabel(plot_text(joint_names[b]))
     for ax in axes.ravel()[len(pairs) :]:
         ax.set_axis_off()
     if routes:
@@ -98,6 +103,8 @@ def overlap_figure(
     ----------
     scene : array-like of uint8, shape (n_cameras, H, W, 3)
     robot, obstacle : array-like of bool, shape (n_cameras, H, W)
+    title : str, optional
+        Drawn as given, never as mathtext.
     """
     pictures = np.asarray(scene, dtype=np.uint8)
     r, o = np.asarray(robot, dtype=bool), np.asarray(obstacle, dtype=bool)
@@ -114,7 +121,7 @@ def overlap_figure(
         ax.set_title(f"camera {c}: {shared} px shared", fontsize=8)
         ax.set_axis_off()
     if title:
-        fig.suptitle(title, fontsize=9)
+        fig.suptitle(plot_text(title), fontsize=9)
     fig.tight_layout()
     return save_figure(fig, Path(path))
 
@@ -125,14 +132,14 @@ def pair_ends_figure(
 ) -> Path:
     """The start and goal of each pair: a row per pair, ``(label, start picture, goal
     picture, start q, goal q)``, each picture titled with the commands it was given or
-    located at."""
+    located at; the labels are drawn as given, never as mathtext."""
     if not rows:
         raise InputError("no pairs to draw")
     fig, axes = plt.subplots(len(rows), 2, figsize=(4.4, 2.1 * len(rows)), squeeze=False)
     for (label, start, goal, qa, qb), (left, right) in zip(rows, axes, strict=True):
         for ax, picture, q, side in ((left, start, qa, "start"), (right, goal, qb, "goal")):
             ax.imshow(np.asarray(picture, dtype=np.uint8), interpolation="nearest")
-            ax.set_title(f"{label} {side}\nq ({q_text(q)})", fontsize=7)
+            ax.set_title(f"{plot_text(label)} {side}\nq ({q_text(q)})", fontsize=7)
             ax.set_axis_off()
     fig.tight_layout()
     return save_figure(fig, Path(path))

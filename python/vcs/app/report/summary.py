@@ -94,4 +94,6 @@ def write_summary(folder: str | os.PathLike[str], summary: Mapping[str, Any]) ->
     text = json.dumps(data, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    return write_bytes(folder / "summary.json", text.encode("utf-8"))
+    # A lone surrogate (a file name's undecodable byte) as its JSON escape, "\udc80": UTF-8
+    # cannot hold it, and the escape reads back as the same string.
+    return write_bytes(folder / "summary.json", text.encode("utf-8", "backslashreplace"))

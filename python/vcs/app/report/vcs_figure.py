@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from vcs._names import plot_text
 from vcs.errors import InputError
 from vcs.io.figures import plt, save_figure
 
@@ -73,7 +74,8 @@ def vcs_path_figure(
     path : str or path-like
         Image file to write (PNG unless the suffix says otherwise), atomically.
     joint_names : sequence of str
-        One name per column of ``q``.
+        One name per column of ``q``; drawn as given, never as mathtext (as are
+        ``route_labels`` and ``title``).
     node_free : array-like of bool, shape (N,), optional
         :attr:`vcs.plan.roadmap.VisualRoadmap.node_free`; the ``False`` nodes, deleted by the
         obstacle, are drawn in black over the others.
@@ -119,6 +121,8 @@ def vcs_path_figure(
     names = [str(j) for j in joint_names]
     if len(names) != q_arr.shape[1]:
         raise InputError(f"{len(names)} joint_names for {q_arr.shape[1]} columns of q")
+    # As matplotlib must draw them: a header such as "$\foo$" is a name, not mathtext.
+    shown = [plot_text(j) for j in names]
     deleted = np.zeros(n, dtype=bool)
     if node_free is not None:
         free = np.asarray(node_free)
@@ -171,7 +175,7 @@ def vcs_path_figure(
             nearest = order[np.where(take_left, left, right)]
             return x, q_arr[nearest, 0]
 
-        y_label = f"{names[0]} (first joint; dof 1)"
+        y_label = f"{shown[0]} (first joint; dof 1)"
 
     n_panels = min(len(names), _MAX_PANELS)
     n_cols = n_panels if n_panels <= 2 else 2
@@ -190,7 +194,7 @@ def vcs_path_figure(
     for j, ax in enumerate(flat[:n_panels]):
         # Rasterised: thousands of dots would make a vector file (pdf, svg) slow to open.
         sc = ax.scatter(x_all, y_all, c=q_arr[:, j], s=4, cmap="viridis", rasterized=True)
-        fig.colorbar(sc, ax=ax, label=names[j])
+        fig.colorbar(sc, ax=ax, label=shown[j])
         if deleted.any():
             ax.scatter(
                 x_all[deleted],
@@ -211,7 +215,7 @@ def vcs_path_figure(
             ax.plot(rx[-1:], ry[-1:], "*", color="red", mec="black", ms=7, mew=0.5)
             if route_labels:
                 ax.annotate(
-                    route_labels[k],
+                    plot_text(route_labels[k]),
                     (rx[-1], ry[-1]),
                     xytext=(3, 3),
                     textcoords="offset points",
@@ -225,7 +229,7 @@ def vcs_path_figure(
             ax.plot(gx, gy, "*", color="red", mec="black", ms=13, label="goal")
         ax.set_xlabel("$v_1$")
         ax.set_ylabel(y_label)
-        ax.set_title(f"coloured by {names[j]}", fontsize=9)
+        ax.set_title(f"coloured by {shown[j]}", fontsize=9)
         if dof >= 2:
             # Distances in the VCS mean something (geodesics); do not stretch one axis.
             ax.set_aspect("equal", adjustable="datalim")
@@ -236,7 +240,7 @@ def vcs_path_figure(
     if handles:
         fig.legend(handles, labels, loc="outside lower center", ncol=len(handles), fontsize=8)
     extra = f" (first 4 of {len(names)} joints)" if len(names) > _MAX_PANELS else ""
-    head = title or "Visual Roadmap in the VCS"
+    head = plot_text(title) if title else "Visual Roadmap in the VCS"
     fig.suptitle(f"{head}{extra}" + (f", dof {dof}: $v_1, v_2$ shown" if dof > 2 else ""))
     return save_figure(fig, Path(path))
 
