@@ -4,7 +4,10 @@
   or a file;
 * :mod:`~vcs.io.bags` -- a ROS bag's frames paired with its joint states (needs the ``ros``
   extra), with :mod:`~vcs.io.ros_images` decoding the frames; :mod:`~vcs.io.bag_sightings`
-  -- :func:`read_bag`, the sightings of a bag and how they were paired;
+  -- :func:`read_bag`, the sightings of a bag and how they were paired; a stranger's bag is
+  checked before rosbags reads it (:mod:`~vcs.io.bag_source`: its files, the expansion of
+  its compressed chunks and messages, its checksums and message types, in the ``bag_*``
+  modules);
 * :mod:`~vcs.io.store` -- :class:`SightingStore`: many sightings on disk, in chunks, with
   its metadata (:mod:`~vcs.io.store_meta`) and block checksums
   (:mod:`~vcs.io.store_checksums`);
