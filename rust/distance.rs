@@ -62,13 +62,25 @@ pub(crate) fn check_data(name: &str, x: &[f32], n: usize, d: usize) -> Result<()
     if n == 0 || d == 0 {
         return Err(Error::Shape(format!("{name} is empty ({n} x {d})")));
     }
-    let finite = if x.len() < PARALLEL_THRESHOLD {
-        x.iter().all(|v| v.is_finite())
+    // The largest magnitude, NaN and infinity read as infinite.
+    let largest =
+        |c: &[f32]| c.iter().fold(0.0f32, |m, v| if v.is_finite() { m.max(v.abs()) } else { f32::INFINITY });
+    let max_abs = if x.len() < PARALLEL_THRESHOLD {
+        largest(x)
     } else {
-        x.par_chunks(4096).all(|c| c.iter().all(|v| v.is_finite()))
+        x.par_chunks(4096).map(largest).reduce(|| 0.0, f32::max)
     };
-    if !finite {
+    if !max_abs.is_finite() {
         return Err(Error::NonFinite(format!("{name} holds NaN or infinite values")));
+    }
+    // A squared distance sums d squared differences of up to twice the largest value: past
+    // this it is infinite in float32, and infinite candidates are never neighbours.
+    let limit = (f32::MAX / (4.0 * d as f32)).sqrt();
+    if max_abs > limit {
+        return Err(Error::InvalidArgument(format!(
+            "{name} holds values up to {max_abs:e}; beyond {limit:e} the squared distances of \
+             {d} features overflow float32 (scale the data down)"
+        )));
     }
     Ok(())
 }
@@ -189,5 +201,19 @@ mod tests {
         assert!(matches!(pairwise_sq_distances(&[1.0, 2.0, 3.0], 2, 2), Err(Error::Shape(_))));
         assert!(matches!(pairwise_sq_distances(&[], 0, 2), Err(Error::Shape(_))));
         assert!(matches!(pairwise_sq_distances(&[1.0, f32::NAN], 1, 2), Err(Error::NonFinite(_))));
+        assert!(matches!(pairwise_sq_distances(&[1.0, f32::INFINITY], 1, 2), Err(Error::NonFinite(_))));
+    }
+
+    #[test]
+    fn refuses_values_whose_squared_distances_overflow() {
+        // 3e38 is finite, its square is not: every distance would be infinite.
+        let x = [3e38f32, 0.0, 0.0, 1.0];
+        assert!(
+            matches!(pairwise_sq_distances(&x, 2, 2), Err(Error::InvalidArgument(m)) if m.contains("overflow"))
+        );
+        // Just inside the limit the distances are finite.
+        let limit = (f32::MAX / 8.0).sqrt() * 0.99;
+        let d = pairwise_sq_distances(&[limit, limit, -limit, -limit], 2, 2).unwrap();
+        assert!(d.iter().all(|v| v.is_finite()) && d[1] > 0.0);
     }
 }

@@ -499,6 +499,7 @@ _IREP_REPLACE = (
     "v_swapped_with_q",
     "x_mean_swapped",
     "features_zeros",
+    "features_huge_signed",
 )
 
 
@@ -919,6 +920,9 @@ def _irep_replace(members: list[tuple[str, bytes | _Raw]], value: str) -> None:
         put("inverse.x_mean", arrays["forward.x_mean"])
     elif value == "features_zeros":
         put("features", np.zeros_like(arrays["features"]))
+    elif value == "features_huge_signed":
+        # Finite, but squared past float32: the query's neighbour search overflowed.
+        _signed_replace(members, "features", np.full_like(arrays["features"], 3e38))
     else:
         raise ValueError(value)
 

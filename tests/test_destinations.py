@@ -89,7 +89,8 @@ def test_a_regular_file_is_replaced_whole(tmp_path):
 @pytest.mark.parametrize("kind", ["fifo", "symlink"])
 def test_the_command_line_refuses_such_an_out_before_any_work(tmp_path, capsys, kind):
     dest = KINDS[kind](tmp_path / "irep.vcs")
-    code = main(["discover", "--images", str(tmp_path / "none"), "--q", "x.csv", "--out", str(dest)])
+    argv = ["discover", "--images", str(tmp_path / "none"), "--q", "x.csv", "--out", str(dest)]
+    code = main(argv)
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("vcs: error: --out ")

@@ -84,3 +84,22 @@ def test_a_killed_save_leaves_the_old_file_and_its_temporary_is_swept(tmp_path):
     assert report.intact == report.rounds == 3, report.line()
     assert report.cut_short >= 1, report.line()  # at least one kill landed mid-save
     assert report.swept == report.cut_short and not report.left, report.line()
+
+
+@pytest.mark.parametrize("writer", ["irep", "via_points"])
+def test_the_other_writers_killed_leave_a_whole_file(originals, tmp_path, writer):
+    """An i-representation and a route's via-points saved in a loop and killed: the file is
+    one of the two versions, whole, every time."""
+    import vcs
+
+    folder = tmp_path / writer
+    folder.mkdir()
+    if writer == "irep":
+        irep = vcs.IRepresentation.load(originals["irep"])
+        irep.save(folder / "version-0.vcs")
+        weight, bias = irep.forward_map.layers_[0]
+        irep.forward_map.layers_[0] = (weight + 1.0, bias)  # another valid file
+        irep.save(folder / "version-1.vcs")
+    report = kill_rounds(folder, rounds=3, seed=1, writer=writer)
+    assert report.intact == report.rounds == 3, report.line()
+    assert report.swept == report.cut_short and not report.left, report.line()

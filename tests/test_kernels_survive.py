@@ -117,3 +117,19 @@ def test_a_buffer_the_kernel_cannot_get_is_an_error_not_an_abort():
     assert out.returncode == 0, out.stderr[-2000:]
     assert "refused: geodesic distances (40000 x 40000) needs 12.800 GB" in out.stdout
     assert out.stdout.rstrip().endswith("alive")
+
+
+def test_features_whose_squared_distances_overflow_are_an_input_error():
+    # 3e38 is a finite float32 whose square is not: the search found fewer neighbours than
+    # asked and ended in "internal shape error" (a bare RuntimeError).
+    data = np.full((20, 8), 3e38, dtype=np.float32)
+    with pytest.raises(vcs.InputError, match="overflow float32"):
+        _core.knn_query(data[:2], data, 3, 64)
+    with pytest.raises(vcs.InputError, match="overflow float32"):
+        _core.knn(data, 3, 64)
+    # The largest values that still fit give the brute-force answer.
+    rng = np.random.default_rng(1)
+    big = (rng.random((30, 8)) * 1e18).astype(np.float32)
+    d = ((big[:, None].astype(np.float64) - big[None]) ** 2).sum(-1)
+    np.fill_diagonal(d, np.inf)
+    np.testing.assert_array_equal(_core.knn(big, 1, 64)[0][:, 0], d.argmin(axis=1))

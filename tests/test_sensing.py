@@ -208,3 +208,32 @@ def test_speckle_is_judged_per_mask_as_opencv_labels_each():
         keep = stats[:, cv2.CC_STAT_AREA] >= 4
         keep[0] = False
         np.testing.assert_array_equal(g, keep[labels])
+
+
+def test_the_noise_of_large_frames_is_read_from_a_share_of_their_pixels():
+    """Frames of real size: every filter response of 50 frames of 4000 x 4000 was 2.4
+    billion float64s (a MemoryError); a strided share reads the same noise. Checked against
+    the noise drawn, and against reading every response of a few frames."""
+    import tracemalloc
+
+    from vcs.sense.features import estimate_noise_std, robust_std
+
+    rng = np.random.default_rng(3)
+    clean = np.tile(np.linspace(40, 200, 1200)[None, :, None], (900, 1, 3))
+    frames = np.clip(clean[None] + rng.normal(0, 5.0, (12, 900, 1200, 3)), 0, 255)
+    frames = np.rint(frames).astype(np.uint8)
+    tracemalloc.start()
+    sigma = estimate_noise_std(frames)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert sigma == pytest.approx(5.0, rel=0.03)
+    # Every response, the old way, on two frames.
+    import cv2
+
+    mask = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
+    every = np.concatenate(
+        [cv2.filter2D(f.astype(np.float32), -1, mask)[1:-1, 1:-1].ravel() for f in frames[:2]]
+    )
+    assert sigma == pytest.approx(robust_std(every) / 6.0, rel=0.01)
+    # 12 frames' responses in float64 would be 300 MB; the share is 4 million of them.
+    assert peak < 150e6, peak

@@ -4,6 +4,9 @@ vcs.world.sample does, resuming after an interruption, and refusing damaged fold
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
+import textwrap
 
 import numpy as np
 import psutil
@@ -567,3 +570,39 @@ def test_a_damaged_journal_is_named(tmp_path):
 def test_rewrites_killed_at_random_moments_leave_the_store_whole(tmp_path):
     report = kill_rewrites(tmp_path / "s", rounds=6, seed=3)
     assert report.lost == 0 and report.intact == 6, report.line()
+
+
+def test_rows_that_would_not_fit_in_memory_are_refused_with_the_slice_that_would(tmp_path):
+    """A consistent store larger than memory: to_sightings() asked for all of it and ended in
+    numpy's MemoryError at 5 GB. In a child whose address space leaves ~300 MB, a 190 MB store
+    is refused whole, named with the slice that fits, and that slice reads right."""
+    n, shape = 16_000, (64, 64, 3)
+    store = SightingStore.create(
+        tmp_path / "s", n, shape, n_dof=2, joint_names=("a", "b"), camera_names=("cam",)
+    )
+    rng = np.random.default_rng(0)
+    for start in range(0, n, 4000):
+        store.write(start, rng.integers(0, 256, (4000, *shape), np.uint8), rng.random((4000, 2)))
+    store.close()
+    script = textwrap.dedent(
+        f"""
+        import resource, numpy as np, vcs
+        from vcs.io.store import SightingStore
+        with open("/proc/self/statm") as fh:
+            size = int(fh.read().split()[0]) * resource.getpagesize()
+        resource.setrlimit(resource.RLIMIT_AS, (size + (300 << 20), resource.RLIM_INFINITY))
+        store = SightingStore.open({str(tmp_path / "s")!r})
+        try:
+            store.to_sightings()
+        except vcs.TooLargeError as exc:
+            print("refused:", exc)
+        part = store.to_sightings(slice(15_990, 16_000))
+        print("rows", len(part), int(part.images.sum() % 1000003))
+        """
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    refused, rows = out.stdout.strip().splitlines()
+    assert refused.startswith("refused: 16000 rows of ") and "read them in slices of" in refused
+    back = SightingStore.open(tmp_path / "s")
+    assert rows == f"rows 10 {int(back.images[15_990:].sum() % 1000003)}"

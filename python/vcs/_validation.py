@@ -55,18 +55,48 @@ def check_choice(name: str, value: object, choices: tuple[str, ...]) -> None:
         raise InputError(f"{name} must be {listed}, got {value!r}")
 
 
-def check_number(name: str, value: object, *, minimum: float, inclusive: bool = True) -> float:
+def check_number(
+    name: str,
+    value: object,
+    *,
+    minimum: float,
+    inclusive: bool = True,
+    maximum: float = math.inf,
+) -> float:
     """``value`` as a float, or :class:`~vcs.errors.InputError` naming ``name`` unless it is
-    a finite real number at least (``inclusive``) or above ``minimum``. Booleans and strings
-    are refused rather than read as numbers."""
+    a finite real number at least (``inclusive``) or above ``minimum``, and at most
+    ``maximum``. Booleans and strings are refused rather than read as numbers."""
     real = isinstance(value, int | float | np.integer | np.floating) and not isinstance(
         value, bool | np.bool_
     )
-    x = float(value) if real else math.nan  # type: ignore[arg-type]
+    try:
+        x = float(value) if real else math.nan  # type: ignore[arg-type]
+    except OverflowError:  # an integer past any float (10**400)
+        x = math.inf
     if not (math.isfinite(x) and (x >= minimum if inclusive else x > minimum)):
         bound = f"{'>=' if inclusive else '>'} {minimum:g}"
-        raise InputError(f"{name} must be a finite number {bound}, got {value!r}")
+        raise InputError(f"{name} must be a finite number {bound}, got {_shown(value)}")
+    if x > maximum:
+        raise InputError(f"{name} must be at most {maximum:g}, got {_shown(value)}")
     return x
+
+
+def check_seed(name: str, value: object) -> int:
+    """A random seed: an integer in [0, 2**63), what numpy, torch and the kernels all take,
+    or :class:`~vcs.errors.InputError` naming ``name``."""
+    if (
+        isinstance(value, bool | np.bool_)
+        or not isinstance(value, int | np.integer)
+        or not 0 <= value < 2**63
+    ):
+        raise InputError(f"{name} must be an integer in [0, 2**63), got {_shown(value)}")
+    return int(value)
+
+
+def _shown(value: object) -> str:
+    # An integer of thousands of digits is not worth printing whole.
+    text = repr(value)
+    return text if len(text) <= 40 else f"{text[:20]}... ({len(text)} characters)"
 
 
 def check_images(

@@ -24,11 +24,17 @@ import sys
 import time
 import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING, BinaryIO, Literal, get_args
+from typing import TYPE_CHECKING, BinaryIO, Literal, NoReturn, get_args
 
 import numpy as np
 
-from vcs.errors import DofWarning, ObstaclePictureWarning, PlanningError, VcsError
+from vcs.errors import (
+    DofWarning,
+    ObstaclePictureWarning,
+    PlanningError,
+    SightingsWarning,
+    VcsError,
+)
 from vcs.irep.settings import Axes, Disconnected, DiscoverSettings, NeighbourhoodSource
 from vcs.space.graph import Geodesics
 
@@ -72,15 +78,40 @@ def _output_file(path: str | None, option: str) -> None:
         raise InputError(f"{option} {path}: the folder {folder} is not writable")
 
 
-def _positive_int(text: str) -> int:
-    """An argparse type: an integer of at least 1."""
+def _int_from(text: str, low: int, high: int | None = None) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} is not at least 1")
+        raise argparse.ArgumentTypeError(f"{text[:40]!r} is not an integer") from None
+    if value < low or (high is not None and value > high):
+        shown = str(value) if len(str(value)) <= 24 else f"an integer of {len(str(value))} digits"
+        bound = f"at least {low}" if high is None else f"from {low} to {high}"
+        raise argparse.ArgumentTypeError(f"{shown} is not {bound}")
     return value
+
+
+def _positive_int(text: str) -> int:
+    """An argparse type: an integer of at least 1."""
+    return _int_from(text, 1)
+
+
+def _pixels(text: str) -> int:
+    """An argparse type: a whole number of pixels, 0 or more (the roadmap bounds it by the
+    pictures' size)."""
+    return _int_from(text, 0)
+
+
+def _seed(text: str) -> int:
+    """An argparse type: a random seed numpy, torch and the kernels all take."""
+    return _int_from(text, 0, 2**63 - 1)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, its errors in the one line every other vcs error takes (the usage block it
+    prints is what ``--help`` is for)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_BAD_INPUT, f"vcs: error: {message} (see {self.prog} --help)\n")
 
 
 def _output_folder(path: str | None, option: str) -> None:
@@ -627,7 +658,7 @@ def _dof(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     from vcs.world import DEMOS, URDF_DEMOS
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="vcs", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     sub = parser.add_subparsers(dest="command", required=True)
@@ -640,8 +671,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument("robot", nargs="?", default="disk", choices=[*DEMOS, *URDF_DEMOS, "all"])
     demo.add_argument("--out", default="vcs-report", help="report folder (default vcs-report)")
-    demo.add_argument("--n", type=int, default=None, help="sightings (default per robot)")
-    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--n", type=_positive_int, default=None, help="sightings (default per robot)")
+    demo.add_argument("--seed", type=_seed, default=0)
     demo.add_argument(
         "--quiet", action="store_true", help="no progress bars (the summary still prints)"
     )
@@ -686,8 +717,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     disc.add_argument("--out", required=True, help="i-representation file to write")
     defaults = DiscoverSettings()
-    disc.add_argument("--dof", type=int, default=None, help="skip the DOF estimate")
-    disc.add_argument("--n-neighbors", type=int, default=defaults.n_neighbors)
+    disc.add_argument("--dof", type=_positive_int, default=None, help="skip the DOF estimate")
+    disc.add_argument("--n-neighbors", type=_positive_int, default=defaults.n_neighbors)
     disc.add_argument(
         "--geodesics",
         choices=get_args(Geodesics),
@@ -722,7 +753,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     disc.add_argument(
         "--picture-epochs",
-        type=int,
+        type=_positive_int,
         default=defaults.picture_epochs,
         help="training budget of the picture model, where one is trained (default "
         f"{defaults.picture_epochs}); more locates joints that change few pixels more precisely",
@@ -734,7 +765,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="the joints that turn full circles: found from the commands and pictures "
         "(auto, the default), none, or each one's period, as wrist=6.2832",
     )
-    disc.add_argument("--seed", type=int, default=defaults.random_state)
+    disc.add_argument("--seed", type=_seed, default=defaults.random_state)
     disc.add_argument("--quiet", action="store_true")
     disc.set_defaults(run=_discover)
 
@@ -778,7 +809,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument("--out", help="folder for --pairs: pair-<row>.csv and summary.csv")
     plan.add_argument(
         "--margin",
-        type=int,
+        type=_pixels,
         default=1,
         help="pixels the roadmap's poses keep from the obstacles (default 1); the start and "
         "goal are tested as pictured",
@@ -787,9 +818,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     dof = sub.add_parser("dof", help="estimate the degrees of freedom of a built-in robot")
     dof.add_argument("--robot", choices=[*DEMOS, *URDF_DEMOS], default="arm2")
-    dof.add_argument("--n", type=int, default=2000, help="number of sightings")
-    dof.add_argument("--max-dim", type=int, default=6)
-    dof.add_argument("--seed", type=int, default=0)
+    dof.add_argument("--n", type=_positive_int, default=2000, help="number of sightings")
+    dof.add_argument("--max-dim", type=_positive_int, default=6)
+    dof.add_argument("--seed", type=_seed, default=0)
     dof.add_argument("--out", default="vcs-report", help="folder for the figures")
     dof.add_argument("--quiet", action="store_true", help="no progress bars")
     dof.set_defaults(run=_dof)
@@ -798,7 +829,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _show_vcs_warning(message, category, filename, lineno, file=None, line=None):  # type: ignore[no-untyped-def]
     """vcs's own warnings as one line a person reads; others as Python shows them."""
-    if issubclass(category, (ObstaclePictureWarning, DofWarning)):
+    if issubclass(category, (ObstaclePictureWarning, DofWarning, SightingsWarning)):
         print(f"vcs: warning: {message}", file=sys.stderr)
     else:
         _python_showwarning(message, category, filename, lineno, file, line)
@@ -808,6 +839,12 @@ _python_showwarning = warnings.showwarning
 
 
 def main(argv: list[str] | None = None) -> int:
+    for stream in (sys.stdout, sys.stderr):
+        # A name from a file may hold a lone surrogate (undecodable bytes): printed escaped,
+        # not a UnicodeEncodeError at the end of a run.
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None:
+            reconfigure(errors="backslashreplace")
     args = build_parser().parse_args(argv)
     try:
         with warnings.catch_warnings():
@@ -818,6 +855,14 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_NO_PATH
     except (VcsError, OSError) as exc:
         print(f"vcs: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except MemoryError:
+        # What no budget foresaw: one line still, not a traceback.
+        print(
+            "vcs: error: ran out of memory; give fewer or smaller pictures (or a machine with "
+            "more memory)",
+            file=sys.stderr,
+        )
         return EXIT_BAD_INPUT
 
 

@@ -145,12 +145,20 @@ def check_destination(path: str | os.PathLike[str]) -> Path:
         As :func:`atomic_write`.
     """
     raw = os.fspath(path)
+    if "\0" in raw:
+        raise InputError(f"{raw!r}: a path cannot hold a NUL character")
     if raw.endswith(os.sep) or (os.altsep is not None and raw.endswith(os.altsep)):
         if os.path.isdir(raw):
             raise IsADirectoryError(f"{raw}: is a folder, it cannot be written as a file")
         raise InputError(f"{raw}: names a folder (it ends in {raw[-1]!r}); give a file name")
     dest = Path(raw)
     folder = dest.parent
+    try:
+        os.stat(folder)
+    except OSError as exc:
+        if not isinstance(exc, FileNotFoundError | NotADirectoryError):
+            shown = raw if len(raw) <= 200 else f"{raw[:80]}... ({len(raw)} characters)"
+            raise InputError(f"{shown}: cannot be written ({exc.strerror})") from None
     if not folder.is_dir():
         raise FileNotFoundError(f"{dest}: cannot be written, the folder {folder} does not exist")
     try:

@@ -51,7 +51,7 @@ def _declared_size(data: bytes) -> tuple[int, int] | None:
 
 
 @contextmanager
-def _captured_stderr() -> Iterator[list[str]]:
+def captured_stderr() -> Iterator[list[str]]:
     """The process's stderr (file descriptor 2, where C libraries print) goes to a
     temporary file inside; what was printed is appended to the yielded list.
 
@@ -105,7 +105,7 @@ def read_image(path: str | os.PathLike[str]) -> NDArray[np.uint8]:
         raise FileFormatError(
             f"{path}: declares a {size[0]}x{size[1]} {kind}, more pixels than memory allows"
         )
-    with _captured_stderr() as printed:
+    with captured_stderr() as printed:
         bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
     if bgr is None or bgr.ndim != 3 or bgr.shape[2] != 3:
         said = "; ".join(line.strip() for line in printed if line.strip())

@@ -27,9 +27,9 @@ from vcs.errors import FileFormatError, InputError
 from vcs.io.atomic import atomic_write
 from vcs.io.bags import BagFrames, read_bag_frames
 from vcs.io.command_csv import read_q_csv
-from vcs.io.images import read_image
+from vcs.io.images import captured_stderr, read_image
 from vcs.io.safe_npz import NpyHeader, SafeArchive
-from vcs.io.untrusted import memory_budget, open_regular
+from vcs.io.untrusted import checked_path, memory_budget, open_regular
 
 __all__ = ["Sightings", "read_q_csv", "FORMAT_NAME", "FORMAT_VERSION"]
 
@@ -241,7 +241,7 @@ class Sightings:
             (:func:`vcs.io.images.read_image`, :func:`read_q_csv`), or the images would take
             more memory than this process can give them.
         """
-        folder = Path(folder)
+        folder = checked_path(folder, "folder of images")
         if not folder.is_dir():
             raise InputError(f"{folder} is not a folder")
         files = sorted(p for p in folder.iterdir() if p.suffix.lower() in _IMAGE_SUFFIXES)
@@ -284,22 +284,29 @@ class Sightings:
         # missing file would print a warning of OpenCV's own and look like a bad video).
         open_regular(video, "video").close()
         # OpenCV's stubs say str, but its binding takes bytes too (the name's own bytes).
-        cap = cv2.VideoCapture(_opencv_path(video))  # type: ignore[arg-type]
-        try:
-            if not cap.isOpened():
-                raise FileFormatError(f"{video}: cannot be opened as a video")
-            frames: list[NDArray[np.uint8]] = []
-            room = memory_budget()
-            while True:
-                ok, frame = cap.read()
-                if not ok:
-                    break
-                frames.append(np.asarray(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB), dtype=np.uint8))
-                room = _take(room, 2 * frames[-1].nbytes, f"the frames of {video}")
-        finally:
-            cap.release()
+        # The demuxers and decoders print what they dislike straight to descriptor 2
+        # ("Unexpected element. Expected: LIST."): it goes into the error, not beside it.
+        with captured_stderr() as printed:
+            cap = cv2.VideoCapture(_opencv_path(video))  # type: ignore[arg-type]
+            try:
+                frames: list[NDArray[np.uint8]] = []
+                room = memory_budget()
+                while cap.isOpened():
+                    ok, frame = cap.read()
+                    if not ok:
+                        break
+                    rgb = cv2.cvtColor(frame, cv2.COLOR_BGR2RGB)
+                    frames.append(np.asarray(rgb, dtype=np.uint8))
+                    room = _take(room, 2 * frames[-1].nbytes, f"the frames of {video}")
+                opened = cap.isOpened() or bool(frames)
+            finally:
+                cap.release()
+        said = "; ".join(line.strip() for line in printed if line.strip())[:300]
+        why = f" ({said})" if said else ""
+        if not opened:
+            raise FileFormatError(f"{video}: cannot be opened as a video{why}")
         if not frames:
-            raise FileFormatError(f"{video}: has no readable frames")
+            raise FileFormatError(f"{video}: has no readable frames{why}")
         return cls._with_csv(
             frames, q_csv, f"{len(frames)} frames in {video}", camera_name, joint_names
         )

@@ -53,6 +53,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from vcs._memory import require_memory
 from vcs.errors import FileFormatError, InputError
 from vcs.io.safe_npz import read_npy_header
 from vcs.io.sightings import Sightings
@@ -69,7 +70,7 @@ from vcs.io.store_meta import (
     read_meta,
     write_meta,
 )
-from vcs.io.untrusted import open_regular
+from vcs.io.untrusted import checked_path, memory_budget, open_regular
 from vcs.sense.masks import pack_masks, unpack_masks
 
 __all__ = ["SightingStore", "STORE_FORMAT", "STORE_VERSION"]
@@ -196,7 +197,7 @@ class SightingStore:
         FileExistsError
             ``folder`` already holds a store.
         """
-        folder = Path(folder)
+        folder = checked_path(folder, "sighting store")
         if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
             raise InputError(f"n must be a positive integer, got {n!r}")
         if isinstance(n_dof, bool) or not isinstance(n_dof, int | np.integer) or n_dof < 1:
@@ -269,7 +270,7 @@ class SightingStore:
         """
         if mode not in ("r", "r+"):
             raise InputError(f"mode must be 'r' or 'r+', got {mode!r}")
-        folder = Path(folder)
+        folder = checked_path(folder, "sighting store")
         if folder.exists() and not folder.is_dir():
             raise FileFormatError(f"{folder}: is a file, not a sighting store (a folder)")
         meta = read_meta(folder)
@@ -399,8 +400,13 @@ class SightingStore:
         FileFormatError
             A row that does not match its checksum, or (a version-1 store has none) whose
             commands are not finite: :meth:`write` never stores such, so the file is damaged.
+        TooLargeError
+            The rows would not fit in memory (read them in slices, or use :attr:`images`,
+            which maps the file).
         """
         sel = self._rows(rows)
+        row_bytes = self.images[0].nbytes + self.q[0].nbytes if len(self) else 0
+        self._fits(sel, row_bytes, "images and commands")
         self._verify(sel, ("images", "q"))
         # np.array copies: the Sightings must not keep the store's files mapped (or be
         # read-only because the store is).
@@ -432,11 +438,24 @@ class SightingStore:
         if self.masks is None:
             raise InputError(f"{self.folder} keeps no masks")
         sel = self._rows(rows)
+        h, w = self.image_shape[-3], self.image_shape[-2]
+        # Each packed word of a row is read (8 bytes) and unpacked to 64 pixels of a byte.
+        self._fits(sel, self.masks[0].size * (8 + 64), "silhouettes")
         self._verify(sel, ("masks",))
         bits = np.asarray(self.masks[sel])
-        h, w = self.image_shape[-3], self.image_shape[-2]
         flat = unpack_masks(bits.reshape(-1, bits.shape[-1]), (h, w))
         return flat.reshape(bits.shape[:-1] + (h, w))
+
+    def _fits(self, rows: slice | NDArray[np.int64], row_bytes: int, what: str) -> None:
+        """TooLargeError unless ``rows`` of ``row_bytes`` each fit in memory."""
+        n = len(range(*rows.indices(len(self)))) if isinstance(rows, slice) else len(rows)
+        step = max(1, int(memory_budget() // max(row_bytes, 1)))
+        require_memory(
+            float(n) * row_bytes,
+            f"{n} rows of {self.folder}'s {what}",
+            remedy=f"read them in slices of at most {step} rows, or use the store's memory "
+            "maps (store.images, store.q)",
+        )
 
     def _arrays(self, names: Sequence[str] = ("images", "q", "masks")) -> dict[str, np.ndarray]:
         every = {"images": self.images, "q": self.q, "masks": self.masks}

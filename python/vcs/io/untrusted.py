@@ -17,9 +17,42 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 from vcs._memory import memory_budget
-from vcs.errors import FileFormatError
+from vcs.errors import FileFormatError, InputError
 
-__all__ = ["memory_budget", "open_regular", "parse_json", "read_capped"]
+__all__ = ["checked_path", "memory_budget", "open_regular", "parse_json", "read_capped"]
+
+
+def checked_path(path: str | os.PathLike[str], kind: str) -> Path:
+    """``path`` as a :class:`~pathlib.Path` the operating system can look up, whether or not
+    anything is there.
+
+    A path with a NUL character, one longer than the system takes (``ENAMETOOLONG``) or one
+    through something that is not a folder would raise ``ValueError`` or ``OSError`` from
+    the first ``Path.exists()`` or ``open`` that meets it; here they become vcs errors.
+
+    Raises
+    ------
+    InputError
+        ``path`` holds a NUL character.
+    FileFormatError
+        The system cannot look ``path`` up (its message is included).
+    """
+    text = os.fspath(path)
+    if (b"\0" if isinstance(text, bytes) else "\0") in text:
+        raise InputError(f"{text!r}: a path cannot hold a NUL character, not a {kind}")
+    try:
+        os.stat(text)
+    except (FileNotFoundError, NotADirectoryError):
+        pass  # nothing there: the caller says what it needed
+    except PermissionError:
+        raise
+    except OSError as exc:  # a name too long, a symlink loop
+        shown = text if len(text) <= 200 else f"{text[:80]}... ({len(text)} characters)"
+        raise FileFormatError(
+            f"{shown}: cannot be looked up as a {kind} ({exc.strerror})"
+        ) from None
+    return Path(os.fsdecode(text))
+
 
 def open_regular(path: str | os.PathLike[str], kind: str) -> BinaryIO:
     """``path`` opened for reading, refused unless it is a regular file.
@@ -35,9 +68,12 @@ def open_regular(path: str | os.PathLike[str], kind: str) -> BinaryIO:
     PermissionError
         ``path`` may not be read.
     FileFormatError
-        ``path`` is a folder, a FIFO, a device, a socket or a symlink loop.
+        ``path`` is a folder, a FIFO, a device, a socket, a symlink loop, a name the system
+        cannot look up, or a file that cannot be read.
+    InputError
+        ``path`` holds a NUL character.
     """
-    path = Path(path)
+    path = checked_path(path, kind)
     if path.is_dir():  # os.open cannot open a folder on every platform; say what it is
         raise FileFormatError(f"{path}: is a folder, not a {kind}")
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
@@ -57,6 +93,15 @@ def open_regular(path: str | os.PathLike[str], kind: str) -> BinaryIO:
             raise FileFormatError(f"{path}: is a folder, not a {kind}")
         if not stat.S_ISREG(mode):
             raise FileFormatError(f"{path}: is not a regular file (a FIFO or device), not a {kind}")
+        if hasattr(os, "pread"):
+            # A file that says it is regular and cannot be read (/proc/self/mem at 0): its
+            # reader would meet EIO in the middle of a format.
+            try:
+                os.pread(fd, 1, 0)
+            except OSError as exc:
+                raise FileFormatError(
+                    f"{path}: cannot be read as a {kind} ({exc.strerror})"
+                ) from None
         if hasattr(os, "set_blocking"):
             os.set_blocking(fd, True)
         return os.fdopen(fd, "rb")

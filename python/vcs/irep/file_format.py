@@ -110,12 +110,24 @@ def read_members(path: str | os.PathLike[str]) -> tuple[dict[str, Any], dict[str
     return header, arrays
 
 
+#: How far past [0, 1] a stored feature may lie (float32 rounding of the blur).
+_FEATURE_SLACK = 1e-3
+
+
 def _check_values(arrays: dict[str, NDArray[Any]], what: str) -> None:
     """Values a well-formed file can hold: finite floats, in-range indices, a valid CSR."""
     n = arrays["q"].shape[0]
     for name, a in arrays.items():
         if a.dtype.kind == "f" and not np.isfinite(a).all() and name != "residual_variance":
             raise FileFormatError(f"{what}: {name} holds NaN or infinity")
+    features = arrays["features"]
+    # Pictures' features are their pixels scaled to [0, 1] and blurred: far outside that, a
+    # crafted file's distances would overflow float32 in the query's neighbour search.
+    if features.size and (features.min() < -_FEATURE_SLACK or features.max() > 1 + _FEATURE_SLACK):
+        raise FileFormatError(
+            f"{what}: features hold values from {features.min():.3g} to {features.max():.3g}; "
+            "a picture's features lie in [0, 1]"
+        )
     for name in ("knn_indices", "graph_indices"):
         a = arrays[name]
         if a.size and (a.min() < 0 or a.max() >= n):

@@ -11,7 +11,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from vcs._validation import check_choice, check_number
+from vcs._validation import check_choice, check_number, check_seed
 from vcs.errors import InputError
 from vcs.space.graph import Geodesics
 
@@ -24,6 +24,11 @@ Tangents = Literal["commands", "images"]
 PictureModelUse = Literal["auto", "always", "never"]
 MapSchedule = Literal["cosine", "plateau"]
 SightingCorrection = Literal["auto", "never"]
+
+
+#: The strongest tangent smoothing taken: far past the default 30 every coordinate is
+#: flattened to its smoothest, and at 1e308 the smoothing's linear system overflows.
+MAX_SMOOTHING = 1e6
 
 
 def _check_count(name: str, value: object, minimum: int) -> int:
@@ -178,7 +183,7 @@ class DiscoverSettings:
         put("max_dim", _check_count("max_dim", self.max_dim, 1))
         if self.dof is not None:
             put("dof", _check_count("dof", self.dof, 1))
-        put("random_state", _check_count("random_state", self.random_state, 0))
+        put("random_state", check_seed("random_state", self.random_state))
         put("blur", check_number("blur", self.blur, minimum=0.0))
         check_choice("neighbourhoods", self.neighbourhoods, ("commands", "images"))
         check_choice("axes", self.axes, ("nonharmonic", "leading"))
@@ -191,7 +196,10 @@ class DiscoverSettings:
         if not isinstance(self.quiet_floor, (bool, np.bool_)):
             raise InputError(f"quiet_floor must be True or False, got {self.quiet_floor!r}")
         put("quiet_floor", bool(self.quiet_floor))
-        put("smoothing", check_number("smoothing", self.smoothing, minimum=0.0))
+        put(
+            "smoothing",
+            check_number("smoothing", self.smoothing, minimum=0.0, maximum=MAX_SMOOTHING),
+        )
         try:
             hidden = tuple(self.hidden)
         except TypeError:

@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, RegressorMixin
 
 from vcs._lazy import LazyModule
-from vcs._validation import check_choice, check_number
+from vcs._validation import check_choice, check_number, check_seed
 from vcs.errors import InputError, NotFittedError
 
 if TYPE_CHECKING:
@@ -314,13 +314,7 @@ class SensorimotorMap(RegressorMixin, BaseEstimator):
             raise InputError(
                 f"validation_fraction must be in [0, 1), got {self.validation_fraction!r}"
             )
-        seed = self.random_state
-        if (
-            isinstance(seed, bool)
-            or not isinstance(seed, int | np.integer)
-            or not 0 <= seed < 2**63
-        ):
-            raise InputError(f"random_state must be an integer in [0, 2**63), got {seed!r}")
+        check_seed("random_state", self.random_state)
         check_number("learning_rate", self.learning_rate, minimum=0.0, inclusive=False)
         check_number("weight_decay", self.weight_decay, minimum=0.0)
         check_choice("input_scale", self.input_scale, get_args(InputScale))

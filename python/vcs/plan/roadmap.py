@@ -356,6 +356,17 @@ class MaskRoadmap:
             raise InputError(f"resolution must lie in (0, 1), got {resolution}")
         if int(node_budget) < 0:
             raise InputError(f"node_budget must be at least 0, got {node_budget}")
+        if (
+            isinstance(margin, bool)
+            or not isinstance(margin, int | np.integer)
+            or not 0 <= margin <= max(shape)
+        ):
+            # Past the picture's side every pose is in every obstacle's margin; the dilation
+            # a margin of a million asked for was 3.6 TiB.
+            raise InputError(
+                f"margin must be a whole number of pixels from 0 to {max(shape)} (the "
+                f"silhouettes' larger side), got {margin!r}"
+            )
         self.node_budget = int(node_budget)
         self.resolution = float(resolution)
         self._n_sightings = len(self.q)

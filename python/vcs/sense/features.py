@@ -217,12 +217,26 @@ def estimate_noise_std(images: ArrayLike, max_images: int = 64) -> float:
     if imgs.ndim not in (3, 4) or imgs.shape[1] < 3 or imgs.shape[2] < 3:
         raise InputError(f"images: need (n, height >= 3, width >= 3[, c]), got {imgs.shape}")
     step = max(1, len(imgs) // max(1, int(max_images)))
-    resp = [
-        cv2.filter2D(np.ascontiguousarray(im, dtype=np.float32), -1, _NOISE_MASK)[1:-1, 1:-1]
-        for im in imgs[::step]
-    ]
-    r = np.concatenate([x.ravel() for x in resp]).astype(np.float64)
+    chosen = imgs[::step]
+    # Every response of 64 frames of 4000 x 4000 would be 3 billion float64s (24 GB); an
+    # evenly strided share of them reads the same spread to a fraction of a percent.
+    channels = imgs.shape[3] if imgs.ndim == 4 else 1
+    per_image = (imgs.shape[1] - 2) * (imgs.shape[2] - 2) * channels
+    stride = max(1, -(-len(chosen) * per_image // _NOISE_RESPONSES))
+    # Each frame's share copied out, so that its whole response is freed at once.
+    resp = [_responses(im)[(i * 7919) % stride :: stride].copy() for i, im in enumerate(chosen)]
+    r = np.concatenate(resp).astype(np.float64)
     return robust_std(r) / 6.0
+
+
+def _responses(image: NDArray) -> NDArray[np.float32]:
+    """The noise filter's responses over one frame's interior, flattened."""
+    whole = cv2.filter2D(np.ascontiguousarray(image, dtype=np.float32), -1, _NOISE_MASK)
+    return whole[1:-1, 1:-1].ravel()
+
+
+#: The most filter responses :func:`estimate_noise_std` reads the noise from.
+_NOISE_RESPONSES = 4_000_000
 
 
 def robust_std(values: ArrayLike) -> float:

@@ -18,7 +18,7 @@ from sklearn.utils.validation import validate_data
 
 from vcs import _core
 from vcs._progress import stage_bar
-from vcs._validation import check_choice, flatten_samples
+from vcs._validation import check_choice, check_seed, flatten_samples
 from vcs.errors import DisconnectedGraphError, InputError, InputTypeError, NotFittedError
 from vcs.space.graph import (
     Frame,
@@ -301,6 +301,7 @@ class Isomap(GraphEmbedding):
     def _check_params(self) -> None:
         self._check_positive_ints("n_neighbors", "n_components", "block_size")
         check_choice("geodesics", self.geodesics, ("edges", "triangles"))
+        check_seed("random_state", self.random_state)
 
     def fit(self, X: ArrayLike, y: object = None) -> Isomap:
         """Compute the embedding of ``X``.

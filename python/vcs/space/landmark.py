@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vcs import _core
+from vcs._validation import check_seed
 from vcs.errors import DisconnectedGraphError, InputError
 from vcs.space.graph import NeighbourhoodGraph
 from vcs.space.isomap import GraphEmbedding
@@ -284,9 +285,7 @@ class LandmarkIsomap(GraphEmbedding):
         self._check_positive_ints(
             "n_neighbors", "n_components", "n_landmarks", "n_pairs", "block_size"
         )
-        seed = self.random_state
-        if not isinstance(seed, int | np.integer) or isinstance(seed, bool) or seed < 0:
-            raise InputError(f"random_state must be a non-negative integer, got {seed!r}")
+        check_seed("random_state", self.random_state)
         if self.landmark_selection not in ("maxmin", "random"):
             raise InputError(
                 f"landmark_selection must be 'maxmin' or 'random', got {self.landmark_selection!r}"
