@@ -761,6 +761,7 @@ def plan(fmt: str, original: Path, n: int, seed: int, numbers: str = "one") -> l
         fixed += [
             {"op": "meta", "signed": True, "family": "numbers", **r}
             for r in _number_recipes(meta, rng, numbers)
+            if r["path"] != "meta_crc32"  # signing writes it again: the original
         ]
     else:
         data = original.read_bytes()

@@ -539,3 +539,19 @@ def test_planning_from_a_saved_file_needs_no_torch(irep_file, tmp_path):
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "False"
     assert (tmp_path / "out.csv").read_text().startswith("x,y")
+
+
+def test_a_fifo_as_the_pairs_is_refused_not_waited_on(irep_file, tmp_path, capsys):
+    """--pairs read as every stranger's file: a FIFO (which open() waits on forever for a
+    writer) is one vcs error line."""
+    import os
+
+    scene = demo_scene("disk")
+    obstacle = _write_png(tmp_path / "table.png", scene.observe(None, "obstacles"))
+    fifo = tmp_path / "pairs.csv"
+    os.mkfifo(fifo)
+    argv = ["plan", str(irep_file), "--obstacle", obstacle, "--pairs", str(fifo)]
+    code = main([*argv, "--out", str(tmp_path / "plans")])
+    assert code == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("vcs: error: ") and "not a regular file" in err[-1]

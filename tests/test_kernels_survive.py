@@ -133,3 +133,33 @@ def test_features_whose_squared_distances_overflow_are_an_input_error():
     d = ((big[:, None].astype(np.float64) - big[None]) ** 2).sum(-1)
     np.fill_diagonal(d, np.inf)
     np.testing.assert_array_equal(_core.knn(big, 1, 64)[0][:, 0], d.argmin(axis=1))
+
+
+def test_discover_refuses_pictures_whose_working_copies_cannot_fit():
+    """Frames of real size past the memory there is: 50 pictures of 4000 x 4000 passed the
+    file budget and ended in a MemoryError traceback in segmentation. In a child left about
+    300 MB, 20 frames of 1000 x 1000 (60 MB, at least 240 MB of working copies) are refused
+    before any work, in seconds, naming the pictures."""
+    script = textwrap.dedent(
+        """
+        import resource, time, numpy as np, vcs
+        rng = np.random.default_rng(0)
+        images = rng.integers(0, 256, (20, 1000, 1000, 3), dtype=np.uint8)
+        q = rng.random((20, 2))
+        with open("/proc/self/statm") as fh:
+            size = int(fh.read().split()[0]) * resource.getpagesize()
+        resource.setrlimit(resource.RLIMIT_AS, (size + (300 << 20), resource.RLIM_INFINITY))
+        t0 = time.perf_counter()
+        try:
+            vcs.discover(images, q, progress=False, n_neighbors=5)
+        except vcs.TooLargeError as exc:
+            print(f"{time.perf_counter() - t0:.1f}", exc)
+        """
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=300
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    seconds, message = out.stdout.strip().split(" ", 1)
+    assert float(seconds) < 5
+    assert message.startswith("discover's working copies of 20 pictures of 1000 x 1000 need")

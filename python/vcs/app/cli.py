@@ -50,6 +50,9 @@ EXIT_BAD_INPUT = 2
 EXIT_NO_PATH = 3
 
 _TABLE_DIMS = 6
+#: A --pairs CSV of more is not a list of pairs to plan one by one (a million rows of two
+#: picture names is about 40 MB).
+_MAX_PAIRS_BYTES = 64 << 20
 
 
 # -- outputs, checked before the work --------------------------------------------------------
@@ -538,12 +541,14 @@ def _plan_pairs(args: argparse.Namespace, irep, roadmap) -> int:  # type: ignore
     from vcs.app.report.plan_runs import PairOutcome, write_pairs_report
     from vcs.errors import FileFormatError, InputError
     from vcs.io.atomic import atomic_write
+    from vcs.io.untrusted import read_capped
     from vcs.io.via_points import write_via_points
 
     source = Path(args.pairs)
     try:
-        with source.open(newline="") as fh:
-            rows = list(csv.DictReader(fh))
+        # Read as every stranger's file is: a FIFO refused, not waited on; the size capped.
+        text = read_capped(source, "pairs CSV", _MAX_PAIRS_BYTES).decode("utf-8")
+        rows = list(csv.DictReader(io.StringIO(text, newline="")))
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise InputError(f"{source}: cannot read the pairs ({exc})") from None
     if not rows:

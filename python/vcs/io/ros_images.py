@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vcs.errors import FileFormatError, InputError
+from vcs.io.images import captured_stderr
 
 __all__ = [
     "RAW_ENCODINGS",
@@ -178,7 +179,10 @@ def compressed_image_to_rgb(data: NDArray[np.uint8] | bytes, fmt: str) -> NDArra
     if compressed_image_size(buf) is None:
         return None
     try:
-        decoded = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+        # libpng prints what it dislikes to descriptor 2 ("libpng error: IDAT: CRC error"):
+        # a damaged frame is skipped and counted, not a line beside vcs's own.
+        with captured_stderr():
+            decoded = cv2.imdecode(buf, cv2.IMREAD_COLOR)
     except cv2.error as exc:
         reason = str(exc).strip().splitlines()[-1]
         raise FileFormatError(f"a {fmt!r} frame OpenCV refuses to decode ({reason})") from None

@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from vcs import _core
 from vcs._joints import JointPeriods, joint_span, still_joints
+from vcs._memory import require_memory
 from vcs._progress import progress_bar, stage_bar
 from vcs._validation import check_images, check_q
 from vcs.errors import DofWarning, InputError, SightingsWarning
@@ -56,6 +57,10 @@ from vcs.space.isomap import Isomap
 from vcs.space.smoothing import smooth_embedding
 
 __all__ = ["discover", "refit"]
+
+
+#: The least memory discover takes beside the pictures, in units of the pictures' own bytes.
+_WORKING_COPIES = 4
 
 
 def discover(
@@ -143,8 +148,17 @@ def discover(
     k = s.n_neighbors
     if n < k + 2:
         raise InputError(f"{n} sightings; discover needs at least n_neighbors + 2 = {k + 2}")
-    # Before minutes of silhouettes and neighbours: the geodesics between all sightings.
+    # Before minutes of silhouettes and neighbours: the geodesics between all sightings, and
+    # the pictures' working copies (the floor quieted, silhouettes, the camera's and the
+    # noise's looks, features in chunks): 4.4 times the pictures at 2000 of 480 x 640, 7
+    # times at 50 of 1000 x 1000, so refused only where the least of those cannot fit.
     check_geodesics_fit(n, n)
+    require_memory(
+        _WORKING_COPIES * imgs.nbytes,
+        f"discover's working copies of {n} pictures of {imgs.shape[1]} x {imgs.shape[2]}",
+        remedy="give fewer pictures, or the pictures resized smaller: their features are "
+        "blurred to about a dozen pixels a side whatever their size",
+    )
     with stage_bar(_STEPS, desc="discover", enabled=progress) as stage:
         seconds: dict[str, float] = {}
         lap = _Lap(seconds)

@@ -101,11 +101,13 @@ def preprocess_images(
     down_cols = _axis_operator(w, out_w, sigma, factor)
     scale = np.float32(1.0 / 255.0 if imgs.dtype == np.uint8 else 1.0)
     out = np.empty((n, out_h, out_w, channels), np.float32)
-    # A few hundred images at a time: the float copy of the whole stack is never made.
-    for start in range(0, n, _CHUNK):
-        x = imgs[start : start + _CHUNK].astype(np.float32).reshape(-1, h, w, channels)
+    # A few hundred small images at a time, or as many large ones as fill _CHUNK_BYTES: the
+    # float copy of the whole stack is never made (50 frames of 1000 x 1000 were 600 MB).
+    chunk = max(1, min(_CHUNK, _CHUNK_BYTES // (4 * h * w * channels)))
+    for start in range(0, n, chunk):
+        x = imgs[start : start + chunk].astype(np.float32).reshape(-1, h, w, channels)
         if m is not None:
-            x *= m[start : start + _CHUNK, :, :, None]
+            x *= m[start : start + chunk, :, :, None]
         rows = np.matmul(down_rows, x.reshape(len(x), h, w * channels))
         both = np.matmul(down_cols, rows.reshape(len(x) * out_h, w, channels))
         out[start : start + len(x)] = both.reshape(len(x), out_h, out_w, channels)
@@ -114,8 +116,10 @@ def preprocess_images(
     return out.reshape(n, -1)
 
 
-#: Images blurred and downsampled per pair of matrix products.
+#: Images blurred and downsampled per pair of matrix products, at most, and the most bytes
+#: their float copy may take.
 _CHUNK = 256
+_CHUNK_BYTES = 64 << 20
 
 
 def feature_noise_energy(
