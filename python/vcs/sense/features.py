@@ -236,7 +236,7 @@ def estimate_noise_std(images: ArrayLike, max_images: int = 64) -> float:
 def _responses(image: NDArray) -> NDArray[np.float32]:
     """The noise filter's responses over one frame's interior, flattened."""
     whole = cv2.filter2D(np.ascontiguousarray(image, dtype=np.float32), -1, _NOISE_MASK)
-    return whole[1:-1, 1:-1].ravel()
+    return np.asarray(whole[1:-1, 1:-1], dtype=np.float32).ravel()
 
 
 #: The most filter responses :func:`estimate_noise_std` reads the noise from.
