@@ -18,6 +18,19 @@ pub(crate) fn filled<T: Clone>(rows: usize, cols: usize, value: T, what: &str) -
     Ok(out)
 }
 
+/// Whether a `rows x cols` buffer of `T` can be had now, without touching it: for a
+/// library's own allocation (faer's workspace), which aborts where this returns
+/// [`Error::TooLarge`].
+pub(crate) fn can_allocate<T>(rows: usize, cols: usize, what: &str) -> Result<()> {
+    let too_large = || Error::TooLarge {
+        what: format!("{what} ({rows} x {cols})"),
+        bytes: rows as u128 * cols as u128 * std::mem::size_of::<T>() as u128,
+    };
+    let len = rows.checked_mul(cols).ok_or_else(too_large)?;
+    let mut probe: Vec<T> = Vec::new();
+    probe.try_reserve_exact(len).map_err(|_| too_large())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -25,6 +38,12 @@ mod tests {
     #[test]
     fn fills_what_fits() {
         assert_eq!(filled(2, 3, 7u8, "x").unwrap(), vec![7u8; 6]);
+    }
+
+    #[test]
+    fn probes_without_keeping() {
+        assert!(can_allocate::<f64>(10, 10, "x").is_ok());
+        assert!(matches!(can_allocate::<f64>(1 << 40, 1 << 22, "x"), Err(Error::TooLarge { .. })));
     }
 
     #[test]

@@ -12,7 +12,7 @@ use faer::{Accum, MatMut, MatRef, Par, Side};
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 
-use crate::alloc::filled;
+use crate::alloc::{can_allocate, filled};
 use crate::error::{check_len, Error, Result};
 use crate::rng::SplitMix64;
 
@@ -197,6 +197,9 @@ pub fn top_eigenpairs(b: &[f64], n: usize, m: usize, seed: u64) -> Result<Eigenp
 }
 
 fn dense(b: &[f64], n: usize, m: usize) -> Result<Eigenpairs> {
+    // faer allocates its workspace (the eigenvectors and a reduction of about n x n each)
+    // with an abort on failure: ask for as much first, and refuse softly if it is not there.
+    can_allocate::<f64>(3 * n, n, "the dense eigensolver's workspace")?;
     let mat = MatRef::from_column_major_slice(b, n, n);
     let evd = mat
         .self_adjoint_eigen(Side::Lower)
