@@ -91,15 +91,12 @@ def opened(bag: Path, anyreader: AnyReaderModule, budget: Budget) -> Iterator[So
 class AnyReaderModule(NamedTuple):
     AnyReader: type[AnyReader]
     typestore: Any  # () -> the typestore for bags that do not carry their message types
-    errors: tuple[type[Exception], ...]
 
 
 def import_anyreader() -> AnyReaderModule:
     """rosbags' reader, imported on first use: it is an optional dependency."""
     try:
-        from rosbags.highlevel import AnyReader, AnyReaderError
-        from rosbags.rosbag1 import ReaderError as Ros1ReaderError
-        from rosbags.rosbag2 import ReaderError as Ros2ReaderError
+        from rosbags.highlevel import AnyReader
         from rosbags.typesys import Stores, get_typestore
     except ImportError as exc:
         raise MissingDependencyError(
@@ -112,7 +109,5 @@ def import_anyreader() -> AnyReaderModule:
         # Image, CompressedImage and JointState have not changed since Humble.
         return get_typestore(Stores.ROS2_HUMBLE)
 
-    # A folder without metadata.yaml makes rosbags raise FileNotFoundError: the path exists
-    # (read_bag checked), so it is not a bag.
-    errors = (AnyReaderError, Ros1ReaderError, Ros2ReaderError, FileNotFoundError)
-    return AnyReaderModule(AnyReader, typestore, errors)
+    # What rosbags raises is turned into FileFormatError where it is called (_rosbags).
+    return AnyReaderModule(AnyReader, typestore)
